@@ -1,0 +1,241 @@
+//! The ECS data model: components (on pixel entities) and resources shared by the systems.
+
+use std::{
+    path::PathBuf,
+    sync::{
+        Arc,
+        atomic::{AtomicBool, Ordering},
+    },
+    time::{Duration, Instant},
+};
+
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+
+use crate::{accel::Accel, camera::RasterCamera, integrator::PathParams, lights::Lights, scene::Scene};
+
+/// A pixel of the image. Pixels are entities so later stages can hang estimates, segment ids
+/// and sample statistics on them.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pixel {
+    pub x: u32,
+    pub y: u32,
+}
+
+/// Running per-pixel sample statistics (Welford-free: sums are exact enough in f64).
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct SampleStats {
+    pub sum: [f64; 3],
+    pub sum_sq: [f64; 3],
+    /// Sum and sum of squares of per-sample luminance, for the variance channel.
+    pub sum_y: f64,
+    pub sum_y_sq: f64,
+    /// Valid samples accumulated.
+    pub count: u32,
+    /// Samples dropped because they were NaN or infinite.
+    pub invalid: u32,
+}
+
+/// Rec. 709 luminance.
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+impl SampleStats {
+    /// Adds one sample; non-finite samples are counted and dropped.
+    #[inline]
+    pub fn add(&mut self, v: Vec3) {
+        if !v.is_finite() {
+            self.invalid += 1;
+            return;
+        }
+        for c in 0..3 {
+            let x = v[c] as f64;
+            self.sum[c] += x;
+            self.sum_sq[c] += x * x;
+        }
+        let y = luminance(v) as f64;
+        self.sum_y += y;
+        self.sum_y_sq += y * y;
+        self.count += 1;
+    }
+
+    /// Sample mean (zero before any sample).
+    pub fn mean(&self) -> Vec3 {
+        if self.count == 0 {
+            return Vec3::ZERO;
+        }
+        let n = self.count as f64;
+        Vec3::new((self.sum[0] / n) as f32, (self.sum[1] / n) as f32, (self.sum[2] / n) as f32)
+    }
+
+    /// Variance of the pixel's mean luminance (sample variance / n): the squared standard
+    /// error the convergence tests compare with thresholds. Infinite below two samples.
+    pub fn variance_of_mean(&self) -> f32 {
+        if self.count < 2 {
+            return f32::INFINITY;
+        }
+        let n = self.count as f64;
+        let mean = self.sum_y / n;
+        let var = ((self.sum_y_sq - n * mean * mean) / (n - 1.0)).max(0.0);
+        (var / n) as f32
+    }
+}
+
+/// The scene being rendered and what is derived from it once.
+#[derive(Resource, Clone)]
+pub struct SceneData {
+    pub scene: Arc<Scene>,
+    pub accel: Arc<Accel>,
+    pub lights: Arc<Lights>,
+}
+
+/// The image being produced.
+#[derive(Resource, Clone, Debug)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub camera: RasterCamera,
+}
+
+impl Film {
+    pub fn pixel_count(&self) -> usize {
+        (self.width * self.height) as usize
+    }
+}
+
+/// The rendering method (`--method`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Progressive unidirectional path tracing (the reference).
+    Pt,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Pt => "pt",
+        }
+    }
+}
+
+/// When to stop and when to write intermediates.
+#[derive(Resource, Clone, Debug)]
+pub struct RenderSettings {
+    pub method: Method,
+    /// Stop after this many samples per pixel.
+    pub spp: u32,
+    /// Stop after this much wall time (checked between passes).
+    pub time_limit: Option<Duration>,
+    /// Write an intermediate every this many seconds instead of at doubling sample counts.
+    pub every: Option<Duration>,
+    pub seed: u64,
+    pub path: PathParams,
+}
+
+/// Why rendering stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    SampleCount,
+    TimeLimit,
+    Interrupted,
+}
+
+impl StopReason {
+    pub fn describe(self) -> &'static str {
+        match self {
+            StopReason::SampleCount => "reached the sample count",
+            StopReason::TimeLimit => "reached the time limit",
+            StopReason::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// Progress of the progressive render.
+#[derive(Resource, Debug)]
+pub struct Progress {
+    pub started: Instant,
+    /// Passes completed.
+    pub pass: u32,
+    /// Samples per pixel completed.
+    pub spp_done: u32,
+    /// Samples per pixel the pass being run adds.
+    pub pass_spp: u32,
+    pub stop: Option<StopReason>,
+}
+
+impl Progress {
+    pub fn new() -> Self {
+        Self { started: Instant::now(), pass: 0, spp_done: 0, pass_spp: 0, stop: None }
+    }
+    pub fn elapsed(&self) -> Duration {
+        self.started.elapsed()
+    }
+}
+
+impl Default for Progress {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Set from the Ctrl-C handler; the render stops after the current pass.
+#[derive(Resource, Clone, Default)]
+pub struct Interrupt(pub Arc<AtomicBool>);
+
+impl Interrupt {
+    pub fn is_set(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Where and when images are written.
+#[derive(Resource, Clone, Debug)]
+pub struct OutputPlan {
+    /// Final EXR path; the PNG, CSV log and intermediates sit beside it.
+    pub final_exr: PathBuf,
+    /// Next sample count at which an intermediate is written (doubling schedule).
+    pub next_spp: u32,
+    /// Next elapsed time at which an intermediate is written (`--every`).
+    pub next_time: Option<Duration>,
+    /// Intermediates written so far.
+    pub step: u32,
+    /// Rows of the CSV log.
+    pub log: Vec<LogRow>,
+    /// Write intermediates at all.
+    pub intermediates: bool,
+}
+
+/// One row of the CSV log.
+#[derive(Clone, Debug)]
+pub struct LogRow {
+    pub step: u32,
+    pub pass: u32,
+    pub spp: u32,
+    pub seconds: f64,
+    pub file: String,
+}
+
+impl OutputPlan {
+    pub fn new(final_exr: PathBuf, every: Option<Duration>, intermediates: bool) -> Self {
+        Self { final_exr, next_spp: 1, next_time: every, step: 0, log: Vec::new(), intermediates }
+    }
+
+    /// `<dir>/<stem>.<ext>` beside the final image.
+    pub fn sibling(&self, ext: &str) -> PathBuf {
+        self.final_exr.with_extension(ext)
+    }
+
+    /// `<stem>.<step:04>.<ext>`.
+    pub fn step_path(&self, step: u32, ext: &str) -> PathBuf {
+        self.final_exr.with_extension(format!("{step:04}.{ext}"))
+    }
+}
+
+/// Counters reported with `--stats`.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct RenderCounters {
+    pub samples: u64,
+    pub invalid_samples: u64,
+}

@@ -1,0 +1,172 @@
+//! The reference path tracer: unidirectional path tracing with next-event estimation, multiple
+//! importance sampling (power heuristic) between light and BSDF sampling, and Russian roulette.
+//!
+//! Depth follows Mitsuba 3's convention so the two renderers can be compared at equal depth:
+//! `max_depth` counts path *segments* from the camera; 1 shows only directly visible emitters,
+//! 2 adds direct lighting, and a negative value means unbounded (Russian roulette ends paths).
+
+use glam::Vec3;
+
+use crate::{
+    accel::{Accel, offset_ray_origin},
+    bsdf::{Bsdf, TransportMode},
+    camera::RasterCamera,
+    geometry::SurfacePoint,
+    lights::Lights,
+    sampling::{Frame, SampleRng, power_heuristic},
+    scene::Scene,
+};
+
+/// Shadow rays stop this fraction short of the light point, so they don't hit the emitter itself.
+const SHADOW_EPSILON: f32 = 1e-4;
+
+/// Path-tracing parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct PathParams {
+    /// Longest path in segments (Mitsuba semantics); negative = unbounded.
+    pub max_depth: i32,
+    /// Russian roulette starts once a path has this many segments.
+    pub rr_depth: u32,
+}
+
+impl Default for PathParams {
+    fn default() -> Self {
+        Self { max_depth: 64, rr_depth: 5 }
+    }
+}
+
+/// Everything a sample needs to read; cheap to share between threads.
+#[derive(Clone, Copy)]
+pub struct RenderContext<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a Accel,
+    pub lights: &'a Lights,
+    pub camera: &'a RasterCamera,
+    pub params: PathParams,
+}
+
+/// Orients the normals of a hit for shading: two-sided BSDFs face the side the ray came from;
+/// a dielectric keeps its front (outside) as modelled, because inside and outside differ.
+#[inline]
+pub fn shading_normals(bsdf: &Bsdf, sp: &SurfacePoint, wo: Vec3) -> (Vec3, Vec3) {
+    if !matches!(bsdf, Bsdf::Dielectric { .. }) && sp.ng.dot(wo) < 0.0 {
+        (-sp.ng, -sp.ns)
+    } else {
+        (sp.ng, sp.ns)
+    }
+}
+
+impl RenderContext<'_> {
+    /// One radiance sample through pixel `(x, y)`: sample `sample_index` of the pixel's stream.
+    /// Returns the radiance estimate (possibly non-finite if something degenerate slipped
+    /// through — the caller drops and counts those).
+    #[inline]
+    pub fn sample_pixel(&self, x: u32, y: u32, sample_index: u32, seed: u64) -> Vec3 {
+        let pixel = y * self.camera.width + x;
+        let mut rng = SampleRng::new(pixel, sample_index, seed);
+        let dir = self.camera.ray_direction(x, y, rng.next_2d());
+        self.radiance(self.camera.origin, dir, &mut rng)
+    }
+
+    /// Radiance arriving at `origin` from direction `-dir`.
+    pub fn radiance(&self, origin: Vec3, dir: Vec3, rng: &mut SampleRng) -> Vec3 {
+        let scene = self.scene;
+        let max_depth = if self.params.max_depth < 0 { u32::MAX } else { self.params.max_depth as u32 };
+        let mut origin = origin;
+        let mut dir = dir;
+        let mut beta = Vec3::ONE;
+        let mut radiance = Vec3::ZERO;
+        // The camera acts like a delta vertex: emitters seen directly get full weight.
+        let mut prev_delta = true;
+        let mut prev_pdf = 0.0f32;
+        let mut prev_p = origin;
+        // Product of η² over refractions: undoes the radiance scaling for Russian roulette.
+        let mut eta_scale = 1.0f32;
+        let mut depth = 0u32;
+        while depth < max_depth {
+            depth += 1;
+            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else { break };
+            let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
+            let material = &scene.materials[sp.material as usize];
+            let wo = -dir;
+
+            // Emission (one-sided: front face only).
+            if material.is_emitter() && sp.ng.dot(wo) > 0.0 {
+                let w = if prev_delta {
+                    1.0
+                } else {
+                    let light_pdf = self.lights.pdf_triangle(scene, sp.triangle, prev_p, sp.p, sp.ng);
+                    power_heuristic(prev_pdf, light_pdf)
+                };
+                radiance += beta * material.emission * w;
+            }
+            if depth >= max_depth {
+                break;
+            }
+
+            let bsdf = material.bsdf;
+            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
+            let frame = Frame::from_normal(ns);
+            let wo_local = frame.to_local(wo);
+            let wo_side = wo.dot(ng);
+
+            // Next-event estimation: a path of depth + 1 segments ending on a light.
+            if !bsdf.is_delta() {
+                let u_pick = rng.next_f32();
+                let u_light = rng.next_2d();
+                if let Some(ls) = self.lights.sample(scene, sp.p, u_pick, u_light) {
+                    // The light must be on the side the path arrived from.
+                    if ls.wi.dot(ng) * wo_side > 0.0 && ls.pdf > 0.0 {
+                        let wi_local = frame.to_local(ls.wi);
+                        let f = bsdf.eval(wo_local, wi_local, TransportMode::Radiance) * wi_local.z.abs();
+                        if f.max_element() > 0.0 {
+                            let o = offset_ray_origin(sp.p, if wo_side > 0.0 { ng } else { -ng });
+                            let to_light = ls.point - o;
+                            let dist = to_light.length();
+                            if !self.accel.occluded(o, to_light / dist, dist * (1.0 - SHADOW_EPSILON)) {
+                                let w = if ls.delta { 1.0 } else { power_heuristic(ls.pdf, bsdf.pdf(wo_local, wi_local)) };
+                                radiance += beta * f * ls.li * (w / ls.pdf);
+                            }
+                        }
+                    }
+                }
+            }
+
+            // Continue the path by sampling the BSDF.
+            let u_lobe = rng.next_f32();
+            let u = rng.next_2d();
+            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else { break };
+            let wi = frame.to_world(bs.wi);
+            let wi_side = wi.dot(ng);
+            // Reject directions on the wrong side of the *geometric* surface (shading normals
+            // would otherwise leak light through it).
+            if (bs.transmission && wi_side * wo_side >= 0.0) || (!bs.transmission && wi_side * wo_side <= 0.0) {
+                break;
+            }
+            beta *= bs.weight;
+            if bs.transmission {
+                if let Bsdf::Dielectric { ior } = bsdf {
+                    let eta = if wo_side > 0.0 { ior } else { 1.0 / ior };
+                    eta_scale *= eta * eta;
+                }
+            }
+            prev_delta = bs.delta;
+            prev_pdf = bs.pdf;
+            prev_p = sp.p;
+            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            dir = wi;
+
+            if beta.max_element() <= 0.0 {
+                break;
+            }
+            if depth >= self.params.rr_depth {
+                let q = (beta.max_element() * eta_scale).min(0.95);
+                if rng.next_f32() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        radiance
+    }
+}

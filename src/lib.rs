@@ -1,0 +1,25 @@
+//! glimpse — an incremental physically based renderer after Dumont & Dutré's *Light Transport
+//! Component Analysis & Rendering* (2005) and the KU Leuven thesis that refines it.
+//!
+//! `src/` holds the data model (components, resources), scene loading, the ray-tracing and
+//! sampling kernels, image files and the CLI; `systems/` holds the pipeline's systems, one file per
+//! family; [`pipeline`] chains them into schedules.
+
+pub mod accel;
+pub mod bench;
+pub mod bsdf;
+pub mod camera;
+pub mod cli;
+pub mod components;
+pub mod geometry;
+pub mod image;
+pub mod integrator;
+pub mod lights;
+pub mod pipeline;
+pub mod sampling;
+pub mod scene;
+pub mod scenes;
+pub mod timing;
+
+#[path = "../systems/mod.rs"]
+pub mod systems;

@@ -1,0 +1,270 @@
+//! The `glimpse` command.
+
+use std::{
+    io::IsTerminal,
+    path::PathBuf,
+    process::ExitCode,
+    sync::{Arc, atomic::Ordering},
+    time::{Duration, Instant},
+};
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use glimpse::{
+    accel::Accel,
+    bench,
+    camera::RasterCamera,
+    cli::{BenchCommand, Cli, Command, RenderArgs, SceneArgs},
+    components::{Interrupt, RenderSettings},
+    integrator::PathParams,
+    pipeline::{RenderJob, render},
+    scene::{Scene, info},
+    scenes,
+    timing::{TimingLayer, Timings},
+};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use tracing_subscriber::{EnvFilter, Layer, layer::SubscriberExt, util::SubscriberInitExt};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Installs logging (stderr), the timing layer and, if asked, the Chrome trace writer.
+fn init_tracing(verbose: u8, quiet: bool, chrome: Option<&PathBuf>, timings: &Timings) -> Result<Option<tracing_chrome::FlushGuard>> {
+    let level = match (quiet, verbose) {
+        (true, _) => "warn",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
+        _ => "trace",
+    };
+    let filter = EnvFilter::try_from_env("GLIMPSE_LOG").unwrap_or_else(|_| EnvFilter::new(format!("glimpse={level},warn")));
+    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).with_filter(filter);
+    let (chrome_layer, guard) = match chrome {
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            let (layer, guard) = tracing_chrome::ChromeLayerBuilder::new().file(path).include_args(true).build();
+            (Some(layer), Some(guard))
+        }
+        None => (None, None),
+    };
+    tracing_subscriber::registry().with(fmt).with(TimingLayer::new(timings.clone())).with(chrome_layer).try_init().ok();
+    Ok(guard)
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        b = b.num_threads(n);
+    }
+    b.build().context("cannot start the worker threads")
+}
+
+/// Loads the scene named on the command line and reports what loading skipped or changed.
+fn load_scene(args: &SceneArgs, quiet: bool) -> Result<Arc<Scene>> {
+    let t0 = Instant::now();
+    let scene = {
+        let _s = tracing::info_span!("load_scene", stage = "Prepare").entered();
+        scenes::load(args.scene.as_deref())?
+    };
+    tracing::info!("loaded {} in {:.3} s", scene.source, t0.elapsed().as_secs_f64());
+    for w in &scene.report.warnings {
+        tracing::warn!("{w}");
+        if quiet {
+            continue;
+        }
+    }
+    if scene.report.degenerate_triangles > 0 {
+        tracing::warn!("{}: skipped {} degenerate triangles", scene.source, scene.report.degenerate_triangles);
+    }
+    Ok(Arc::new(scene))
+}
+
+fn resolution(args: &SceneArgs, scene: &Scene) -> (u32, u32) {
+    args.resolution.or(scene.default_resolution).unwrap_or((512, 512))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let timings = Timings::default();
+    let chrome = match &cli.command {
+        Command::Render(r) => r.trace_chrome.clone(),
+        _ => None,
+    };
+    let guard = init_tracing(cli.verbose, cli.quiet, chrome.as_ref(), &timings)?;
+    let result = match cli.command {
+        Command::Render(args) => run_render(args, cli.quiet, &timings),
+        Command::Info { scene } => {
+            let scene = load_scene(&SceneArgs { scene: Some(scene), resolution: None, threads: None }, cli.quiet)?;
+            print!("{}", info::describe(&scene));
+            Ok(())
+        }
+        Command::Bench { what } => run_bench(what, cli.quiet),
+    };
+    drop(guard);
+    result
+}
+
+fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
+    let wall = Instant::now();
+    if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
+        bail!("--time must be a positive number of seconds");
+    }
+    if args.every.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
+        bail!("--every must be a positive number of seconds");
+    }
+    if args.max_depth == 0 || args.max_depth < -1 {
+        bail!("--max-depth must be -1 (unbounded) or at least 1 (got {})", args.max_depth);
+    }
+    let scene = load_scene(&args.scene, quiet)?;
+    let (width, height) = resolution(&args.scene, &scene);
+    let output = args.output.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join(format!("{}.exr", args.method.name())));
+    if output.extension().and_then(|e| e.to_str()) != Some("exr") {
+        bail!("{}: the output must be an .exr path (the PNG is written beside it)", output.display());
+    }
+    let interrupt = Interrupt::default();
+    {
+        let flag = interrupt.0.clone();
+        // Ignore failure: a second handler (e.g. in tests) is not fatal.
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    }
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(args.spp as u64), ProgressDrawTarget::stderr());
+        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} spp  {msg}").unwrap());
+        b
+    };
+    let time_limit = args.time.map(Duration::from_secs_f64);
+    let settings = RenderSettings {
+        method: args.method,
+        spp: args.spp,
+        time_limit,
+        every: args.every.map(Duration::from_secs_f64),
+        seed: args.seed,
+        path: PathParams { max_depth: args.max_depth, ..PathParams::default() },
+    };
+    let bar2 = bar.clone();
+    let job = RenderJob {
+        scene: scene.clone(),
+        width,
+        height,
+        settings,
+        output: Some(output.clone()),
+        interrupt,
+        on_pass: Some(Box::new(move |spp, _, elapsed| {
+            bar2.set_position(spp as u64);
+            bar2.set_message(format!("{:.1} s", elapsed.as_secs_f64()));
+        })),
+    };
+    let pool = thread_pool(args.scene.threads)?;
+    let outcome = pool.install(|| render(job))?;
+    bar.finish_and_clear();
+    let samples_per_s = outcome.counters.samples as f64 / outcome.elapsed.as_secs_f64().max(1e-9);
+    if !quiet {
+        eprintln!(
+            "{}: {}×{} {} spp in {:.2} s ({:.2} M samples/s, {} passes, {}); wrote {} and {} intermediates",
+            scene.name,
+            outcome.width,
+            outcome.height,
+            outcome.spp,
+            outcome.elapsed.as_secs_f64(),
+            samples_per_s * 1e-6,
+            outcome.passes,
+            outcome.stop.describe(),
+            output.display(),
+            outcome.intermediates,
+        );
+    }
+    if outcome.counters.invalid_samples > 0 {
+        tracing::warn!("{} invalid (NaN/Inf) samples were dropped", outcome.counters.invalid_samples);
+    }
+    if args.stats {
+        println!("{}", timings.table(&outcome.stages, wall.elapsed()));
+        println!(
+            "samples: {}   invalid samples (NaN/Inf, dropped): {}   samples/s: {:.0}",
+            outcome.counters.samples, outcome.counters.invalid_samples, samples_per_s
+        );
+    }
+    Ok(())
+}
+
+fn run_bench(what: BenchCommand, quiet: bool) -> Result<()> {
+    match what {
+        BenchCommand::Rays { scene: sargs, repeats } => {
+            let scene = load_scene(&sargs, quiet)?;
+            let (w, h) = resolution(&sargs, &scene);
+            let pool = thread_pool(sargs.threads)?;
+            pool.install(|| {
+                let t0 = Instant::now();
+                let accel = Accel::build(&scene);
+                let build = t0.elapsed().as_secs_f64();
+                let cam = RasterCamera::new(&scene.camera, w, h);
+                let primary = bench::primary_rays(&cam);
+                let bounce = bench::bounce_rays(&scene, &accel, &primary);
+                let mut p_rates = Vec::new();
+                let mut b_rates = Vec::new();
+                let (_, p_hits) = bench::trace_batch(&accel, &primary);
+                for _ in 0..repeats.max(1) {
+                    let (t, _) = bench::trace_batch(&accel, &primary);
+                    p_rates.push(primary.dirs.len() as f64 / t);
+                    let (t, _) = bench::trace_batch(&accel, &bounce);
+                    b_rates.push(bounce.dirs.len() as f64 / t);
+                }
+                println!("scene {}  {} triangles  {} BVH nodes  build {:.3} s  threads {}", scene.name, scene.triangle_count(), accel.node_count(), build, rayon::current_num_threads());
+                println!("primary rays   {:>9} rays ({} hit)  median {:>7.2} M rays/s  (min {:.2}, max {:.2})", primary.dirs.len(), p_hits, bench::median(p_rates.clone()) * 1e-6, p_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, p_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
+                println!("diffuse bounce {:>9} rays            median {:>7.2} M rays/s  (min {:.2}, max {:.2})", bounce.dirs.len(), bench::median(b_rates.clone()) * 1e-6, b_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, b_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
+            });
+            Ok(())
+        }
+        BenchCommand::Pt { scene: sargs, spp, max_depth, repeats } => {
+            let scene = load_scene(&sargs, quiet)?;
+            let (w, h) = resolution(&sargs, &scene);
+            let pool = thread_pool(sargs.threads)?;
+            let mut rates = Vec::new();
+            for _ in 0..repeats.max(1) {
+                let job = RenderJob {
+                    scene: scene.clone(),
+                    width: w,
+                    height: h,
+                    settings: RenderSettings {
+                        method: glimpse::components::Method::Pt,
+                        spp,
+                        time_limit: None,
+                        every: None,
+                        seed: 0,
+                        path: PathParams { max_depth, ..PathParams::default() },
+                    },
+                    output: None,
+                    interrupt: Interrupt::default(),
+                    on_pass: None,
+                };
+                let out = pool.install(|| render(job))?;
+                rates.push(out.counters.samples as f64 / out.elapsed.as_secs_f64());
+            }
+            println!(
+                "scene {}  {}x{}  {} spp  max depth {}  threads {}  median {:.3} M samples/s  (runs: {})",
+                scene.name,
+                w,
+                h,
+                spp,
+                max_depth,
+                pool.current_num_threads(),
+                bench::median(rates.clone()) * 1e-6,
+                rates.iter().map(|r| format!("{:.3}", r * 1e-6)).collect::<Vec<_>>().join(", ")
+            );
+            Ok(())
+        }
+    }
+}

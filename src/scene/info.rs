@@ -1,0 +1,1 @@
+use super::Scene; pub fn describe(s: &Scene) -> String { format!("{}\n", s.name) }

@@ -1,0 +1,45 @@
+//! Finding scenes: a path, a bundled scene name, or the scene embedded in the binary.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+
+use crate::scene::{Scene, load};
+
+/// The default scene, embedded so `glimpse render` works with no files around.
+pub const DEFAULT_SCENE: &str = "glass-egg";
+const EMBEDDED_DEFAULT: &[u8] = include_bytes!("../scenes/glass-egg.gltf");
+
+/// Scenes that ship in `scenes/`.
+pub const BUNDLED: [&str; 4] = ["glass-egg", "cornell-bunny", "metal-ring", "two-rooms"];
+
+/// The repository's `scenes/` directory (where bundled scenes live in a checkout).
+pub fn bundled_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+/// Loads `spec`: an existing file path; else a bundled scene name (from `scenes/` in the
+/// checkout or the working directory); the default scene falls back to the embedded copy.
+pub fn load(spec: Option<&str>) -> Result<Scene> {
+    let spec = spec.unwrap_or(DEFAULT_SCENE);
+    let path = Path::new(spec);
+    if path.exists() {
+        return Ok(load::load_scene(path)?);
+    }
+    let name = spec.strip_suffix(".gltf").unwrap_or(spec);
+    if BUNDLED.contains(&name) {
+        for dir in [PathBuf::from("scenes"), bundled_dir()] {
+            let p = dir.join(format!("{name}.gltf"));
+            if p.exists() {
+                return Ok(load::load_scene(&p)?);
+            }
+        }
+        if name == DEFAULT_SCENE {
+            return Ok(load::load_scene_from_slice(EMBEDDED_DEFAULT, name, &format!("<embedded>/{name}.gltf"), None)?);
+        }
+    }
+    bail!(
+        "scene '{spec}' not found: give a path to a .gltf/.glb file or one of the bundled scenes ({})",
+        BUNDLED.join(", ")
+    )
+}

@@ -1,0 +1,124 @@
+//! Writing images: intermediates during the render (doubling spp or every N seconds), the final
+//! image, and the CSV log — all atomically.
+
+use std::path::Path;
+
+use anyhow::Result;
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+
+use crate::{
+    components::{Film, OutputPlan, Pixel, Progress, RenderSettings, SampleStats, LogRow},
+    image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
+    pipeline::{OutputErrors, PipelineSystems},
+    systems::pixels::gather,
+};
+
+pub fn add_systems(schedule: &mut Schedule) {
+    schedule.add_systems(write_intermediate.in_set(PipelineSystems::Output));
+}
+
+/// The current image as EXR channels (RGB + variance of the mean luminance) with the header
+/// attributes of the run.
+pub fn current_image(film: &Film, settings: &RenderSettings, progress: &Progress, pixels: &Query<(&Pixel, &SampleStats)>) -> (ChannelImage, Vec<Vec3>) {
+    let stats = gather(film, pixels.iter().map(|(p, s)| (*p, *s)));
+    let rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
+    let variance: Vec<f32> = stats
+        .iter()
+        .map(|s| {
+            let v = s.variance_of_mean();
+            if v.is_finite() { v } else { 0.0 }
+        })
+        .collect();
+    let mut img = ChannelImage::new(film.width as usize, film.height as usize);
+    img.push_rgb("", &rgb);
+    img.push_channel("variance", variance);
+    img.attributes = vec![
+        ("renderTimeSeconds".into(), Attribute::F32(progress.elapsed().as_secs_f32())),
+        ("samplesPerPixel".into(), Attribute::I32(progress.spp_done as i32)),
+        ("seed".into(), Attribute::Text(settings.seed.to_string())),
+        ("method".into(), Attribute::Text(settings.method.name().to_string())),
+        ("maxDepth".into(), Attribute::I32(settings.path.max_depth)),
+    ];
+    (img, rgb)
+}
+
+/// Writes an EXR and its PNG preview.
+pub fn write_image_pair(exr: &Path, img: &ChannelImage, rgb: &[Vec3]) -> Result<()> {
+    write_exr(exr, img)?;
+    write_png(&exr.with_extension("png"), img.width, img.height, rgb)
+}
+
+/// Writes `<stem>.<step:04>.exr/.png` when the next intermediate is due.
+pub fn write_intermediate(
+    film: Res<Film>,
+    settings: Res<RenderSettings>,
+    progress: Res<Progress>,
+    mut plan: ResMut<OutputPlan>,
+    mut errors: ResMut<OutputErrors>,
+    pixels: Query<(&Pixel, &SampleStats)>,
+) {
+    if !plan.intermediates {
+        return;
+    }
+    let due = match plan.next_time {
+        Some(t) => progress.elapsed() >= t,
+        None => progress.spp_done >= plan.next_spp,
+    };
+    if !due {
+        return;
+    }
+    plan.step += 1;
+    let path = plan.step_path(plan.step, "exr");
+    let (img, rgb) = current_image(&film, &settings, &progress, &pixels);
+    if let Err(e) = write_image_pair(&path, &img, &rgb) {
+        errors.0.push(format!("{e:#}"));
+    }
+    let row = LogRow {
+        step: plan.step,
+        pass: progress.pass,
+        spp: progress.spp_done,
+        seconds: progress.elapsed().as_secs_f64(),
+        file: path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+    };
+    plan.log.push(row);
+    match (plan.next_time, settings.every) {
+        (Some(_), Some(every)) => {
+            while plan.next_time.is_some_and(|t| t <= progress.elapsed()) {
+                plan.next_time = plan.next_time.map(|t| t + every);
+            }
+        }
+        _ => {
+            while plan.next_spp <= progress.spp_done {
+                plan.next_spp = plan.next_spp.saturating_mul(2);
+            }
+        }
+    }
+}
+
+/// Writes the final EXR + PNG and the CSV log (`step,pass,spp,seconds,file`; the final image is
+/// the last row, with step `final`).
+pub fn write_final(
+    film: Res<Film>,
+    settings: Res<RenderSettings>,
+    progress: Res<Progress>,
+    plan: Res<OutputPlan>,
+    mut errors: ResMut<OutputErrors>,
+    pixels: Query<(&Pixel, &SampleStats)>,
+) {
+    let (img, rgb) = current_image(&film, &settings, &progress, &pixels);
+    if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
+        errors.0.push(format!("{e:#}"));
+        return;
+    }
+    let mut csv = String::from("step,pass,spp,seconds,file\n");
+    for r in &plan.log {
+        csv += &format!("{},{},{},{:.6},{}\n", r.step, r.pass, r.spp, r.seconds, r.file);
+    }
+    let name = plan.final_exr.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    csv += &format!("final,{},{},{:.6},{}\n", progress.pass, progress.spp_done, progress.elapsed().as_secs_f64(), name);
+    let log_path = plan.sibling("csv");
+    if let Err(e) = write_atomically(&log_path, |tmp| Ok(std::fs::write(tmp, &csv)?)) {
+        errors.0.push(format!("{e:#}"));
+    }
+}
