@@ -1,0 +1,69 @@
+//! insta snapshots of what diffs well: `--help`, `info` output, rounded statistics of tiny
+//! renders. Snapshots live in `snapshots/`; CI never writes them.
+
+use std::{path::Path, process::Command};
+
+mod common;
+
+fn glimpse(args: &[&str]) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_glimpse")).args(args).env("COLUMNS", "100").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+macro_rules! snap {
+    ($name:expr, $value:expr) => {
+        insta::with_settings!({ snapshot_path => "../snapshots", prepend_module_to_snapshot => false }, {
+            insta::assert_snapshot!($name, $value);
+        })
+    };
+}
+
+#[test]
+fn help_texts() {
+    snap!("help", glimpse(&["--help"]));
+    snap!("help_render", glimpse(&["render", "--help"]));
+    snap!("help_bench", glimpse(&["bench", "--help"]));
+}
+
+#[test]
+fn info_of_bundled_and_test_scenes() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in ["glass-egg", "cornell-bunny", "metal-ring", "two-rooms"] {
+        let out = glimpse(&["info", root.join(format!("scenes/{name}.gltf")).to_str().unwrap()]);
+        snap!(format!("info_{name}"), out);
+    }
+    let out = glimpse(&["info", root.join("tests/scenes/lit-quad.gltf").to_str().unwrap()]);
+    snap!("info_lit-quad", out);
+}
+
+/// Per-channel mean, min, max and the mean variance of tiny fixed-seed renders, rounded so
+/// the snapshot reads well (renders are deterministic, so any change is a real change).
+#[test]
+fn tiny_render_statistics() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut report = String::new();
+    for (file, spp) in [
+        ("scenes/glass-egg.gltf", 16),
+        ("scenes/cornell-bunny.gltf", 16),
+        ("scenes/metal-ring.gltf", 16),
+        ("scenes/two-rooms.gltf", 16),
+        ("tests/scenes/lit-quad.gltf", 16),
+        ("tests/scenes/quad-area.gltf", 16),
+    ] {
+        let scene = glimpse::scene::load::load_scene(&root.join(file)).unwrap();
+        let o = common::render_scene(scene, 24, 24, spp, 64, 0);
+        assert_eq!(o.counters.invalid_samples, 0, "{file}: invalid samples");
+        let mut line = format!("{file:<28} {spp:>3} spp");
+        for c in 0..3 {
+            let v: Vec<f32> = o.image.iter().map(|p| p[c]).collect();
+            let mean = v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+            let max = v.iter().cloned().fold(0.0f32, f32::max);
+            line += &format!("  {}: mean {:.4} max {:.3}", ["R", "G", "B"][c], mean, max);
+        }
+        let var = o.variance.iter().map(|&x| x as f64).sum::<f64>() / o.variance.len() as f64;
+        line += &format!("  var {var:.2e}\n");
+        report += &line;
+    }
+    snap!("tiny_renders", report);
+}
