@@ -46,7 +46,7 @@ fn init_tracing(verbose: u8, quiet: bool, chrome: Option<&PathBuf>, timings: &Ti
         _ => "trace",
     };
     let filter = EnvFilter::try_from_env("GLIMPSE_LOG").unwrap_or_else(|_| EnvFilter::new(format!("glimpse={level},warn")));
-    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).with_filter(filter);
+    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).without_time().with_filter(filter);
     let (chrome_layer, guard) = match chrome {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -73,7 +73,7 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
 }
 
 /// Loads the scene named on the command line and reports what loading skipped or changed.
-fn load_scene(args: &SceneArgs, quiet: bool) -> Result<Arc<Scene>> {
+fn load_scene(args: &SceneArgs) -> Result<Arc<Scene>> {
     let t0 = Instant::now();
     let scene = {
         let _s = tracing::info_span!("load_scene", stage = "Prepare").entered();
@@ -82,9 +82,6 @@ fn load_scene(args: &SceneArgs, quiet: bool) -> Result<Arc<Scene>> {
     tracing::info!("loaded {} in {:.3} s", scene.source, t0.elapsed().as_secs_f64());
     for w in &scene.report.warnings {
         tracing::warn!("{w}");
-        if quiet {
-            continue;
-        }
     }
     if scene.report.degenerate_triangles > 0 {
         tracing::warn!("{}: skipped {} degenerate triangles", scene.source, scene.report.degenerate_triangles);
@@ -106,11 +103,11 @@ fn run(cli: Cli) -> Result<()> {
     let result = match cli.command {
         Command::Render(args) => run_render(args, cli.quiet, &timings),
         Command::Info { scene } => {
-            let scene = load_scene(&SceneArgs { scene: Some(scene), resolution: None, threads: None }, cli.quiet)?;
+            let scene = load_scene(&SceneArgs { scene: Some(scene), resolution: None, threads: None })?;
             print!("{}", info::describe(&scene));
             Ok(())
         }
-        Command::Bench { what } => run_bench(what, cli.quiet),
+        Command::Bench { what } => run_bench(what),
     };
     drop(guard);
     result
@@ -127,7 +124,7 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     if args.max_depth == 0 || args.max_depth < -1 {
         bail!("--max-depth must be -1 (unbounded) or at least 1 (got {})", args.max_depth);
     }
-    let scene = load_scene(&args.scene, quiet)?;
+    let scene = load_scene(&args.scene)?;
     let (width, height) = resolution(&args.scene, &scene);
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join(format!("{}.exr", args.method.name())));
     if output.extension().and_then(|e| e.to_str()) != Some("exr") {
@@ -200,10 +197,10 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     Ok(())
 }
 
-fn run_bench(what: BenchCommand, quiet: bool) -> Result<()> {
+fn run_bench(what: BenchCommand) -> Result<()> {
     match what {
         BenchCommand::Rays { scene: sargs, repeats } => {
-            let scene = load_scene(&sargs, quiet)?;
+            let scene = load_scene(&sargs)?;
             let (w, h) = resolution(&sargs, &scene);
             let pool = thread_pool(sargs.threads)?;
             pool.install(|| {
@@ -229,7 +226,7 @@ fn run_bench(what: BenchCommand, quiet: bool) -> Result<()> {
             Ok(())
         }
         BenchCommand::Pt { scene: sargs, spp, max_depth, repeats } => {
-            let scene = load_scene(&sargs, quiet)?;
+            let scene = load_scene(&sargs)?;
             let (w, h) = resolution(&sargs, &scene);
             let pool = thread_pool(sargs.threads)?;
             let mut rates = Vec::new();

@@ -34,6 +34,8 @@ pub struct Timings(pub Arc<Mutex<BTreeMap<String, SpanTotal>>>);
 
 struct SpanInfo {
     key: String,
+    /// bevy's `system_commands` span: its time is the system's, but it is not another call.
+    commands: bool,
     stage: Option<String>,
     entered: Option<Instant>,
 }
@@ -79,6 +81,7 @@ impl<S: Subscriber + for<'a> LookupSpan<'a>> Layer<S> for TimingLayer {
         let meta = attrs.metadata();
         let mut v = FieldVisitor::default();
         attrs.record(&mut v);
+        let commands = meta.name() == "system_commands";
         let key = match meta.name() {
             // bevy's per-system span; the commands span is folded into the system's time.
             "system" | "system_commands" => match v.name {
@@ -90,7 +93,7 @@ impl<S: Subscriber + for<'a> LookupSpan<'a>> Layer<S> for TimingLayer {
             _ => return,
         };
         if let Some(span) = ctx.span(id) {
-            span.extensions_mut().insert(SpanInfo { key, stage: v.stage, entered: None });
+            span.extensions_mut().insert(SpanInfo { key, commands, stage: v.stage, entered: None });
         }
     }
 
@@ -108,7 +111,7 @@ impl<S: Subscriber + for<'a> LookupSpan<'a>> Layer<S> for TimingLayer {
                 if let Some(t0) = info.entered.take() {
                     let mut map = self.timings.0.lock().unwrap();
                     let e = map.entry(info.key.clone()).or_default();
-                    e.calls += 1;
+                    e.calls += u64::from(!info.commands);
                     e.total += t0.elapsed();
                     if e.stage.is_none() {
                         e.stage = info.stage.clone();
