@@ -64,7 +64,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
     /// Stop after this many seconds (checked after every pass), whichever comes first.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub time: Option<f64>,
     /// Write an intermediate image every SECONDS instead of at 1, 2, 4, … spp.
     #[arg(long, value_name = "SECONDS")]

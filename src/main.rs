@@ -159,6 +159,7 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         height,
         settings,
         output: Some(output.clone()),
+        intermediates: !args.no_intermediates,
         interrupt,
         on_pass: Some(Box::new(move |spp, _, elapsed| {
             bar2.set_position(spp as u64);
@@ -244,6 +245,7 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                         path: PathParams { max_depth, ..PathParams::default() },
                     },
                     output: None,
+                    intermediates: false,
                     interrupt: Interrupt::default(),
                     on_pass: None,
                 };

@@ -101,6 +101,8 @@ pub struct RenderJob {
     pub settings: RenderSettings,
     /// Final EXR path; `None` writes nothing (the image is returned).
     pub output: Option<PathBuf>,
+    /// Write intermediate images (only with `output`).
+    pub intermediates: bool,
     pub interrupt: Interrupt,
     /// Called after every pass with (spp done, target spp, elapsed).
     pub on_pass: Option<Box<dyn FnMut(u32, u32, Duration) + Send>>,
@@ -154,7 +156,7 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     world.insert_resource(RenderCounters::default());
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
-    world.insert_resource(OutputPlan::new(job.output.clone().unwrap_or_default(), job.settings.every, write));
+    world.insert_resource(OutputPlan::new(job.output.clone().unwrap_or_default(), job.settings.every, write && job.intermediates));
 
     let mut schedules = build_schedules(write);
     schedules.startup.run(&mut world);

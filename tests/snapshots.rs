@@ -6,7 +6,13 @@ use std::{path::Path, process::Command};
 mod common;
 
 fn glimpse(args: &[&str]) -> String {
-    let o = Command::new(env!("CARGO_BIN_EXE_glimpse")).args(args).env("COLUMNS", "100").output().unwrap();
+    // Run from the repository root with relative paths, so outputs do not name the checkout.
+    let o = Command::new(env!("CARGO_BIN_EXE_glimpse"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("COLUMNS", "100")
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout).unwrap()
 }
@@ -28,12 +34,11 @@ fn help_texts() {
 
 #[test]
 fn info_of_bundled_and_test_scenes() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for name in ["glass-egg", "cornell-bunny", "metal-ring", "two-rooms"] {
-        let out = glimpse(&["info", root.join(format!("scenes/{name}.gltf")).to_str().unwrap()]);
+        let out = glimpse(&["info", &format!("scenes/{name}.gltf")]);
         snap!(format!("info_{name}"), out);
     }
-    let out = glimpse(&["info", root.join("tests/scenes/lit-quad.gltf").to_str().unwrap()]);
+    let out = glimpse(&["info", "tests/scenes/lit-quad.gltf"]);
     snap!("info_lit-quad", out);
 }
 

@@ -250,9 +250,17 @@ def _warn(warnings: list[str], msg: str) -> None:
     warnings.append(msg)
 
 
+_SUPPORTED_MATERIAL_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_ior",
+                                  "KHR_materials_emissive_strength"}
+
+
 def map_material(mat: dict | None, index: int | None, src: str, warnings: list[str],
                  strict: bool = False) -> MaterialSpec:
-    """Map one glTF material onto the contract (SPEC §1)."""
+    """Map one glTF material onto the contract (SPEC §1), with glimpse's loader's decisions
+    (src/scene/load.rs): factors clamped to [0, 1] (an emissiveFactor above 1 is kept);
+    metallic and transmission strictly between 0 and 1 go to the nearer end (1/2 counts as 1);
+    a metal ignores transmission; rough transmission and an ior below 1 are errors; a primitive
+    without material is white diffuse."""
 
     def problem(msg: str) -> None:
         if strict:
@@ -260,49 +268,81 @@ def map_material(mat: dict | None, index: int | None, src: str, warnings: list[s
         _warn(warnings, msg)
 
     if mat is None:
-        mat = {}
-        name = "<default material>"
-        problem(f"{src}: a primitive has no material: glTF default material "
-                f"(baseColor 1, metallic 1, roughness 1) -> GGX conductor alpha 1")
-    else:
-        name = mat.get("name") or f"material[{index}]"
-    where = f"{src}: material '{name}'"
+        problem(f"{src}: a primitive has no material: white diffuse ('default material', as "
+                f"glimpse)")
+        return MaterialSpec(name="default material", kind="diffuse")
+    name = mat.get("name") or f"material {index}"
+    where = f"{src}: material '{name}' (material {index})"
     pbr = mat.get("pbrMetallicRoughness", {})
     ext = mat.get("extensions", {})
-    base = [float(c) for c in pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0])[:3]]
+    base_a = [float(c) for c in pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0])]
     metallic = float(pbr.get("metallicFactor", 1.0))
     roughness = float(pbr.get("roughnessFactor", 1.0))
     transmission = float(ext.get("KHR_materials_transmission", {}).get("transmissionFactor", 0.0))
     ior = float(ext.get("KHR_materials_ior", {}).get("ior", 1.5))
     emissive = [float(c) for c in mat.get("emissiveFactor", [0.0, 0.0, 0.0])]
     strength = float(ext.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0))
+    allv = base_a + [metallic, roughness, transmission, strength] + emissive
+    if not all(math.isfinite(v) for v in allv):
+        raise ConversionError(f"{where}: a factor is not finite")
+
+    def clamp01(v: float, what: str) -> float:
+        c = min(max(v, 0.0), 1.0)
+        if c != v:
+            problem(f"{where}: {what} {v} clamped to {c}")
+        return c
+
+    base = [min(max(c, 0.0), 1.0) for c in base_a[:3]]
+    if base != base_a[:3]:
+        problem(f"{where}: baseColorFactor {base_a[:3]} clamped to {base}")
+    metallic = clamp01(metallic, "metallicFactor")
+    roughness = clamp01(roughness, "roughnessFactor")
+    transmission = clamp01(transmission, "transmissionFactor")
+    if min(emissive) < 0.0:
+        problem(f"{where}: negative emissiveFactor {emissive} clamped to 0")
+        emissive = [max(c, 0.0) for c in emissive]
+    if max(emissive) > 1.0:
+        problem(f"{where}: emissiveFactor {emissive} exceeds [0, 1]: used as is (as glimpse)")
+    if strength < 0.0:
+        problem(f"{where}: emissiveStrength {strength} clamped to 0")
+        strength = 0.0
     emission = tuple(c * strength for c in emissive)
 
-    for tex in ("baseColorTexture", "metallicRoughnessTexture"):
-        if tex in pbr:
-            problem(f"{where}: {tex} ignored (textures are outside the contract); factors used")
-    for tex in ("normalTexture", "occlusionTexture", "emissiveTexture"):
-        if tex in mat:
-            problem(f"{where}: {tex} ignored (textures are outside the contract)")
-    known = {"KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_emissive_strength"}
+    tex = [t for t in ("baseColorTexture", "metallicRoughnessTexture") if t in pbr]
+    tex += [t for t in ("normalTexture", "occlusionTexture", "emissiveTexture") if t in mat]
+    if "transmissionTexture" in ext.get("KHR_materials_transmission", {}):
+        tex.append("transmissionTexture")
+    if tex:
+        problem(f"{where}: textures ignored ({', '.join(tex)}): the factors are used")
+    if mat.get("alphaMode", "OPAQUE") != "OPAQUE" or (len(base_a) > 3 and base_a[3] < 1.0):
+        problem(f"{where}: alpha ignored: the surface is opaque")
     for e in ext:
-        if e not in known:
+        if e not in _SUPPORTED_MATERIAL_EXTENSIONS:
             problem(f"{where}: extension {e} ignored")
 
-    if transmission > 0.0:
-        if transmission != 1.0:
-            problem(f"{where}: transmission {transmission} (not 1) mapped to a smooth dielectric")
-        if roughness != 0.0:
-            problem(f"{where}: rough transmission (roughness {roughness}) mapped to a smooth "
-                    f"dielectric")
-        kind = "glass"
-    elif metallic == 0.0:
-        kind = "diffuse"
-    elif metallic == 1.0:
+    is_metal = metallic >= 0.5
+    if 0.0 < metallic < 1.0:
+        problem(f"{where}: metallicFactor {metallic} is between 0 and 1: mapped to "
+                f"{int(is_metal)}")
+    transmits = transmission >= 0.5
+    if 0.0 < transmission < 1.0:
+        problem(f"{where}: transmissionFactor {transmission} is between 0 and 1: mapped to "
+                f"{int(transmits)}")
+    if is_metal:
+        if transmits:
+            problem(f"{where}: transmission ignored: the material is metallic")
         kind = "mirror" if roughness == 0.0 else "glossy"
+    elif transmits:
+        if roughness > 0.0:
+            raise ConversionError(f"{where}: rough transmission (roughness {roughness}) is not "
+                                  f"supported (glimpse refuses it too)")
+        if not ior >= 1.0:
+            raise ConversionError(f"{where}: KHR_materials_ior ior {ior} is below 1")
+        if base != [1.0, 1.0, 1.0]:
+            problem(f"{where}: baseColorFactor tint {base} ignored: the smooth dielectric is clear")
+        kind = "glass"
     else:
-        kind = "diffuse" if metallic < 0.5 else ("mirror" if roughness == 0.0 else "glossy")
-        problem(f"{where}: metallic {metallic} is neither 0 nor 1: mapped to {kind}")
+        kind = "diffuse"
     alpha = roughness * roughness if kind == "glossy" else 0.0
     return MaterialSpec(name=name, kind=kind, base_color=tuple(base), alpha=alpha, ior=ior,
                         emission=emission)
@@ -336,8 +376,31 @@ def _sanitize(name: str) -> str:
     return s if s and not s[0].isdigit() else "_" + s
 
 
+def _resolution_from_extras(extras, where: str, warnings: list[str]):
+    if not isinstance(extras, dict) or ("width" not in extras and "height" not in extras):
+        return None
+    if "width" not in extras or "height" not in extras:
+        _warn(warnings, f"{where}: width and height must be given together: ignored")
+        return None
+    try:
+        w, h = extras["width"], extras["height"]
+        if float(w) != int(w) or float(h) != int(h) or int(w) <= 0 or int(h) <= 0:
+            raise ValueError
+        return int(w), int(h)
+    except (TypeError, ValueError):
+        _warn(warnings, f"{where}: width/height not positive integers: ignored")
+        return None
+
+
 def parse_gltf(path: str, strict: bool = False) -> GltfScene:
-    """Parse a glTF 2.0 file into world-space meshes, point lights and the camera."""
+    """Parse a glTF 2.0 file into world-space meshes, point lights and the camera.
+
+    Geometry follows glimpse's loader: world positions, normals by the inverse transpose,
+    winding swapped under a mirroring (det < 0) transform, triangles with area below
+    1e-12 * (scene bbox diagonal)^2 skipped, NaN/zero normals replaced by the triangle's
+    geometric normal at that corner (such primitives are un-indexed so each corner keeps its
+    own normal).
+    """
     doc, glb_bin = _read_gltf_json(path)
     src = os.path.basename(path)
     warnings: list[str] = []
@@ -360,15 +423,15 @@ def parse_gltf(path: str, strict: bool = False) -> GltfScene:
     else:
         scene = {}
         roots = list(range(len(doc.get("nodes", []))))
-    extras = scene.get("extras", {}) or {}
-    default_res = None
-    if "width" in extras and "height" in extras:
-        default_res = (int(extras["width"]), int(extras["height"]))
+    default_res = _resolution_from_extras(scene.get("extras"), f"{src}: scene extras", warnings)
+    if default_res is None:
+        default_res = _resolution_from_extras(doc.get("asset", {}).get("extras"),
+                                              f"{src}: asset extras", warnings)
 
-    meshes: list[MeshData] = []
+    # (name, node, primitive, positions, normals-or-None, faces, material index)
+    pending: list[tuple] = []
     lights: list[PointLightData] = []
     cameras: list[CameraData] = []
-    degenerate = 0
     nodes = doc.get("nodes", [])
 
     stack = [(r, np.eye(4)) for r in reversed(roots)]
@@ -383,87 +446,120 @@ def parse_gltf(path: str, strict: bool = False) -> GltfScene:
         if "camera" in node:
             cam = doc["cameras"][node["camera"]]
             if cam.get("type") != "perspective":
-                msg = f"{src}: camera of node '{nname}' is {cam.get('type')}: only perspective"
-                if strict:
-                    raise ConversionError(msg)
-                _warn(warnings, msg + " cameras are supported; skipped")
-            else:
-                p = cam["perspective"]
-                cameras.append(CameraData(nname, world, float(p["yfov"]),
-                                          p.get("aspectRatio"), p.get("znear")))
+                raise ConversionError(f"{src}: camera of node '{nname}' is {cam.get('type')}: "
+                                      f"only perspective cameras (glimpse refuses it too)")
+            p = cam["perspective"]
+            cameras.append(CameraData(nname, world, float(p["yfov"]), p.get("aspectRatio"),
+                                      p.get("znear")))
 
         light_ref = node.get("extensions", {}).get("KHR_lights_punctual")
         if light_ref is not None:
             lj = lights_json[light_ref["light"]]
             lname = lj.get("name") or f"light{light_ref['light']}"
             if lj.get("type") != "point":
-                msg = f"{src}: light '{lname}' is {lj.get('type')}: only point lights are supported"
-                if strict:
-                    raise ConversionError(msg)
-                _warn(warnings, msg + "; skipped")
+                raise ConversionError(f"{src}: light '{lname}' is {lj.get('type')}: only point "
+                                      f"lights are supported (glimpse refuses it too)")
+            color = [float(c) for c in lj.get("color", [1.0, 1.0, 1.0])]
+            inten = float(lj.get("intensity", 1.0))
+            if "range" in lj:
+                _warn(warnings, f"{src}: light '{lname}': range ignored (inverse-square falloff)")
+            ii = tuple(c * inten for c in color)
+            if max(ii) <= 0.0:
+                _warn(warnings, f"{src}: light '{lname}' has zero intensity: ignored")
             else:
-                color = [float(c) for c in lj.get("color", [1.0, 1.0, 1.0])]
-                inten = float(lj.get("intensity", 1.0))
-                lights.append(PointLightData(lname, world[:3, 3].copy(),
-                                             tuple(c * inten for c in color)))
+                lights.append(PointLightData(lname, world[:3, 3].copy(), ii))
 
         if "mesh" in node:
             mesh = doc["meshes"][node["mesh"]]
             m3 = world[:3, :3]
             det = np.linalg.det(m3)
-            normal_m = np.linalg.inv(m3).T if abs(det) > 0 else m3
+            # cofactor matrix = det * M^-T, defined for singular M (as glimpse)
+            cof = np.stack([np.cross(m3[:, 1], m3[:, 2]), np.cross(m3[:, 2], m3[:, 0]),
+                            np.cross(m3[:, 0], m3[:, 1])], axis=1)
+            normal_m = -cof if det < 0 else cof
             for pi, prim in enumerate(mesh.get("primitives", [])):
                 where = f"{src}: node '{nname}' primitive {pi}"
                 attrs = prim.get("attributes", {})
                 if "POSITION" not in attrs:
-                    _warn(warnings, f"{where}: no POSITION; skipped")
-                    continue
+                    raise ConversionError(f"{where}: no POSITION")
                 pos = _read_accessor(doc, buffers, attrs["POSITION"]).astype(np.float64)
                 tris = _triangles_from_primitive(prim, doc, buffers, len(pos), where, warnings)
                 if tris is None or len(tris) == 0:
                     continue
-                wpos = pos @ world[:3, :3].T + world[:3, 3]
-                if det < 0:  # glTF: negative determinant flips the winding
+                wpos = pos @ m3.T + world[:3, 3]
+                if det < 0:  # a mirroring transform reverses the winding: keep the front
                     tris = tris[:, [0, 2, 1]]
-                e1 = wpos[tris[:, 1]] - wpos[tris[:, 0]]
-                e2 = wpos[tris[:, 2]] - wpos[tris[:, 0]]
-                fn = np.cross(e1, e2)
-                area2 = np.linalg.norm(fn, axis=1)
-                keep = area2 > 0.0
-                degenerate += int((~keep).sum())
-                tris, fn, area2 = tris[keep], fn[keep], area2[keep]
-                if len(tris) == 0:
-                    continue
                 wn = None
                 if "NORMAL" in attrs:
                     nrm = _read_accessor(doc, buffers, attrs["NORMAL"]).astype(np.float64)
-                    wn = nrm @ normal_m.T
-                    ln = np.linalg.norm(wn, axis=1, keepdims=True)
-                    bad = ln[:, 0] <= 0.0
-                    wn = wn / np.where(ln > 0, ln, 1.0)
+                    ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+                    ok = np.isfinite(ln[:, 0]) & (ln[:, 0] > 0)
+                    n1 = np.where(ok[:, None], nrm / np.where(ok[:, None], ln, 1.0), 0.0)
+                    wn = n1 @ normal_m.T
+                    ln2 = np.linalg.norm(wn, axis=1, keepdims=True)
+                    ok &= np.isfinite(ln2[:, 0]) & (ln2[:, 0] > 0)
+                    wn = np.where(ok[:, None], wn / np.where(ok[:, None], ln2, 1.0), 0.0)
+                    bad = ~ok
                     if bad.any():
-                        _warn(warnings, f"{where}: {int(bad.sum())} zero-length normals")
-                    # Mitsuba uses the *shading* normal for emitter sidedness and BSDF sides,
-                    # glimpse the geometric one for emission: report disagreements.
-                    avg = wn[tris].sum(axis=1)
-                    disagree = int((np.einsum("ij,ij->i", avg, fn) < 0).sum())
-                    if disagree:
-                        _warn(warnings, f"{where}: {disagree} of {len(tris)} triangles have "
-                                        f"vertex normals opposite to their CCW winding normal")
-                mat = material(prim.get("material"))
-                meshes.append(MeshData(
-                    name=_sanitize(f"{nname}_{pi}"), node=ni, primitive=pi,
-                    positions=wpos, normals=wn, faces=tris.astype(np.uint32), material=mat))
+                        _warn(warnings, f"{where}: {int(bad.sum())} vertex normal(s) are NaN or "
+                                        f"zero: the geometric normal is used there")
+                        # un-index: every corner gets its own normal
+                        flat = tris.reshape(-1)
+                        p3 = wpos[flat].reshape(-1, 3, 3)
+                        g = np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0])
+                        gl = np.linalg.norm(g, axis=1, keepdims=True)
+                        g = np.where(gl > 0, g / np.where(gl > 0, gl, 1.0), [0.0, 0.0, 1.0])
+                        cn = wn[flat].reshape(-1, 3, 3)
+                        cb = bad[flat].reshape(-1, 3)
+                        cn = np.where(cb[:, :, None], g[:, None, :], cn)
+                        wpos = p3.reshape(-1, 3)
+                        wn = cn.reshape(-1, 3)
+                        tris = np.arange(len(wpos), dtype=np.int64).reshape(-1, 3)
+                pending.append((f"{nname}_{pi}", ni, pi, wpos, wn, tris, prim.get("material"),
+                                where))
 
     if not cameras:
-        raise ConversionError(f"{src}: no perspective camera node")
+        raise ConversionError(f"{src}: no camera node (glimpse refuses it too)")
     if len(cameras) > 1:
         _warn(warnings, f"{src}: {len(cameras)} cameras; using the first ('{cameras[0].name}')")
+
+    # degenerate triangles: area below 1e-12 * diag^2 of all vertices (before skipping)
+    if pending:
+        allp = np.concatenate([p[3][p[5].reshape(-1)] for p in pending])
+        scale2 = float(np.sum((allp.max(axis=0) - allp.min(axis=0)) ** 2))
+    else:
+        scale2 = 0.0
+    min_area = 1e-12 * scale2 if math.isfinite(scale2) else 0.0
+    meshes: list[MeshData] = []
+    degenerate = 0
+    for name, ni, pi, wpos, wn, tris, mi_, where in pending:
+        e1 = wpos[tris[:, 1]] - wpos[tris[:, 0]]
+        e2 = wpos[tris[:, 2]] - wpos[tris[:, 0]]
+        fn = np.cross(e1, e2)
+        area = 0.5 * np.linalg.norm(fn, axis=1)
+        keep = (area > 0.0) & (area >= min_area)
+        degenerate += int((~keep).sum())
+        tris, fn = tris[keep], fn[keep]
+        if len(tris) == 0:
+            _warn(warnings, f"{where}: dropped: no triangle has a non-zero area")
+            continue
+        if wn is not None:
+            # Mitsuba uses the *shading* normal for emitter sidedness (when a path hits the
+            # emitter) and BSDF sides, glimpse the geometric one for emission: report
+            # disagreements.
+            avg = wn[tris].sum(axis=1)
+            disagree = int((np.einsum("ij,ij->i", avg, fn) < 0).sum())
+            if disagree:
+                _warn(warnings, f"{where}: {disagree} of {len(tris)} triangles have vertex "
+                                f"normals opposite to their CCW winding normal")
+        meshes.append(MeshData(name=_sanitize(name), node=ni, primitive=pi, positions=wpos,
+                               normals=wn, faces=tris.astype(np.uint32), material=material(mi_)))
+
     if not lights and not any(m.material.is_emitter for m in meshes):
-        _warn(warnings, f"{src}: no lights (no emissive material and no point light)")
-    # make mesh names unique
+        _warn(warnings, f"{src}: no lights (no emissive material and no point light): the image "
+                        f"will be black")
     seen: dict[str, int] = {}
-    for m in meshes:
+    for m in meshes:  # unique Mitsuba ids
         if m.name in seen:
             seen[m.name] += 1
             m.name = f"{m.name}_{seen[m.name]}"
@@ -756,12 +852,27 @@ def main(argv=None) -> int:
         stem = os.path.splitext(os.path.abspath(args.output))[0]
         d = scene_dict_from_parsed(gs, w, h, args.spp, args.max_depth, args.seed, args.rr_depth,
                                    mesh_mode="ply", ply_dir=stem + "_meshes")
-        os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+        xml_dir = os.path.dirname(os.path.abspath(args.output))
+        os.makedirs(xml_dir, exist_ok=True)
+        for v in d.values():  # PLY paths relative to the XML (Mitsuba resolves them there)
+            if isinstance(v, dict) and v.get("type") == "ply":
+                v["filename"] = os.path.relpath(v["filename"], xml_dir)
+        head = ("<!-- Generated by benches/mitsuba/gltf_to_mitsuba.py from "
+                + os.path.abspath(args.scene).replace("--", "- -") + "\n"
+                + "\n".join("     " + ln.replace("--", "- -") for ln in describe(gs).splitlines())
+                + " -->\n")
+        xml = dict_to_xml(d)
+        first_nl = xml.index("\n") + 1
         with open(args.output, "w") as f:
-            f.write(dict_to_xml(d))
+            f.write(xml[:first_nl] + head + xml[first_nl:])
         print(f"wrote {args.output}")
         if args.check:
-            mi.load_file(args.output)
+            cwd = os.getcwd()
+            os.chdir("/")  # prove the relative PLY paths resolve against the XML's folder
+            try:
+                mi.load_file(os.path.abspath(os.path.join(cwd, args.output)))
+            finally:
+                os.chdir(cwd)
             print("  mi.load_file: ok")
     if args.check:
         d2 = scene_dict_from_parsed(gs, w, h, args.spp, args.max_depth, args.seed, args.rr_depth)

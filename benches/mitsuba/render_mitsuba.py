@@ -75,6 +75,10 @@ def main(argv=None) -> int:
     cpu_s = _cpu_seconds() - cpu0
 
     os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+    # Mitsuba 3.9.1 deadlocks in Bitmap.write (OpenEXR's IlmThread pool) when the Dr.Jit pool
+    # has a single thread: widen it again for the write (the render is done).
+    if dr.thread_count() < 2:
+        dr.set_thread_count(2)
     bmp = mi.Bitmap(img, pixel_format=mi.Bitmap.PixelFormat.RGB)
     bmp = bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
     bmp.write(args.output)

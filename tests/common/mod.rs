@@ -72,6 +72,7 @@ pub fn render_scene(scene: Scene, w: u32, h: u32, spp: u32, max_depth: i32, seed
             path: PathParams { max_depth, ..PathParams::default() },
         },
         output: None,
+        intermediates: false,
         interrupt: Interrupt::default(),
         on_pass: None,
     })
