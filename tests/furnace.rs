@@ -38,3 +38,16 @@ fn max_depth_truncates_the_neumann_series() {
         assert!((mean - expected).abs() < 0.01, "depth {depth}: mean {mean}, expected {expected}");
     }
 }
+
+/// The same two furnaces as authored glTF files (through the loader and the material contract).
+#[test]
+fn gltf_furnaces_are_one_everywhere() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes");
+    for file in ["furnace-emissive.gltf", "furnace-point.gltf"] {
+        let scene = glimpse::scene::load::load_scene(&dir.join(file)).unwrap();
+        let o = render_scene(scene, 16, 16, 256, -1, 5);
+        let mean = image_mean(&o);
+        assert!((mean - 1.0).abs() < 0.01, "{file}: image mean {mean}");
+        assert_eq!(o.counters.invalid_samples, 0, "{file}");
+    }
+}
