@@ -108,7 +108,10 @@ impl Mesh {
         self.idx.len() / 3
     }
     fn append(&mut self, o: &Mesh) {
-        assert!(self.pos.is_empty() || self.nrm.is_empty() == o.nrm.is_empty(), "cannot merge flat and smooth meshes");
+        assert!(
+            self.pos.is_empty() || self.nrm.is_empty() == o.nrm.is_empty(),
+            "cannot merge flat and smooth meshes"
+        );
         let base = self.pos.len() as u32;
         self.pos.extend_from_slice(&o.pos);
         self.nrm.extend_from_slice(&o.nrm);
@@ -127,8 +130,16 @@ impl Mesh {
 /// `want` (the order is reversed when needed).
 fn quad_facing(p: [DVec3; 4], want: DVec3) -> Mesh {
     let n = (p[1] - p[0]).cross(p[2] - p[0]);
-    let p = if n.dot(want) >= 0.0 { p } else { [p[3], p[2], p[1], p[0]] };
-    Mesh { pos: p.to_vec(), nrm: vec![], idx: vec![0, 1, 2, 0, 2, 3] }
+    let p = if n.dot(want) >= 0.0 {
+        p
+    } else {
+        [p[3], p[2], p[1], p[0]]
+    };
+    Mesh {
+        pos: p.to_vec(),
+        nrm: vec![],
+        idx: vec![0, 1, 2, 0, 2, 3],
+    }
 }
 
 /// Rectangle centred at `c` with half-edge vectors `u`, `v`; front = u × v.
@@ -149,7 +160,10 @@ fn aa_rect(axis: usize, at: f64, a: (f64, f64), b: (f64, f64), sign: f64) -> Mes
     };
     let mut want = [0.0; 3];
     want[axis] = sign;
-    quad_facing([mk(a.0, b.0), mk(a.1, b.0), mk(a.1, b.1), mk(a.0, b.1)], DVec3::from_array(want))
+    quad_facing(
+        [mk(a.0, b.0), mk(a.1, b.0), mk(a.1, b.1), mk(a.0, b.1)],
+        DVec3::from_array(want),
+    )
 }
 
 fn yaw(deg: f64) -> DMat3 {
@@ -159,7 +173,11 @@ fn yaw(deg: f64) -> DMat3 {
 /// A flat box with outward faces: centre `c`, half extents `h`, rotated by `rot`.
 /// `bottom = false` leaves out the face that stands on the floor.
 fn cuboid(c: DVec3, h: DVec3, rot: DMat3, bottom: bool) -> Mesh {
-    let (ex, ey, ez) = (rot * DVec3::X * h.x, rot * DVec3::Y * h.y, rot * DVec3::Z * h.z);
+    let (ex, ey, ez) = (
+        rot * DVec3::X * h.x,
+        rot * DVec3::Y * h.y,
+        rot * DVec3::Z * h.z,
+    );
     let mut faces = vec![
         rect(c + ex, ey, ez),
         rect(c - ex, ez, ey),
@@ -208,7 +226,8 @@ fn annulus(c: DVec3, ri: f64, ro: f64, n: usize, up: bool) -> Mesh {
     let mut m = Mesh::default();
     let want = if up { DVec3::Y } else { DVec3::NEG_Y };
     let orient = |m: &mut Mesh, t: [u32; 3]| {
-        let nrm = (m.pos[t[1] as usize] - m.pos[t[0] as usize]).cross(m.pos[t[2] as usize] - m.pos[t[0] as usize]);
+        let nrm = (m.pos[t[1] as usize] - m.pos[t[0] as usize])
+            .cross(m.pos[t[2] as usize] - m.pos[t[0] as usize]);
         if nrm.dot(want) >= 0.0 {
             m.idx.extend(t);
         } else {
@@ -293,7 +312,11 @@ fn ellipsoid(c: DVec3, r: DVec3, nu: usize, nv: usize, inward: bool) -> Mesh {
 fn smooth_normals(m: &mut Mesh) {
     let mut n = vec![DVec3::ZERO; m.pos.len()];
     for t in m.idx.chunks(3) {
-        let (a, b, c) = (m.pos[t[0] as usize], m.pos[t[1] as usize], m.pos[t[2] as usize]);
+        let (a, b, c) = (
+            m.pos[t[0] as usize],
+            m.pos[t[1] as usize],
+            m.pos[t[2] as usize],
+        );
         let f = (b - a).cross(c - a); // length = 2 × area: area weighting
         for &i in t {
             n[i as usize] += f;
@@ -314,7 +337,11 @@ fn topology(m: &Mesh) -> (usize, usize, usize, f64) {
             *und.entry((a.min(b), a.max(b))).or_default() += 1;
             *dir.entry((a, b)).or_default() += 1;
         }
-        let (a, b, c) = (m.pos[t[0] as usize], m.pos[t[1] as usize], m.pos[t[2] as usize]);
+        let (a, b, c) = (
+            m.pos[t[0] as usize],
+            m.pos[t[1] as usize],
+            m.pos[t[2] as usize],
+        );
         vol += a.dot(b.cross(c)) / 6.0;
     }
     let boundary = und.values().filter(|&&c| c == 1).count();
@@ -341,10 +368,19 @@ fn read_obj(path: &Path) -> Result<Mesh, String> {
             Some("f") => {
                 let mut f = vec![];
                 for s in it {
-                    let k: i64 = s.split('/').next().unwrap_or("").parse().map_err(|_| format!("{}:{}: bad face", path.display(), ln + 1))?;
+                    let k: i64 = s
+                        .split('/')
+                        .next()
+                        .unwrap_or("")
+                        .parse()
+                        .map_err(|_| format!("{}:{}: bad face", path.display(), ln + 1))?;
                     let i = if k < 0 { m.pos.len() as i64 + k } else { k - 1 };
                     if i < 0 || i as usize >= m.pos.len() {
-                        return Err(format!("{}:{}: face index out of range", path.display(), ln + 1));
+                        return Err(format!(
+                            "{}:{}: face index out of range",
+                            path.display(),
+                            ln + 1
+                        ));
                     }
                     f.push(i as u32);
                 }
@@ -405,8 +441,24 @@ struct Scene {
 }
 
 impl Scene {
-    fn new(file: &'static str, width: u32, height: u32, camera: Camera, description: &str) -> Scene {
-        Scene { file, description: description.to_string(), width, height, camera, materials: vec![], objects: vec![], lights: vec![], notes: vec![] }
+    fn new(
+        file: &'static str,
+        width: u32,
+        height: u32,
+        camera: Camera,
+        description: &str,
+    ) -> Scene {
+        Scene {
+            file,
+            description: description.to_string(),
+            width,
+            height,
+            camera,
+            materials: vec![],
+            objects: vec![],
+            lights: vec![],
+            notes: vec![],
+        }
     }
     fn mat(&mut self, name: &str, m: Mat) -> usize {
         self.materials.push((name.to_string(), m));
@@ -414,10 +466,19 @@ impl Scene {
     }
     fn obj(&mut self, name: &str, mesh: Mesh, mat: usize) {
         assert!(!mesh.idx.is_empty(), "{name}: empty mesh");
-        self.objects.push(Object { name: name.to_string(), mesh, mat });
+        self.objects.push(Object {
+            name: name.to_string(),
+            mesh,
+            mat,
+        });
     }
     fn point(&mut self, name: &str, pos: DVec3, intensity: f64) {
-        self.lights.push(PointLight { name: name.to_string(), pos, color: [1.0, 1.0, 1.0], intensity });
+        self.lights.push(PointLight {
+            name: name.to_string(),
+            pos,
+            color: [1.0, 1.0, 1.0],
+            intensity,
+        });
     }
 }
 
@@ -431,17 +492,42 @@ fn cornell_walls(s: &mut Scene) {
     let white = s.mat("white", Mat::Diffuse(WHITE));
     let red = s.mat("red", Mat::Diffuse(RED));
     let green = s.mat("green", Mat::Diffuse(GREEN));
-    s.obj("floor", aa_rect(1, 0.0, (-1.0, 1.0), (-1.0, 1.0), 1.0), white);
-    s.obj("ceiling", aa_rect(1, 2.0, (-1.0, 1.0), (-1.0, 1.0), -1.0), white);
-    s.obj("back wall", aa_rect(2, -1.0, (-1.0, 1.0), (0.0, 2.0), 1.0), white);
-    s.obj("left wall", aa_rect(0, -1.0, (0.0, 2.0), (-1.0, 1.0), 1.0), red);
-    s.obj("right wall", aa_rect(0, 1.0, (0.0, 2.0), (-1.0, 1.0), -1.0), green);
+    s.obj(
+        "floor",
+        aa_rect(1, 0.0, (-1.0, 1.0), (-1.0, 1.0), 1.0),
+        white,
+    );
+    s.obj(
+        "ceiling",
+        aa_rect(1, 2.0, (-1.0, 1.0), (-1.0, 1.0), -1.0),
+        white,
+    );
+    s.obj(
+        "back wall",
+        aa_rect(2, -1.0, (-1.0, 1.0), (0.0, 2.0), 1.0),
+        white,
+    );
+    s.obj(
+        "left wall",
+        aa_rect(0, -1.0, (0.0, 2.0), (-1.0, 1.0), 1.0),
+        red,
+    );
+    s.obj(
+        "right wall",
+        aa_rect(0, 1.0, (0.0, 2.0), (-1.0, 1.0), -1.0),
+        green,
+    );
 }
 
 /// The classic Cornell-box camera scaled to a box of size 2: eye 2.88 in front of the opening,
 /// 39.3° vertical field of view.
 fn cornell_camera() -> Camera {
-    Camera { eye: DVec3::new(0.0, 1.0, 3.88), target: DVec3::new(0.0, 1.0, 0.0), up: DVec3::Y, yfov_deg: 39.3 }
+    Camera {
+        eye: DVec3::new(0.0, 1.0, 3.88),
+        target: DVec3::new(0.0, 1.0, 0.0),
+        up: DVec3::Y,
+        yfov_deg: 39.3,
+    }
 }
 
 /// Scene 1 — `cornell-bunny.gltf` (512×512). Intent: the thesis's first test scene (§7.3, Fig. 7.3a)
@@ -471,15 +557,31 @@ fn cornell_bunny(bunny_obj: &Path) -> Result<Scene, String> {
     let white = 0; // first material of cornell_walls
     let light = s.mat("ceiling light", Mat::Emitter(60.0));
     let glass = s.mat("glass", Mat::Glass);
-    s.obj("ceiling light", rect(DVec3::new(0.0, 2.0 - 1e-3, 0.0), DVec3::new(0.235, 0.0, 0.0), DVec3::new(0.0, 0.0, 0.19)), light);
+    s.obj(
+        "ceiling light",
+        rect(
+            DVec3::new(0.0, 2.0 - 1e-3, 0.0),
+            DVec3::new(0.235, 0.0, 0.0),
+            DVec3::new(0.0, 0.0, 0.19),
+        ),
+        light,
+    );
 
     // Classic block positions mapped from the 555-unit original to our 2-unit box.
     let short_c = DVec3::new(0.33, 0.3, 0.39);
     let short_h = DVec3::splat(0.3);
     let short_rot = yaw(-17.0);
-    s.obj("short block", cuboid(short_c, short_h, short_rot, false), white);
+    s.obj(
+        "short block",
+        cuboid(short_c, short_h, short_rot, false),
+        white,
+    );
     let tall_c = DVec3::new(-0.33, 0.6, -0.26);
-    s.obj("tall block", cuboid(tall_c, DVec3::new(0.3, 0.6, 0.3), yaw(17.0), false), white);
+    s.obj(
+        "tall block",
+        cuboid(tall_c, DVec3::new(0.3, 0.6, 0.3), yaw(17.0), false),
+        white,
+    );
 
     // The bunny: centred on the short block's top, scaled so that its footprint fits the top.
     let mut b = read_obj(bunny_obj)?;
@@ -507,11 +609,23 @@ fn cornell_bunny(bunny_obj: &Path) -> Result<Scene, String> {
     // Does it stand on the block? The vertices in the lowest 2 % of its height must lie on the top.
     let inv = short_rot.transpose();
     let bh = ext.y * scale;
-    let feet: Vec<DVec3> = b.pos.iter().filter(|p| p.y < top + 0.02 * bh).map(|p| inv * (*p - short_c)).collect();
-    let on_top = feet.iter().filter(|q| q.x.abs() <= short_h.x && q.z.abs() <= short_h.z).count();
-    s.notes.push(format!("bunny: {on_top} of its {} lowest vertices lie on the short block's top", feet.len()));
+    let feet: Vec<DVec3> = b
+        .pos
+        .iter()
+        .filter(|p| p.y < top + 0.02 * bh)
+        .map(|p| inv * (*p - short_c))
+        .collect();
+    let on_top = feet
+        .iter()
+        .filter(|q| q.x.abs() <= short_h.x && q.z.abs() <= short_h.z)
+        .count();
+    s.notes.push(format!(
+        "bunny: {on_top} of its {} lowest vertices lie on the short block's top",
+        feet.len()
+    ));
     if on_top < feet.len() {
-        s.notes.push("WARNING: the bunny's feet overhang the block".into());
+        s.notes
+            .push("WARNING: the bunny's feet overhang the block".into());
     }
     s.notes.push(format!(
         "bunny: {} vertices, {} triangles, {} boundary edges, {} non-manifold edges, {} inconsistently wound edges, \
@@ -529,7 +643,8 @@ fn cornell_bunny(bunny_obj: &Path) -> Result<Scene, String> {
         ext.z * scale
     ));
     if bnd > 0 || nonman > 0 || flip > 0 {
-        s.notes.push("WARNING: the bunny is not watertight; glass needs a closed surface".into());
+        s.notes
+            .push("WARNING: the bunny is not watertight; glass needs a closed surface".into());
     }
     s.obj("bunny", b, glass);
     Ok(s)
@@ -559,7 +674,12 @@ fn metal_ring() -> Scene {
         "metal-ring.gltf",
         512,
         512,
-        Camera { eye, target, up: DVec3::Y, yfov_deg: 34.0 },
+        Camera {
+            eye,
+            target,
+            up: DVec3::Y,
+            yfov_deg: 34.0,
+        },
         "A metal ring (glossy outer wall and top, mirror inner wall) in a corner of three grey \
          diffuse planes; a low point light (200 W/sr) at the front right makes the inner wall focus a \
          stretched reflective caustic on the (shadowed) floor inside the ring. Thesis §7.4 / Fig. 7.3(b).",
@@ -572,8 +692,16 @@ fn metal_ring() -> Scene {
     s.obj("left wall", aa_rect(0, w0, (0.0, h), (w0, w1), 1.0), grey);
     s.obj("back wall", aa_rect(2, w0, (w0, w1), (0.0, h), 1.0), grey);
     let (ri, ro, rh, n) = (0.6, 0.63, 0.35, 256);
-    s.obj("ring outer wall", cylinder_wall(DVec3::ZERO, ro, rh, n, false), metal);
-    s.obj("ring inner wall", cylinder_wall(DVec3::ZERO, ri, rh, n, true), mirror);
+    s.obj(
+        "ring outer wall",
+        cylinder_wall(DVec3::ZERO, ro, rh, n, false),
+        metal,
+    );
+    s.obj(
+        "ring inner wall",
+        cylinder_wall(DVec3::ZERO, ri, rh, n, true),
+        mirror,
+    );
     s.obj("ring top", annulus(DVec3::Y * rh, ri, ro, n, true), metal);
     s.point("point light", DVec3::new(3.5, 1.13, 3.5), 200.0);
     s
@@ -596,7 +724,12 @@ fn glass_egg() -> Scene {
         256,
         // Closer and a little higher than the classic camera, looking slightly down at the floor
         // where the shadows and caustics are (the floor's front edge stays just out of frame).
-        Camera { eye: DVec3::new(0.0, 1.1, 2.9), target: DVec3::new(0.0, 0.65, 0.0), up: DVec3::Y, yfov_deg: 40.0 },
+        Camera {
+            eye: DVec3::new(0.0, 1.1, 2.9),
+            target: DVec3::new(0.0, 0.65, 0.0),
+            up: DVec3::Y,
+            yfov_deg: 40.0,
+        },
         "Cornell box with a glass (ior 1.5) egg (ellipsoid 0.25x0.34x0.25) resting on the floor, lit \
          by two point lights (1.8 W/sr each) high on either side: two shadows and two refractive \
          caustics. Thesis §7.5 / Fig. 7.3(c). The bundled default scene.",
@@ -604,7 +737,11 @@ fn glass_egg() -> Scene {
     cornell_walls(&mut s);
     let glass = s.mat("glass", Mat::Glass);
     let r = DVec3::new(0.25, 0.34, 0.25);
-    s.obj("egg", ellipsoid(DVec3::new(0.0, r.y + 1e-4, 0.0), r, 96, 48, false), glass);
+    s.obj(
+        "egg",
+        ellipsoid(DVec3::new(0.0, r.y + 1e-4, 0.0), r, 96, 48, false),
+        glass,
+    );
     s.point("left light", DVec3::new(-0.55, 1.3, -0.3), 1.8);
     s.point("right light", DVec3::new(0.55, 1.3, -0.3), 1.8);
     s
@@ -634,7 +771,12 @@ fn two_rooms() -> Scene {
         "two-rooms.gltf",
         512,
         512,
-        Camera { eye: DVec3::new(0.55, 1.45, 3.35), target: DVec3::new(0.55, 1.0, 0.0), up: DVec3::Y, yfov_deg: 55.0 },
+        Camera {
+            eye: DVec3::new(0.55, 1.45, 3.35),
+            target: DVec3::new(0.55, 1.0, 0.0),
+            up: DVec3::Y,
+            yfov_deg: 55.0,
+        },
         "Two closed rooms joined by a doorway with a door ajar (45°); the camera's room is lit only \
          through the doorway, the second room by an area light (0.6x0.6, radiance 100) on its \
          ceiling. A mirror on the first room's right wall shows the lit side of the door; the second \
@@ -655,11 +797,31 @@ fn two_rooms() -> Scene {
     let (z1, z2) = (3.6, -3.5); // far ends of room 1 and room 2
     let (xd0, xd1, hd) = (-0.55, 0.35, 2.0); // doorway
     // Room 1 (camera), z ∈ [0, z1]; the divider's faces cover z ∈ [−t, t].
-    s.obj("room 1 floor", aa_rect(1, 0.0, (-w, w), (0.0, z1), 1.0), floor);
-    s.obj("room 1 ceiling", aa_rect(1, hc, (-w, w), (0.0, z1), -1.0), wall);
-    s.obj("room 1 left wall", aa_rect(0, -w, (0.0, hc), (0.0, z1), 1.0), wall);
-    s.obj("room 1 right wall", aa_rect(0, w, (0.0, hc), (0.0, z1), -1.0), wall);
-    s.obj("room 1 back wall", aa_rect(2, z1, (-w, w), (0.0, hc), -1.0), wall);
+    s.obj(
+        "room 1 floor",
+        aa_rect(1, 0.0, (-w, w), (0.0, z1), 1.0),
+        floor,
+    );
+    s.obj(
+        "room 1 ceiling",
+        aa_rect(1, hc, (-w, w), (0.0, z1), -1.0),
+        wall,
+    );
+    s.obj(
+        "room 1 left wall",
+        aa_rect(0, -w, (0.0, hc), (0.0, z1), 1.0),
+        wall,
+    );
+    s.obj(
+        "room 1 right wall",
+        aa_rect(0, w, (0.0, hc), (0.0, z1), -1.0),
+        wall,
+    );
+    s.obj(
+        "room 1 back wall",
+        aa_rect(2, z1, (-w, w), (0.0, hc), -1.0),
+        wall,
+    );
     // The dividing wall: a slab with a doorway (both faces, the two jambs and the lintel).
     let mut div = vec![];
     for (z, sgn) in [(t, 1.0), (-t, -1.0)] {
@@ -672,13 +834,37 @@ fn two_rooms() -> Scene {
     div.push(aa_rect(1, hd, (xd0, xd1), (-t, t), -1.0));
     s.obj("dividing wall", Mesh::merged(&div), wall);
     // Room 2 (lit), z ∈ [z2, 0].
-    s.obj("room 2 floor", aa_rect(1, 0.0, (-w, w), (z2, 0.0), 1.0), floor);
-    s.obj("room 2 ceiling", aa_rect(1, hc, (-w, w), (z2, 0.0), -1.0), wall);
-    s.obj("room 2 left wall", aa_rect(0, -w, (0.0, hc), (z2, 0.0), 1.0), wall2);
-    s.obj("room 2 right wall", aa_rect(0, w, (0.0, hc), (z2, 0.0), -1.0), wall2);
-    s.obj("room 2 back wall", aa_rect(2, z2, (-w, w), (0.0, hc), 1.0), wall2);
+    s.obj(
+        "room 2 floor",
+        aa_rect(1, 0.0, (-w, w), (z2, 0.0), 1.0),
+        floor,
+    );
+    s.obj(
+        "room 2 ceiling",
+        aa_rect(1, hc, (-w, w), (z2, 0.0), -1.0),
+        wall,
+    );
+    s.obj(
+        "room 2 left wall",
+        aa_rect(0, -w, (0.0, hc), (z2, 0.0), 1.0),
+        wall2,
+    );
+    s.obj(
+        "room 2 right wall",
+        aa_rect(0, w, (0.0, hc), (z2, 0.0), -1.0),
+        wall2,
+    );
+    s.obj(
+        "room 2 back wall",
+        aa_rect(2, z2, (-w, w), (0.0, hc), 1.0),
+        wall2,
+    );
     let lc = DVec3::new(0.3, hc - 1e-3, -2.0);
-    s.obj("ceiling light", rect(lc, DVec3::new(0.3, 0.0, 0.0), DVec3::new(0.0, 0.0, 0.3)), light);
+    s.obj(
+        "ceiling light",
+        rect(lc, DVec3::new(0.3, 0.0, 0.0), DVec3::new(0.0, 0.0, 0.3)),
+        light,
+    );
 
     // The door: 0.88 × 1.99 × 0.04, hinged at the room-1 face of the left jamb, swung 45° into room 1.
     let theta = 45.0f64;
@@ -715,23 +901,63 @@ fn two_rooms() -> Scene {
     // The table: top 1.0 × 0.6 × 0.04 at 0.75 m, four 0.05 legs.
     let (tc, th) = (DVec3::new(-0.15, 0.0, -2.2), 0.75);
     let (tx, tz, tt) = (0.5, 0.3, 0.02);
-    s.obj("table top", cuboid(tc + DVec3::Y * (th - tt), DVec3::new(tx, tt, tz), DMat3::IDENTITY, true), wood);
+    s.obj(
+        "table top",
+        cuboid(
+            tc + DVec3::Y * (th - tt),
+            DVec3::new(tx, tt, tz),
+            DMat3::IDENTITY,
+            true,
+        ),
+        wood,
+    );
     let mut legs = vec![];
     for (sx, sz) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
         let c = tc + DVec3::new(sx * (tx - 0.06), (th - 2.0 * tt) / 2.0, sz * (tz - 0.06));
-        legs.push(cuboid(c, DVec3::new(0.025, (th - 2.0 * tt) / 2.0, 0.025), DMat3::IDENTITY, false));
+        legs.push(cuboid(
+            c,
+            DVec3::new(0.025, (th - 2.0 * tt) / 2.0, 0.025),
+            DMat3::IDENTITY,
+            false,
+        ));
     }
     s.obj("table legs", Mesh::merged(&legs), wood);
     // The cup: outer radius 0.07, wall 0.006, height 0.13, bottom 0.01 thick; on the table top.
     let cup = tc + DVec3::new(0.1, th, 0.05);
     let (cro, cri, ch, cb, n) = (0.07, 0.064, 0.13, 0.01, 128);
-    s.obj("cup outer wall", cylinder_wall(cup, cro, ch, n, false), metal);
-    s.obj("cup inner wall", cylinder_wall(cup + DVec3::Y * cb, cri, ch - cb, n, true), metal);
-    s.obj("cup bottom", annulus(cup + DVec3::Y * cb, 0.0, cri, n, true), metal);
-    s.obj("cup rim", annulus(cup + DVec3::Y * ch, cri, cro, n, true), metal);
+    s.obj(
+        "cup outer wall",
+        cylinder_wall(cup, cro, ch, n, false),
+        metal,
+    );
+    s.obj(
+        "cup inner wall",
+        cylinder_wall(cup + DVec3::Y * cb, cri, ch - cb, n, true),
+        metal,
+    );
+    s.obj(
+        "cup bottom",
+        annulus(cup + DVec3::Y * cb, 0.0, cri, n, true),
+        metal,
+    );
+    s.obj(
+        "cup rim",
+        annulus(cup + DVec3::Y * ch, cri, cro, n, true),
+        metal,
+    );
     // The glass ball on the floor, near the light.
     let br = 0.2;
-    s.obj("glass ball", ellipsoid(DVec3::new(0.05, br + 1e-4, -0.6), DVec3::splat(br), 64, 32, false), glass);
+    s.obj(
+        "glass ball",
+        ellipsoid(
+            DVec3::new(0.05, br + 1e-4, -0.6),
+            DVec3::splat(br),
+            64,
+            32,
+            false,
+        ),
+        glass,
+    );
     s
 }
 
@@ -744,12 +970,21 @@ fn furnace_emissive() -> Scene {
         "furnace-emissive.gltf",
         32,
         32,
-        Camera { eye: DVec3::ZERO, target: DVec3::NEG_Z, up: DVec3::Y, yfov_deg: 90.0 },
+        Camera {
+            eye: DVec3::ZERO,
+            target: DVec3::NEG_Z,
+            up: DVec3::Y,
+            yfov_deg: 90.0,
+        },
         "Furnace test: camera at the centre of a closed inward-facing sphere (R = 1), diffuse albedo \
          0.5 emitting 0.5: the exact radiance is 0.5/(1-0.5) = 1.0 in every pixel.",
     );
     let m = s.mat("emissive furnace", Mat::DiffuseEmissive([0.5; 3], [0.5; 3]));
-    s.obj("furnace sphere", ellipsoid(DVec3::ZERO, DVec3::ONE, 64, 32, true), m);
+    s.obj(
+        "furnace sphere",
+        ellipsoid(DVec3::ZERO, DVec3::ONE, 64, 32, true),
+        m,
+    );
     s
 }
 
@@ -763,13 +998,22 @@ fn furnace_point() -> Scene {
         "furnace-point.gltf",
         32,
         32,
-        Camera { eye: DVec3::ZERO, target: DVec3::NEG_Z, up: DVec3::Y, yfov_deg: 90.0 },
+        Camera {
+            eye: DVec3::ZERO,
+            target: DVec3::NEG_Z,
+            up: DVec3::Y,
+            yfov_deg: 90.0,
+        },
         "Furnace test: closed inward-facing diffuse sphere (R = 1, albedo 0.5) with a point light of \
          intensity pi W/sr at the centre (the camera's position): radiance 1.0 everywhere after \
          infinite bounces (0.5 direct).",
     );
     let m = s.mat("grey 0.5", Mat::Diffuse([0.5; 3]));
-    s.obj("furnace sphere", ellipsoid(DVec3::ZERO, DVec3::ONE, 64, 32, true), m);
+    s.obj(
+        "furnace sphere",
+        ellipsoid(DVec3::ZERO, DVec3::ONE, 64, 32, true),
+        m,
+    );
     s.point("centre light", DVec3::ZERO, PI);
     s
 }
@@ -786,7 +1030,12 @@ fn lit_quad() -> Scene {
         "lit-quad.gltf",
         32,
         32,
-        Camera { eye: DVec3::new(0.0, 0.0, 3.0), target: DVec3::ZERO, up: DVec3::Y, yfov_deg: 2.0 * (1.1f64 / 3.0).atan().to_degrees() },
+        Camera {
+            eye: DVec3::new(0.0, 0.0, 3.0),
+            target: DVec3::ZERO,
+            up: DVec3::Y,
+            yfov_deg: 2.0 * (1.1f64 / 3.0).atan().to_degrees(),
+        },
         "Analytic test: 2x2 diffuse quad (albedo 0.5) at z = 0 facing +z, point light of 1 W/sr at \
          (0,0,1), camera at (0,0,3) looking down -z. Radiance at distance r from the centre: \
          0.5*(1+r^2)^(-3/2)/pi.",
@@ -820,7 +1069,12 @@ fn quad_area() -> Scene {
         "quad-area.gltf",
         32,
         32,
-        Camera { eye: DVec3::new(0.0, 2.5, 2.5), target: DVec3::ZERO, up: DVec3::Y, yfov_deg: 34.0 },
+        Camera {
+            eye: DVec3::new(0.0, 2.5, 2.5),
+            target: DVec3::ZERO,
+            up: DVec3::Y,
+            yfov_deg: 34.0,
+        },
         "Analytic test: 2x2 diffuse floor (albedo 0.5) at y = 0 facing +y, 0.5x0.5 area light of \
          radiance 1 at y = 1 facing down; irradiance at the floor centre 4*F(0.25,0.25,1) = 0.2311, \
          radiance 0.03678 (see make_scenes.rs).",
@@ -828,8 +1082,20 @@ fn quad_area() -> Scene {
     let m = s.mat("grey 0.5", Mat::Diffuse([0.5; 3]));
     let l = s.mat("area light", Mat::Emitter(1.0));
     s.obj("floor", aa_rect(1, 0.0, (-1.0, 1.0), (-1.0, 1.0), 1.0), m);
-    s.obj("area light", rect(DVec3::new(0.0, 1.0, 0.0), DVec3::new(0.25, 0.0, 0.0), DVec3::new(0.0, 0.0, 0.25)), l);
-    s.notes.push(format!("floor-centre irradiance {:.5}, radiance {:.5}", 4.0 * corner_irradiance(0.25, 0.25, 1.0), 0.5 * 4.0 * corner_irradiance(0.25, 0.25, 1.0) / PI));
+    s.obj(
+        "area light",
+        rect(
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(0.25, 0.0, 0.0),
+            DVec3::new(0.0, 0.0, 0.25),
+        ),
+        l,
+    );
+    s.notes.push(format!(
+        "floor-centre irradiance {:.5}, radiance {:.5}",
+        4.0 * corner_irradiance(0.25, 0.25, 1.0),
+        0.5 * 4.0 * corner_irradiance(0.25, 0.25, 1.0) / PI
+    ));
     s
 }
 
@@ -865,8 +1131,10 @@ fn material_json(name: &str, m: Mat) -> Value {
             "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_ior": {"ior": 1.5}}}),
         Mat::Emitter(s) => json!({"name": name, "pbrMetallicRoughness": pbr([0.0; 3], 0.0, 1.0),
             "emissiveFactor": [1.0, 1.0, 1.0], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": num(s)}}}),
-        Mat::DiffuseEmissive(c, e) => json!({"name": name, "pbrMetallicRoughness": pbr(c, 0.0, 1.0),
-            "emissiveFactor": [num(e[0]), num(e[1]), num(e[2])], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 1.0}}}),
+        Mat::DiffuseEmissive(c, e) => {
+            json!({"name": name, "pbrMetallicRoughness": pbr(c, 0.0, 1.0),
+            "emissiveFactor": [num(e[0]), num(e[1]), num(e[2])], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 1.0}}})
+        }
     }
 }
 
@@ -892,12 +1160,20 @@ fn to_gltf(s: &Scene) -> Value {
         }
         let bytes: Vec<u8> = p32.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
         let v = view(&mut bin, bytes, 34962);
-        accessors.push(json!({"bufferView": v, "componentType": 5126, "count": p32.len(), "type": "VEC3",
-            "min": lo.map(f64::from), "max": hi.map(f64::from)}));
+        accessors.push(
+            json!({"bufferView": v, "componentType": 5126, "count": p32.len(), "type": "VEC3",
+            "min": lo.map(f64::from), "max": hi.map(f64::from)}),
+        );
         let mut attrs = json!({"POSITION": accessors.len() - 1});
         if !o.mesh.nrm.is_empty() {
             assert_eq!(o.mesh.nrm.len(), o.mesh.pos.len());
-            let bytes: Vec<u8> = o.mesh.nrm.iter().flat_map(|n| n.normalize().as_vec3().to_array()).flat_map(|f| f.to_le_bytes()).collect();
+            let bytes: Vec<u8> = o
+                .mesh
+                .nrm
+                .iter()
+                .flat_map(|n| n.normalize().as_vec3().to_array())
+                .flat_map(|f| f.to_le_bytes())
+                .collect();
             let v = view(&mut bin, bytes, 34962);
             accessors.push(json!({"bufferView": v, "componentType": 5126, "count": o.mesh.nrm.len(), "type": "VEC3"}));
             attrs["NORMAL"] = json!(accessors.len() - 1);
@@ -910,8 +1186,10 @@ fn to_gltf(s: &Scene) -> Value {
     }
     let c = &s.camera;
     let q = look_at(c.eye, c.target, c.up);
-    nodes.push(json!({"name": "camera", "camera": 0, "translation": vec_json(c.eye),
-        "rotation": [num(q.x), num(q.y), num(q.z), num(q.w)]}));
+    nodes.push(
+        json!({"name": "camera", "camera": 0, "translation": vec_json(c.eye),
+        "rotation": [num(q.x), num(q.y), num(q.z), num(q.w)]}),
+    );
     let mut lights = vec![];
     for (i, l) in s.lights.iter().enumerate() {
         lights.push(json!({"name": l.name, "type": "point", "color": l.color.map(num), "intensity": num(l.intensity)}));
@@ -1007,7 +1285,12 @@ fn render(s: &Scene) -> String {
 /// Parses a written file back and validates it; returns a one-line summary.
 fn check_file(text: &str) -> Result<String, String> {
     let g: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
-    let arr = |v: &Value, k: &str| -> Vec<Value> { v.get(k).and_then(Value::as_array).cloned().unwrap_or_default() };
+    let arr = |v: &Value, k: &str| -> Vec<Value> {
+        v.get(k)
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default()
+    };
     let f = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
     let u = |v: &Value| v.as_u64().map(|x| x as usize);
     if g["asset"]["version"] != "2.0" || g["asset"]["generator"] != "glimpse make-scenes" {
@@ -1018,7 +1301,9 @@ fn check_file(text: &str) -> Result<String, String> {
         return Err("expected exactly one buffer".into());
     }
     let uri = buffers[0]["uri"].as_str().ok_or("buffer without uri")?;
-    let b64 = uri.strip_prefix("data:application/octet-stream;base64,").ok_or("buffer uri is not a base64 data URI")?;
+    let b64 = uri
+        .strip_prefix("data:application/octet-stream;base64,")
+        .ok_or("buffer uri is not a base64 data URI")?;
     let bin = unbase64(b64).ok_or("bad base64")?;
     if Some(bin.len()) != u(&buffers[0]["byteLength"]) {
         return Err("buffer byteLength mismatch".into());
@@ -1028,8 +1313,13 @@ fn check_file(text: &str) -> Result<String, String> {
     // Decodes an accessor into f32 (VEC3) or u32 (SCALAR) values after checking its view.
     let read = |ai: usize| -> Result<(Vec<[f32; 3]>, Vec<u32>), String> {
         let a = accessors.get(ai).ok_or(format!("accessor {ai} missing"))?;
-        let v = views.get(u(&a["bufferView"]).ok_or("accessor without bufferView")?).ok_or("bufferView missing")?;
-        let (off, len) = (u(&v["byteOffset"]).unwrap_or(0) + u(&a["byteOffset"]).unwrap_or(0), u(&v["byteLength"]).ok_or("view without length")?);
+        let v = views
+            .get(u(&a["bufferView"]).ok_or("accessor without bufferView")?)
+            .ok_or("bufferView missing")?;
+        let (off, len) = (
+            u(&v["byteOffset"]).unwrap_or(0) + u(&a["byteOffset"]).unwrap_or(0),
+            u(&v["byteLength"]).ok_or("view without length")?,
+        );
         let count = u(&a["count"]).ok_or("accessor without count")?;
         let (ct, ty) = (u(&a["componentType"]), a["type"].as_str());
         let need = match (ct, ty) {
@@ -1038,13 +1328,30 @@ fn check_file(text: &str) -> Result<String, String> {
             _ => return Err(format!("accessor {ai}: unexpected type {ct:?} {ty:?}")),
         };
         if need > len || off + len > bin.len() || off % 4 != 0 {
-            return Err(format!("accessor {ai}: count {count} does not fit its view"));
+            return Err(format!(
+                "accessor {ai}: count {count} does not fit its view"
+            ));
         }
-        let word = |k: usize| [bin[off + 4 * k], bin[off + 4 * k + 1], bin[off + 4 * k + 2], bin[off + 4 * k + 3]];
+        let word = |k: usize| {
+            [
+                bin[off + 4 * k],
+                bin[off + 4 * k + 1],
+                bin[off + 4 * k + 2],
+                bin[off + 4 * k + 3],
+            ]
+        };
         if ty == Some("VEC3") {
-            Ok(((0..count).map(|i| [0, 1, 2].map(|c| f32::from_le_bytes(word(3 * i + c)))).collect(), vec![]))
+            Ok((
+                (0..count)
+                    .map(|i| [0, 1, 2].map(|c| f32::from_le_bytes(word(3 * i + c))))
+                    .collect(),
+                vec![],
+            ))
         } else {
-            Ok((vec![], (0..count).map(|i| u32::from_le_bytes(word(i))).collect()))
+            Ok((
+                vec![],
+                (0..count).map(|i| u32::from_le_bytes(word(i))).collect(),
+            ))
         }
     };
     let materials = arr(&g, "materials");
@@ -1056,16 +1363,28 @@ fn check_file(text: &str) -> Result<String, String> {
         let base: Vec<f64> = arr(p, "baseColorFactor").iter().map(f).collect();
         let ext = &m["extensions"];
         let emissive: Vec<f64> = arr(m, "emissiveFactor").iter().map(f).collect();
-        let strength = ext["KHR_materials_emissive_strength"]["emissiveStrength"].as_f64().unwrap_or(1.0);
+        let strength = ext["KHR_materials_emissive_strength"]["emissiveStrength"]
+            .as_f64()
+            .unwrap_or(1.0);
         let trans = ext["KHR_materials_transmission"]["transmissionFactor"].as_f64();
         let ior = ext["KHR_materials_ior"]["ior"].as_f64();
         let name = m["name"].as_str().unwrap_or("?");
-        if base.len() != 4 || m.get("normalTexture").is_some() || p.get("baseColorTexture").is_some() {
-            return Err(format!("material {name}: needs a baseColorFactor and no textures"));
+        if base.len() != 4
+            || m.get("normalTexture").is_some()
+            || p.get("baseColorTexture").is_some()
+        {
+            return Err(format!(
+                "material {name}: needs a baseColorFactor and no textures"
+            ));
         }
         let lit = emissive.iter().any(|&e| e > 0.0);
         let kind = if lit {
-            if emissive == [1.0, 1.0, 1.0] && base[..3] == [0.0, 0.0, 0.0] && metal == 0.0 && trans.is_none() && strength > 0.0 {
+            if emissive == [1.0, 1.0, 1.0]
+                && base[..3] == [0.0, 0.0, 0.0]
+                && metal == 0.0
+                && trans.is_none()
+                && strength > 0.0
+            {
                 "emitter"
             } else if metal == 0.0 && rough == 1.0 && trans.is_none() && strength == 1.0 {
                 "diffuse+emissive (test scene)"
@@ -1076,7 +1395,9 @@ fn check_file(text: &str) -> Result<String, String> {
             if t == 1.0 && rough == 0.0 && metal == 0.0 && ior == Some(1.5) {
                 "glass"
             } else {
-                return Err(format!("material {name}: transmission outside the contract"));
+                return Err(format!(
+                    "material {name}: transmission outside the contract"
+                ));
             }
         } else if metal == 0.0 && rough == 1.0 && ior.is_none() {
             "diffuse"
@@ -1085,7 +1406,9 @@ fn check_file(text: &str) -> Result<String, String> {
         } else if metal == 1.0 && rough > 0.0 && rough <= 1.0 {
             "glossy"
         } else {
-            return Err(format!("material {name}: metallic {metal} roughness {rough} is no contract row"));
+            return Err(format!(
+                "material {name}: metallic {metal} roughness {rough} is no contract row"
+            ));
         };
         if lit {
             emitter_mats.push(i);
@@ -1100,13 +1423,18 @@ fn check_file(text: &str) -> Result<String, String> {
         if n.get("camera").is_some() {
             cams += 1;
             let c = &arr(&g, "cameras")[u(&n["camera"]).ok_or("bad camera index")?];
-            if c["type"] != "perspective" || f(&c["perspective"]["yfov"]).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            if c["type"] != "perspective"
+                || f(&c["perspective"]["yfov"]).partial_cmp(&0.0)
+                    != Some(std::cmp::Ordering::Greater)
+            {
                 return Err("camera is not a perspective camera with a yfov".into());
             }
             let ext = &g["scenes"][0]["extras"];
             let (w, h) = (f(&ext["width"]), f(&ext["height"]));
             if !(w > 0.0 && h > 0.0) || (f(&c["perspective"]["aspectRatio"]) - w / h).abs() > 1e-6 {
-                return Err("scenes[0].extras width/height missing or aspect ratio mismatch".into());
+                return Err(
+                    "scenes[0].extras width/height missing or aspect ratio mismatch".into(),
+                );
             }
             let q: Vec<f64> = arr(n, "rotation").iter().map(f).collect();
             if q.len() != 4 || ((q.iter().map(|x| x * x).sum::<f64>()).sqrt() - 1.0).abs() > 1e-4 {
@@ -1135,7 +1463,11 @@ fn check_file(text: &str) -> Result<String, String> {
             }
             if let Some(na) = u(&prim["attributes"]["NORMAL"]) {
                 let (nrm, _) = read(na)?;
-                if nrm.len() != pos.len() || nrm.iter().any(|n| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() > 1e-3) {
+                if nrm.len() != pos.len()
+                    || nrm.iter().any(|n| {
+                        ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() > 1e-3
+                    })
+                {
                     return Err(format!("{name}: NORMAL count or length wrong"));
                 }
             }
@@ -1169,15 +1501,24 @@ fn check_file(text: &str) -> Result<String, String> {
     }
     let lights = arr(&g["extensions"]["KHR_lights_punctual"], "lights");
     for l in &lights {
-        if l["type"] != "point" || f(&l["intensity"]).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        if l["type"] != "point"
+            || f(&l["intensity"]).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             return Err("a punctual light is not a point light with a positive intensity".into());
         }
     }
-    let mut used: Vec<String> = arr(&g, "extensionsUsed").iter().filter_map(|v| v.as_str().map(String::from)).collect();
+    let mut used: Vec<String> = arr(&g, "extensionsUsed")
+        .iter()
+        .filter_map(|v| v.as_str().map(String::from))
+        .collect();
     used.sort();
     let mut need: Vec<String> = vec![];
     let text_has = |k: &str| materials.iter().any(|m| m["extensions"].get(k).is_some());
-    for k in ["KHR_materials_emissive_strength", "KHR_materials_ior", "KHR_materials_transmission"] {
+    for k in [
+        "KHR_materials_emissive_strength",
+        "KHR_materials_ior",
+        "KHR_materials_transmission",
+    ] {
         if text_has(k) {
             need.push(k.into());
         }
@@ -1200,7 +1541,10 @@ fn check_file(text: &str) -> Result<String, String> {
         objects,
         tris,
         lights.len(),
-        lights.iter().map(|l| f(&l["intensity"])).collect::<Vec<_>>(),
+        lights
+            .iter()
+            .map(|l| f(&l["intensity"]))
+            .collect::<Vec<_>>(),
         emitter_tris,
         kc.join(", ")
     ))
@@ -1261,7 +1605,10 @@ fn main() {
                     Ok(disk) if disk == text => {}
                     Ok(_) => {
                         failed = true;
-                        println!("STALE  {} (differs from what make-scenes generates)", path.display());
+                        println!(
+                            "STALE  {} (differs from what make-scenes generates)",
+                            path.display()
+                        );
                     }
                     Err(e) => {
                         failed = true;

@@ -41,15 +41,26 @@ impl Accel {
         let tris: Vec<Triangle> = (0..scene.triangle_count())
             .map(|i| {
                 let [a, b, c] = scene.triangle(i);
-                Triangle { v0: a.into(), v1: b.into(), v2: c.into() }
+                Triangle {
+                    v0: a.into(),
+                    v1: b.into(),
+                    v2: c.into(),
+                }
             })
             .collect();
         let mut params = BvhBuildParams::medium_build();
         params.pre_split = false;
         let bvh = build_cwbvh_from_tris(&tris, params, &mut Duration::default());
         let bvh_to_scene = bvh.primitive_indices.clone();
-        let bvh_triangles = bvh_to_scene.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
-        Self { bvh, bvh_triangles, bvh_to_scene }
+        let bvh_triangles = bvh_to_scene
+            .iter()
+            .map(|&i| RtTriangle::from(&tris[i as usize]))
+            .collect();
+        Self {
+            bvh,
+            bvh_triangles,
+            bvh_to_scene,
+        }
     }
 
     /// Closest hit along `origin + t·dir`, `t ∈ (0, tmax)`.
@@ -57,8 +68,14 @@ impl Accel {
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let mut hit = RayHit::none();
-        if self.bvh.ray_traverse(ray, &mut hit, |r, id| self.bvh_triangles[id].intersect(r)) {
-            Some(Hit { t: hit.t, triangle: self.bvh_to_scene[hit.primitive_id as usize] })
+        if self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.bvh_triangles[id].intersect(r))
+        {
+            Some(Hit {
+                t: hit.t,
+                triangle: self.bvh_to_scene[hit.primitive_id as usize],
+            })
         } else {
             None
         }
@@ -69,7 +86,9 @@ impl Accel {
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
-        !self.bvh.ray_traverse_miss(ray, |r, id| self.bvh_triangles[id].intersect(r))
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |r, id| self.bvh_triangles[id].intersect(r))
     }
 
     /// Number of BVH nodes (for `info` and benchmarks).
@@ -90,15 +109,31 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
-    let of_i = [(INT_SCALE * n.x) as i32, (INT_SCALE * n.y) as i32, (INT_SCALE * n.z) as i32];
+    let of_i = [
+        (INT_SCALE * n.x) as i32,
+        (INT_SCALE * n.y) as i32,
+        (INT_SCALE * n.z) as i32,
+    ];
     let step = |pc: f32, o: i32| -> f32 {
         let bits = pc.to_bits() as i32;
         f32::from_bits((bits + if pc < 0.0 { -o } else { o }) as u32)
     };
     let p_i = Vec3::new(step(p.x, of_i[0]), step(p.y, of_i[1]), step(p.z, of_i[2]));
     Vec3::new(
-        if p.x.abs() < ORIGIN { p.x + FLOAT_SCALE * n.x } else { p_i.x },
-        if p.y.abs() < ORIGIN { p.y + FLOAT_SCALE * n.y } else { p_i.y },
-        if p.z.abs() < ORIGIN { p.z + FLOAT_SCALE * n.z } else { p_i.z },
+        if p.x.abs() < ORIGIN {
+            p.x + FLOAT_SCALE * n.x
+        } else {
+            p_i.x
+        },
+        if p.y.abs() < ORIGIN {
+            p.y + FLOAT_SCALE * n.y
+        } else {
+            p_i.y
+        },
+        if p.z.abs() < ORIGIN {
+            p.z + FLOAT_SCALE * n.z
+        } else {
+            p_i.z
+        },
     )
 }

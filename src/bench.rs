@@ -18,7 +18,11 @@ use crate::{
 pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// A batch of rays to trace.
@@ -37,21 +41,32 @@ pub fn primary_rays(camera: &RasterCamera) -> RayBatch {
             dirs.push(camera.ray_direction(x, y, rng.next_2d()));
         }
     }
-    RayBatch { origins: vec![camera.origin; n], dirs }
+    RayBatch {
+        origins: vec![camera.origin; n],
+        dirs,
+    }
 }
 
 /// From every primary hit, one cosine-distributed bounce direction about the (two-sided)
 /// shading normal: the incoherent rays of a diffuse bounce.
 pub fn bounce_rays(scene: &Scene, accel: &Accel, primary: &RayBatch) -> RayBatch {
-    let mut out = RayBatch { origins: Vec::new(), dirs: Vec::new() };
+    let mut out = RayBatch {
+        origins: Vec::new(),
+        dirs: Vec::new(),
+    };
     for (i, (o, d)) in primary.origins.iter().zip(&primary.dirs).enumerate() {
         if let Some(hit) = accel.intersect(*o, *d, f32::INFINITY) {
             let sp = SurfacePoint::from_hit(scene, &hit, *o, *d);
-            let (ng, ns) = if sp.ng.dot(*d) > 0.0 { (-sp.ng, -sp.ns) } else { (sp.ng, sp.ns) };
+            let (ng, ns) = if sp.ng.dot(*d) > 0.0 {
+                (-sp.ng, -sp.ns)
+            } else {
+                (sp.ng, sp.ns)
+            };
             let mut rng = SampleRng::new(i as u32, 1, 0x5EED);
             let u: Vec2 = rng.next_2d();
             out.origins.push(offset_ray_origin(sp.p, ng));
-            out.dirs.push(Frame::from_normal(ns).to_world(square_to_cosine_hemisphere(u)));
+            out.dirs
+                .push(Frame::from_normal(ns).to_world(square_to_cosine_hemisphere(u)));
         }
     }
     out
@@ -64,7 +79,12 @@ pub fn trace_batch(accel: &Accel, batch: &RayBatch) -> (f64, usize) {
         .origins
         .par_chunks(1024)
         .zip(batch.dirs.par_chunks(1024))
-        .map(|(o, d)| o.iter().zip(d).filter(|(o, d)| accel.intersect(**o, **d, f32::INFINITY).is_some()).count())
+        .map(|(o, d)| {
+            o.iter()
+                .zip(d)
+                .filter(|(o, d)| accel.intersect(**o, **d, f32::INFINITY).is_some())
+                .count()
+        })
         .sum();
     (t0.elapsed().as_secs_f64(), hits)
 }

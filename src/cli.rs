@@ -121,11 +121,18 @@ pub fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X', '×'])
         .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT (e.g. 512x512)"))?;
-    let w: u32 = w.trim().parse().map_err(|_| format!("'{w}' is not a positive integer width"))?;
-    let h: u32 = h.trim().parse().map_err(|_| format!("'{h}' is not a positive integer height"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{w}' is not a positive integer width"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{h}' is not a positive integer height"))?;
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        return Err(format!("resolution {w}x{h} is out of range (1..=16384 per side)"));
+        return Err(format!(
+            "resolution {w}x{h} is out of range (1..=16384 per side)"
+        ));
     }
     Ok((w, h))
 }
-

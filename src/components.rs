@@ -12,7 +12,9 @@ use std::{
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 
-use crate::{accel::Accel, camera::RasterCamera, integrator::PathParams, lights::Lights, scene::Scene};
+use crate::{
+    accel::Accel, camera::RasterCamera, integrator::PathParams, lights::Lights, scene::Scene,
+};
 
 /// A pixel of the image. Pixels are entities so later stages can hang estimates, segment ids
 /// and sample statistics on them.
@@ -67,7 +69,11 @@ impl SampleStats {
             return Vec3::ZERO;
         }
         let n = self.count as f64;
-        Vec3::new((self.sum[0] / n) as f32, (self.sum[1] / n) as f32, (self.sum[2] / n) as f32)
+        Vec3::new(
+            (self.sum[0] / n) as f32,
+            (self.sum[1] / n) as f32,
+            (self.sum[2] / n) as f32,
+        )
     }
 
     /// Variance of the pixel's mean luminance (sample variance / n): the squared standard
@@ -167,7 +173,13 @@ pub struct Progress {
 
 impl Progress {
     pub fn new() -> Self {
-        Self { started: Instant::now(), pass: 0, spp_done: 0, pass_spp: 0, stop: None }
+        Self {
+            started: Instant::now(),
+            pass: 0,
+            spp_done: 0,
+            pass_spp: 0,
+            stop: None,
+        }
     }
     pub fn elapsed(&self) -> Duration {
         self.started.elapsed()
@@ -219,7 +231,14 @@ pub struct LogRow {
 
 impl OutputPlan {
     pub fn new(final_exr: PathBuf, every: Option<Duration>, intermediates: bool) -> Self {
-        Self { final_exr, next_spp: 1, next_time: every, step: 0, log: Vec::new(), intermediates }
+        Self {
+            final_exr,
+            next_spp: 1,
+            next_time: every,
+            step: 0,
+            log: Vec::new(),
+            intermediates,
+        }
     }
 
     /// `<dir>/<stem>.<ext>` beside the final image.

@@ -55,6 +55,13 @@ impl SurfacePoint {
         }
         let object = scene.triangle_object[i];
         let material = scene.objects[object as usize].material;
-        Self { p, ng, ns, triangle: hit.triangle, object, material }
+        Self {
+            p,
+            ng,
+            ns,
+            triangle: hit.triangle,
+            object,
+            material,
+        }
     }
 }

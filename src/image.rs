@@ -30,13 +30,20 @@ pub struct ChannelImage {
 
 impl ChannelImage {
     pub fn new(width: usize, height: usize) -> Self {
-        Self { width, height, ..Default::default() }
+        Self {
+            width,
+            height,
+            ..Default::default()
+        }
     }
 
     /// Adds an RGB triple of channels `prefix R/G/B` (prefix "" or e.g. "lpt.direct.").
     pub fn push_rgb(&mut self, prefix: &str, rgb: &[Vec3]) {
         for (c, name) in ["R", "G", "B"].iter().enumerate() {
-            self.channels.push((format!("{prefix}{name}"), rgb.iter().map(|v| v[c]).collect()));
+            self.channels.push((
+                format!("{prefix}{name}"),
+                rgb.iter().map(|v| v[c]).collect(),
+            ));
         }
     }
 
@@ -46,7 +53,10 @@ impl ChannelImage {
     }
 
     pub fn channel(&self, name: &str) -> Option<&[f32]> {
-        self.channels.iter().find(|(n, _)| n == name).map(|(_, d)| d.as_slice())
+        self.channels
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, d)| d.as_slice())
     }
 
     /// The RGB triple `prefix R/G/B`, if all three channels exist.
@@ -54,17 +64,29 @@ impl ChannelImage {
         let r = self.channel(&format!("{prefix}R"))?;
         let g = self.channel(&format!("{prefix}G"))?;
         let b = self.channel(&format!("{prefix}B"))?;
-        Some(r.iter().zip(g).zip(b).map(|((r, g), b)| Vec3::new(*r, *g, *b)).collect())
+        Some(
+            r.iter()
+                .zip(g)
+                .zip(b)
+                .map(|((r, g), b)| Vec3::new(*r, *g, *b))
+                .collect(),
+        )
     }
 
     pub fn attribute(&self, name: &str) -> Option<&Attribute> {
-        self.attributes.iter().find(|(n, _)| n == name).map(|(_, a)| a)
+        self.attributes
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, a)| a)
     }
 }
 
 /// `dir/.name.tmp-PID`, beside the final file so the rename stays on one filesystem.
 fn temporary_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
@@ -72,11 +94,13 @@ fn temporary_path(path: &Path) -> PathBuf {
 /// temporary file is removed and `path` is untouched.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create directory {}", dir.display()))?;
     }
     let tmp = temporary_path(path);
     let result = write(&tmp).and_then(|()| {
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
     });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -104,10 +128,18 @@ pub fn write_exr(path: &Path, image: &ChannelImage) -> Result<()> {
         };
         attrs.other.insert(Text::from(name.as_str()), v);
     }
-    let layer = Layer::new((image.width, image.height), attrs, Encoding::SMALL_LOSSLESS, AnyChannels::sort(channels));
+    let layer = Layer::new(
+        (image.width, image.height),
+        attrs,
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(channels),
+    );
     let exr_image = Image::from_layer(layer);
     write_atomically(path, |tmp| {
-        exr_image.write().to_file(tmp).with_context(|| format!("cannot write EXR {}", path.display()))
+        exr_image
+            .write()
+            .to_file(tmp)
+            .with_context(|| format!("cannot write EXR {}", path.display()))
     })
 }
 
@@ -126,9 +158,17 @@ pub fn read_exr(path: &Path) -> Result<ChannelImage> {
     let size = layer.size;
     let mut out = ChannelImage::new(size.0, size.1);
     for ch in &layer.channel_data.list {
-        out.channels.push((ch.name.to_string(), ch.sample_data.values_as_f32().collect()));
+        out.channels.push((
+            ch.name.to_string(),
+            ch.sample_data.values_as_f32().collect(),
+        ));
     }
-    for (name, value) in layer.attributes.other.iter().chain(image.attributes.other.iter()) {
+    for (name, value) in layer
+        .attributes
+        .other
+        .iter()
+        .chain(image.attributes.other.iter())
+    {
         let v = match value {
             AttributeValue::F32(f) => self::Attribute::F32(*f),
             AttributeValue::I32(i) => self::Attribute::I32(*i),
@@ -144,7 +184,11 @@ pub fn read_exr(path: &Path) -> Result<ChannelImage> {
 /// Linear → sRGB transfer function.
 #[inline]
 pub fn linear_to_srgb(x: f32) -> f32 {
-    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// 8-bit sRGB bytes of linear RGB pixels, clamped to [0, 1]; non-finite values become 0.
@@ -152,7 +196,11 @@ pub fn to_srgb8(rgb: &[Vec3]) -> Vec<u8> {
     let mut out = Vec::with_capacity(rgb.len() * 3);
     for v in rgb {
         for c in 0..3 {
-            let x = if v[c].is_finite() { v[c].clamp(0.0, 1.0) } else { 0.0 };
+            let x = if v[c].is_finite() {
+                v[c].clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             out.push((linear_to_srgb(x) * 255.0 + 0.5) as u8);
         }
     }
@@ -163,7 +211,8 @@ pub fn to_srgb8(rgb: &[Vec3]) -> Vec<u8> {
 pub fn write_png_rgb8(path: &Path, width: usize, height: usize, bytes: &[u8]) -> Result<()> {
     assert_eq!(bytes.len(), width * height * 3);
     write_atomically(path, |tmp| {
-        let file = std::fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let file = std::fs::File::create(tmp)
+            .with_context(|| format!("cannot create {}", tmp.display()))?;
         let mut w = BufWriter::new(file);
         {
             let mut enc = png::Encoder::new(&mut w, width as u32, height as u32);

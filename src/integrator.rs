@@ -31,7 +31,10 @@ pub struct PathParams {
 
 impl Default for PathParams {
     fn default() -> Self {
-        Self { max_depth: 64, rr_depth: 5 }
+        Self {
+            max_depth: 64,
+            rr_depth: 5,
+        }
     }
 }
 
@@ -71,7 +74,11 @@ impl RenderContext<'_> {
     /// Radiance arriving at `origin` from direction `-dir`.
     pub fn radiance(&self, origin: Vec3, dir: Vec3, rng: &mut SampleRng) -> Vec3 {
         let scene = self.scene;
-        let max_depth = if self.params.max_depth < 0 { u32::MAX } else { self.params.max_depth as u32 };
+        let max_depth = if self.params.max_depth < 0 {
+            u32::MAX
+        } else {
+            self.params.max_depth as u32
+        };
         let mut origin = origin;
         let mut dir = dir;
         let mut beta = Vec3::ONE;
@@ -85,7 +92,9 @@ impl RenderContext<'_> {
         let mut depth = 0u32;
         while depth < max_depth {
             depth += 1;
-            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else { break };
+            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
+                break;
+            };
             let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
             let material = &scene.materials[sp.material as usize];
             let wo = -dir;
@@ -95,7 +104,9 @@ impl RenderContext<'_> {
                 let w = if prev_delta {
                     1.0
                 } else {
-                    let light_pdf = self.lights.pdf_triangle(scene, sp.triangle, prev_p, sp.p, sp.ng);
+                    let light_pdf =
+                        self.lights
+                            .pdf_triangle(scene, sp.triangle, prev_p, sp.p, sp.ng);
                     power_heuristic(prev_pdf, light_pdf)
                 };
                 radiance += beta * material.emission * w;
@@ -118,13 +129,22 @@ impl RenderContext<'_> {
                     // The light must be on the side the path arrived from.
                     if ls.wi.dot(ng) * wo_side > 0.0 && ls.pdf > 0.0 {
                         let wi_local = frame.to_local(ls.wi);
-                        let f = bsdf.eval(wo_local, wi_local, TransportMode::Radiance) * wi_local.z.abs();
+                        let f = bsdf.eval(wo_local, wi_local, TransportMode::Radiance)
+                            * wi_local.z.abs();
                         if f.max_element() > 0.0 {
                             let o = offset_ray_origin(sp.p, if wo_side > 0.0 { ng } else { -ng });
                             let to_light = ls.point - o;
                             let dist = to_light.length();
-                            if !self.accel.occluded(o, to_light / dist, dist * (1.0 - SHADOW_EPSILON)) {
-                                let w = if ls.delta { 1.0 } else { power_heuristic(ls.pdf, bsdf.pdf(wo_local, wi_local)) };
+                            if !self.accel.occluded(
+                                o,
+                                to_light / dist,
+                                dist * (1.0 - SHADOW_EPSILON),
+                            ) {
+                                let w = if ls.delta {
+                                    1.0
+                                } else {
+                                    power_heuristic(ls.pdf, bsdf.pdf(wo_local, wi_local))
+                                };
                                 radiance += beta * f * ls.li * (w / ls.pdf);
                             }
                         }
@@ -135,20 +155,24 @@ impl RenderContext<'_> {
             // Continue the path by sampling the BSDF.
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else { break };
+            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else {
+                break;
+            };
             let wi = frame.to_world(bs.wi);
             let wi_side = wi.dot(ng);
             // Reject directions on the wrong side of the *geometric* surface (shading normals
             // would otherwise leak light through it).
-            if (bs.transmission && wi_side * wo_side >= 0.0) || (!bs.transmission && wi_side * wo_side <= 0.0) {
+            if (bs.transmission && wi_side * wo_side >= 0.0)
+                || (!bs.transmission && wi_side * wo_side <= 0.0)
+            {
                 break;
             }
             beta *= bs.weight;
-            if bs.transmission {
-                if let Bsdf::Dielectric { ior } = bsdf {
-                    let eta = if wo_side > 0.0 { ior } else { 1.0 / ior };
-                    eta_scale *= eta * eta;
-                }
+            if bs.transmission
+                && let Bsdf::Dielectric { ior } = bsdf
+            {
+                let eta = if wo_side > 0.0 { ior } else { 1.0 / ior };
+                eta_scale *= eta * eta;
             }
             prev_delta = bs.delta;
             prev_pdf = bs.pdf;

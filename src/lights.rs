@@ -72,7 +72,12 @@ impl Lights {
         }
         let weights: Vec<f32> = powers.iter().map(|p| p.element_sum() / 3.0).collect();
         let distribution = Distribution1D::new(&weights);
-        Self { entries, distribution, triangle_entry, powers }
+        Self {
+            entries,
+            distribution,
+            triangle_entry,
+            powers,
+        }
     }
 
     /// True when the scene has no light with positive power.
@@ -154,7 +159,15 @@ impl Lights {
                 }
                 let pdf = pmf * dist2 / (cos_l * area);
                 let li = scene.triangle_material(t as usize).emission;
-                Some(LightSample { wi, distance, point: q, normal: n, li, pdf, delta: false })
+                Some(LightSample {
+                    wi,
+                    distance,
+                    point: q,
+                    normal: n,
+                    li,
+                    pdf,
+                    delta: false,
+                })
             }
         }
     }

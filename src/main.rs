@@ -37,7 +37,12 @@ fn main() -> ExitCode {
 }
 
 /// Installs logging (stderr), the timing layer and, if asked, the Chrome trace writer.
-fn init_tracing(verbose: u8, quiet: bool, chrome: Option<&PathBuf>, timings: &Timings) -> Result<Option<tracing_chrome::FlushGuard>> {
+fn init_tracing(
+    verbose: u8,
+    quiet: bool,
+    chrome: Option<&PathBuf>,
+    timings: &Timings,
+) -> Result<Option<tracing_chrome::FlushGuard>> {
     let level = match (quiet, verbose) {
         (true, _) => "warn",
         (false, 0) => "warn",
@@ -45,19 +50,33 @@ fn init_tracing(verbose: u8, quiet: bool, chrome: Option<&PathBuf>, timings: &Ti
         (false, 2) => "debug",
         _ => "trace",
     };
-    let filter = EnvFilter::try_from_env("GLIMPSE_LOG").unwrap_or_else(|_| EnvFilter::new(format!("glimpse={level},warn")));
-    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).without_time().with_filter(filter);
+    let filter = EnvFilter::try_from_env("GLIMPSE_LOG")
+        .unwrap_or_else(|_| EnvFilter::new(format!("glimpse={level},warn")));
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .without_time()
+        .with_filter(filter);
     let (chrome_layer, guard) = match chrome {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
             }
-            let (layer, guard) = tracing_chrome::ChromeLayerBuilder::new().file(path).include_args(true).build();
+            let (layer, guard) = tracing_chrome::ChromeLayerBuilder::new()
+                .file(path)
+                .include_args(true)
+                .build();
             (Some(layer), Some(guard))
         }
         None => (None, None),
     };
-    tracing_subscriber::registry().with(fmt).with(TimingLayer::new(timings.clone())).with(chrome_layer).try_init().ok();
+    tracing_subscriber::registry()
+        .with(fmt)
+        .with(TimingLayer::new(timings.clone()))
+        .with(chrome_layer)
+        .try_init()
+        .ok();
     Ok(guard)
 }
 
@@ -79,18 +98,28 @@ fn load_scene(args: &SceneArgs) -> Result<Arc<Scene>> {
         let _s = tracing::info_span!("load_scene", stage = "Prepare").entered();
         scenes::load(args.scene.as_deref())?
     };
-    tracing::info!("loaded {} in {:.3} s", scene.source, t0.elapsed().as_secs_f64());
+    tracing::info!(
+        "loaded {} in {:.3} s",
+        scene.source,
+        t0.elapsed().as_secs_f64()
+    );
     for w in &scene.report.warnings {
         tracing::warn!("{w}");
     }
     if scene.report.degenerate_triangles > 0 {
-        tracing::warn!("{}: skipped {} degenerate triangles", scene.source, scene.report.degenerate_triangles);
+        tracing::warn!(
+            "{}: skipped {} degenerate triangles",
+            scene.source,
+            scene.report.degenerate_triangles
+        );
     }
     Ok(Arc::new(scene))
 }
 
 fn resolution(args: &SceneArgs, scene: &Scene) -> (u32, u32) {
-    args.resolution.or(scene.default_resolution).unwrap_or((512, 512))
+    args.resolution
+        .or(scene.default_resolution)
+        .unwrap_or((512, 512))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -103,7 +132,11 @@ fn run(cli: Cli) -> Result<()> {
     let result = match cli.command {
         Command::Render(args) => run_render(args, cli.quiet, &timings),
         Command::Info { scene } => {
-            let scene = load_scene(&SceneArgs { scene: Some(scene), resolution: None, threads: None })?;
+            let scene = load_scene(&SceneArgs {
+                scene: Some(scene),
+                resolution: None,
+                threads: None,
+            })?;
             print!("{}", info::describe(&scene));
             Ok(())
         }
@@ -122,13 +155,23 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         bail!("--every must be a positive number of seconds");
     }
     if args.max_depth == 0 || args.max_depth < -1 {
-        bail!("--max-depth must be -1 (unbounded) or at least 1 (got {})", args.max_depth);
+        bail!(
+            "--max-depth must be -1 (unbounded) or at least 1 (got {})",
+            args.max_depth
+        );
     }
     let scene = load_scene(&args.scene)?;
     let (width, height) = resolution(&args.scene, &scene);
-    let output = args.output.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join(format!("{}.exr", args.method.name())));
+    let output = args.output.clone().unwrap_or_else(|| {
+        PathBuf::from("out")
+            .join(&scene.name)
+            .join(format!("{}.exr", args.method.name()))
+    });
     if output.extension().and_then(|e| e.to_str()) != Some("exr") {
-        bail!("{}: the output must be an .exr path (the PNG is written beside it)", output.display());
+        bail!(
+            "{}: the output must be an .exr path (the PNG is written beside it)",
+            output.display()
+        );
     }
     let interrupt = Interrupt::default();
     {
@@ -140,7 +183,12 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         ProgressBar::hidden()
     } else {
         let b = ProgressBar::with_draw_target(Some(args.spp as u64), ProgressDrawTarget::stderr());
-        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} spp  {msg}").unwrap());
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} spp  {msg}",
+            )
+            .unwrap(),
+        );
         b
     };
     let time_limit = args.time.map(Duration::from_secs_f64);
@@ -150,7 +198,10 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         time_limit,
         every: args.every.map(Duration::from_secs_f64),
         seed: args.seed,
-        path: PathParams { max_depth: args.max_depth, ..PathParams::default() },
+        path: PathParams {
+            max_depth: args.max_depth,
+            ..PathParams::default()
+        },
     };
     let bar2 = bar.clone();
     let job = RenderJob {
@@ -186,7 +237,10 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         );
     }
     if outcome.counters.invalid_samples > 0 {
-        tracing::warn!("{} invalid (NaN/Inf) samples were dropped", outcome.counters.invalid_samples);
+        tracing::warn!(
+            "{} invalid (NaN/Inf) samples were dropped",
+            outcome.counters.invalid_samples
+        );
     }
     if args.stats {
         println!("{}", timings.table(&outcome.stages, wall.elapsed()));
@@ -200,7 +254,10 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
 
 fn run_bench(what: BenchCommand) -> Result<()> {
     match what {
-        BenchCommand::Rays { scene: sargs, repeats } => {
+        BenchCommand::Rays {
+            scene: sargs,
+            repeats,
+        } => {
             let scene = load_scene(&sargs)?;
             let (w, h) = resolution(&sargs, &scene);
             let pool = thread_pool(sargs.threads)?;
@@ -226,7 +283,12 @@ fn run_bench(what: BenchCommand) -> Result<()> {
             });
             Ok(())
         }
-        BenchCommand::Pt { scene: sargs, spp, max_depth, repeats } => {
+        BenchCommand::Pt {
+            scene: sargs,
+            spp,
+            max_depth,
+            repeats,
+        } => {
             let scene = load_scene(&sargs)?;
             let (w, h) = resolution(&sargs, &scene);
             let pool = thread_pool(sargs.threads)?;
@@ -242,7 +304,10 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                         time_limit: None,
                         every: None,
                         seed: 0,
-                        path: PathParams { max_depth, ..PathParams::default() },
+                        path: PathParams {
+                            max_depth,
+                            ..PathParams::default()
+                        },
                     },
                     output: None,
                     intermediates: false,
@@ -261,7 +326,11 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 max_depth,
                 pool.current_num_threads(),
                 bench::median(rates.clone()) * 1e-6,
-                rates.iter().map(|r| format!("{:.3}", r * 1e-6)).collect::<Vec<_>>().join(", ")
+                rates
+                    .iter()
+                    .map(|r| format!("{:.3}", r * 1e-6))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
             Ok(())
         }

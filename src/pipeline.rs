@@ -16,12 +16,7 @@ use bevy_ecs::{prelude::*, schedule::ScheduleLabel};
 use glam::Vec3;
 
 use crate::{
-    accel::Accel,
-    camera::RasterCamera,
-    components::*,
-    lights::Lights,
-    scene::Scene,
-    systems,
+    accel::Accel, camera::RasterCamera, components::*, lights::Lights, scene::Scene, systems,
 };
 
 /// The stages of one pass, in order. Set enums end in `Systems` (bevy's convention).
@@ -36,7 +31,11 @@ pub enum PipelineSystems {
 }
 
 impl PipelineSystems {
-    pub const ALL: [PipelineSystems; 3] = [PipelineSystems::Prepare, PipelineSystems::Render, PipelineSystems::Output];
+    pub const ALL: [PipelineSystems; 3] = [
+        PipelineSystems::Prepare,
+        PipelineSystems::Render,
+        PipelineSystems::Output,
+    ];
 }
 
 #[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
@@ -63,7 +62,14 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     startup.add_systems(systems::pixels::spawn_pixels.in_set(PipelineSystems::Prepare));
 
     let mut pass = Schedule::new(Pass);
-    pass.configure_sets((PipelineSystems::Prepare, PipelineSystems::Render, PipelineSystems::Output).chain());
+    pass.configure_sets(
+        (
+            PipelineSystems::Prepare,
+            PipelineSystems::Render,
+            PipelineSystems::Output,
+        )
+            .chain(),
+    );
     systems::path_tracing::add_systems(&mut pass);
     if write_outputs {
         systems::output::add_systems(&mut pass);
@@ -73,13 +79,19 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     if write_outputs {
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
     }
-    Schedules { startup, pass, finish }
+    Schedules {
+        startup,
+        pass,
+        finish,
+    }
 }
 
 /// `(system name, stage name)` for every system of an initialised schedule, for the timing table.
 pub fn stage_map(schedule: &Schedule) -> Vec<(String, String)> {
     let mut out = Vec::new();
-    let Ok(systems) = schedule.systems() else { return out };
+    let Ok(systems) = schedule.systems() else {
+        return out;
+    };
     let systems: Vec<_> = systems.map(|(k, s)| (k, s.name().to_string())).collect();
     for set in PipelineSystems::ALL {
         if let Ok(keys) = schedule.graph().systems_in_set(set.intern()) {
@@ -93,6 +105,9 @@ pub fn stage_map(schedule: &Schedule) -> Vec<(String, String)> {
     out
 }
 
+/// Called after every pass with (spp done, target spp, elapsed): progress bars.
+pub type PassCallback = Box<dyn FnMut(u32, u32, Duration) + Send>;
+
 /// A render to run.
 pub struct RenderJob {
     pub scene: Arc<Scene>,
@@ -105,7 +120,7 @@ pub struct RenderJob {
     pub intermediates: bool,
     pub interrupt: Interrupt,
     /// Called after every pass with (spp done, target spp, elapsed).
-    pub on_pass: Option<Box<dyn FnMut(u32, u32, Duration) + Send>>,
+    pub on_pass: Option<PassCallback>,
 }
 
 /// What a finished render produced.
@@ -135,13 +150,21 @@ pub fn prepare_scene(scene: Arc<Scene>) -> SceneData {
         let _s = tracing::info_span!("build_lights", stage = "Prepare").entered();
         Arc::new(Lights::new(&scene))
     };
-    SceneData { scene, accel, lights }
+    SceneData {
+        scene,
+        accel,
+        lights,
+    }
 }
 
 /// Runs a render to completion: startup, passes until a stop condition, finish.
 pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     if job.width == 0 || job.height == 0 {
-        bail!("the resolution must be at least 1×1 (got {}×{})", job.width, job.height);
+        bail!(
+            "the resolution must be at least 1×1 (got {}×{})",
+            job.width,
+            job.height
+        );
     }
     if job.settings.spp == 0 {
         bail!("--spp must be at least 1");
@@ -149,14 +172,22 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let data = prepare_scene(job.scene.clone());
     let mut world = World::new();
     let camera = RasterCamera::new(&job.scene.camera, job.width, job.height);
-    world.insert_resource(Film { width: job.width, height: job.height, camera });
+    world.insert_resource(Film {
+        width: job.width,
+        height: job.height,
+        camera,
+    });
     world.insert_resource(data);
     world.insert_resource(job.settings.clone());
     world.insert_resource(job.interrupt.clone());
     world.insert_resource(RenderCounters::default());
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
-    world.insert_resource(OutputPlan::new(job.output.clone().unwrap_or_default(), job.settings.every, write && job.intermediates));
+    world.insert_resource(OutputPlan::new(
+        job.output.clone().unwrap_or_default(),
+        job.settings.every,
+        write && job.intermediates,
+    ));
 
     let mut schedules = build_schedules(write);
     schedules.startup.run(&mut world);

@@ -123,7 +123,11 @@ impl Scene {
     /// The three vertices of triangle `i`.
     #[inline]
     pub fn triangle(&self, i: usize) -> [Vec3; 3] {
-        [self.positions[3 * i], self.positions[3 * i + 1], self.positions[3 * i + 2]]
+        [
+            self.positions[3 * i],
+            self.positions[3 * i + 1],
+            self.positions[3 * i + 2],
+        ]
     }
 
     /// The material of triangle `i`.

@@ -35,7 +35,12 @@ pub fn load(spec: Option<&str>) -> Result<Scene> {
             }
         }
         if name == DEFAULT_SCENE {
-            return Ok(load::load_scene_from_slice(EMBEDDED_DEFAULT, name, &format!("<embedded>/{name}.gltf"), None)?);
+            return Ok(load::load_scene_from_slice(
+                EMBEDDED_DEFAULT,
+                name,
+                &format!("<embedded>/{name}.gltf"),
+                None,
+            )?);
         }
     }
     bail!(

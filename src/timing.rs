@@ -93,30 +93,34 @@ impl<S: Subscriber + for<'a> LookupSpan<'a>> Layer<S> for TimingLayer {
             _ => return,
         };
         if let Some(span) = ctx.span(id) {
-            span.extensions_mut().insert(SpanInfo { key, commands, stage: v.stage, entered: None });
+            span.extensions_mut().insert(SpanInfo {
+                key,
+                commands,
+                stage: v.stage,
+                entered: None,
+            });
         }
     }
 
     fn on_enter(&self, id: &span::Id, ctx: Context<'_, S>) {
-        if let Some(span) = ctx.span(id) {
-            if let Some(info) = span.extensions_mut().get_mut::<SpanInfo>() {
-                info.entered = Some(Instant::now());
-            }
+        if let Some(span) = ctx.span(id)
+            && let Some(info) = span.extensions_mut().get_mut::<SpanInfo>()
+        {
+            info.entered = Some(Instant::now());
         }
     }
 
     fn on_exit(&self, id: &span::Id, ctx: Context<'_, S>) {
-        if let Some(span) = ctx.span(id) {
-            if let Some(info) = span.extensions_mut().get_mut::<SpanInfo>() {
-                if let Some(t0) = info.entered.take() {
-                    let mut map = self.timings.0.lock().unwrap();
-                    let e = map.entry(info.key.clone()).or_default();
-                    e.calls += u64::from(!info.commands);
-                    e.total += t0.elapsed();
-                    if e.stage.is_none() {
-                        e.stage = info.stage.clone();
-                    }
-                }
+        if let Some(span) = ctx.span(id)
+            && let Some(info) = span.extensions_mut().get_mut::<SpanInfo>()
+            && let Some(t0) = info.entered.take()
+        {
+            let mut map = self.timings.0.lock().unwrap();
+            let e = map.entry(info.key.clone()).or_default();
+            e.calls += u64::from(!info.commands);
+            e.total += t0.elapsed();
+            if e.stage.is_none() {
+                e.stage = info.stage.clone();
             }
         }
     }
@@ -135,25 +139,53 @@ impl Timings {
             total
                 .stage
                 .clone()
-                .or_else(|| stages.iter().find(|(n, _)| n == key).map(|(_, s)| s.clone()))
+                .or_else(|| {
+                    stages
+                        .iter()
+                        .find(|(n, _)| n == key)
+                        .map(|(_, s)| s.clone())
+                })
                 .unwrap_or_else(|| "-".into())
         };
-        let mut rows: Vec<(String, String, u64, Duration)> =
-            map.iter().map(|(k, t)| (stage_of(k, t), short_name(k).to_string(), t.calls, t.total)).collect();
+        let mut rows: Vec<(String, String, u64, Duration)> = map
+            .iter()
+            .map(|(k, t)| (stage_of(k, t), short_name(k).to_string(), t.calls, t.total))
+            .collect();
         rows.sort_by(|a, b| a.0.cmp(&b.0).then(b.3.cmp(&a.3)));
         let mut out = String::new();
-        let _ = writeln!(out, "{:<10} {:<40} {:>8} {:>11} {:>10}", "stage", "system", "calls", "total [s]", "mean [ms]");
+        let _ = writeln!(
+            out,
+            "{:<10} {:<40} {:>8} {:>11} {:>10}",
+            "stage", "system", "calls", "total [s]", "mean [ms]"
+        );
         let mut per_stage: BTreeMap<String, Duration> = BTreeMap::new();
         for (stage, name, calls, total) in &rows {
             let mean = total.as_secs_f64() * 1e3 / (*calls).max(1) as f64;
-            let _ = writeln!(out, "{stage:<10} {name:<40} {calls:>8} {:>11.3} {mean:>10.3}", total.as_secs_f64());
+            let _ = writeln!(
+                out,
+                "{stage:<10} {name:<40} {calls:>8} {:>11.3} {mean:>10.3}",
+                total.as_secs_f64()
+            );
             *per_stage.entry(stage.clone()).or_default() += *total;
         }
         let _ = writeln!(out, "{:-<83}", "");
         for (stage, total) in &per_stage {
-            let _ = writeln!(out, "{stage:<10} {:<40} {:>8} {:>11.3}", "(stage total)", "", total.as_secs_f64());
+            let _ = writeln!(
+                out,
+                "{stage:<10} {:<40} {:>8} {:>11.3}",
+                "(stage total)",
+                "",
+                total.as_secs_f64()
+            );
         }
-        let _ = writeln!(out, "{:<10} {:<40} {:>8} {:>11.3}", "all", "(wall clock)", "", wall.as_secs_f64());
+        let _ = writeln!(
+            out,
+            "{:<10} {:<40} {:>8} {:>11.3}",
+            "all",
+            "(wall clock)",
+            "",
+            wall.as_secs_f64()
+        );
         out
     }
 }

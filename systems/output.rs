@@ -8,7 +8,7 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    components::{Film, OutputPlan, Pixel, Progress, RenderSettings, SampleStats, LogRow},
+    components::{Film, LogRow, OutputPlan, Pixel, Progress, RenderSettings, SampleStats},
     image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
     pipeline::{OutputErrors, PipelineSystems},
     systems::pixels::gather,
@@ -20,7 +20,12 @@ pub fn add_systems(schedule: &mut Schedule) {
 
 /// The current image as EXR channels (RGB + variance of the mean luminance) with the header
 /// attributes of the run.
-pub fn current_image(film: &Film, settings: &RenderSettings, progress: &Progress, pixels: &Query<(&Pixel, &SampleStats)>) -> (ChannelImage, Vec<Vec3>) {
+pub fn current_image(
+    film: &Film,
+    settings: &RenderSettings,
+    progress: &Progress,
+    pixels: &Query<(&Pixel, &SampleStats)>,
+) -> (ChannelImage, Vec<Vec3>) {
     let stats = gather(film, pixels.iter().map(|(p, s)| (*p, *s)));
     let rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
     let variance: Vec<f32> = stats
@@ -34,10 +39,19 @@ pub fn current_image(film: &Film, settings: &RenderSettings, progress: &Progress
     img.push_rgb("", &rgb);
     img.push_channel("variance", variance);
     img.attributes = vec![
-        ("renderTimeSeconds".into(), Attribute::F32(progress.elapsed().as_secs_f32())),
-        ("samplesPerPixel".into(), Attribute::I32(progress.spp_done as i32)),
+        (
+            "renderTimeSeconds".into(),
+            Attribute::F32(progress.elapsed().as_secs_f32()),
+        ),
+        (
+            "samplesPerPixel".into(),
+            Attribute::I32(progress.spp_done as i32),
+        ),
         ("seed".into(), Attribute::Text(settings.seed.to_string())),
-        ("method".into(), Attribute::Text(settings.method.name().to_string())),
+        (
+            "method".into(),
+            Attribute::Text(settings.method.name().to_string()),
+        ),
         ("maxDepth".into(), Attribute::I32(settings.path.max_depth)),
     ];
     (img, rgb)
@@ -79,7 +93,10 @@ pub fn write_intermediate(
         pass: progress.pass,
         spp: progress.spp_done,
         seconds: progress.elapsed().as_secs_f64(),
-        file: path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+        file: path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default(),
     };
     plan.log.push(row);
     match (plan.next_time, settings.every) {
@@ -113,10 +130,23 @@ pub fn write_final(
     }
     let mut csv = String::from("step,pass,spp,seconds,file\n");
     for r in &plan.log {
-        csv += &format!("{},{},{},{:.6},{}\n", r.step, r.pass, r.spp, r.seconds, r.file);
+        csv += &format!(
+            "{},{},{},{:.6},{}\n",
+            r.step, r.pass, r.spp, r.seconds, r.file
+        );
     }
-    let name = plan.final_exr.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-    csv += &format!("final,{},{},{:.6},{}\n", progress.pass, progress.spp_done, progress.elapsed().as_secs_f64(), name);
+    let name = plan
+        .final_exr
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    csv += &format!(
+        "final,{},{},{:.6},{}\n",
+        progress.pass,
+        progress.spp_done,
+        progress.elapsed().as_secs_f64(),
+        name
+    );
     let log_path = plan.sibling("csv");
     if let Err(e) = write_atomically(&log_path, |tmp| Ok(std::fs::write(tmp, &csv)?)) {
         errors.0.push(format!("{e:#}"));

@@ -4,7 +4,10 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::{
-    components::{Film, Interrupt, OutputPlan, Pixel, Progress, RenderCounters, RenderSettings, SampleStats, SceneData, StopReason},
+    components::{
+        Film, Interrupt, OutputPlan, Pixel, Progress, RenderCounters, RenderSettings, SampleStats,
+        SceneData, StopReason,
+    },
     integrator::RenderContext,
     pipeline::PipelineSystems,
 };
@@ -14,12 +17,21 @@ use crate::{
 const SAMPLES_PER_PASS: u32 = 1 << 18;
 
 pub fn add_systems(schedule: &mut Schedule) {
-    schedule.add_systems((plan_pass, trace_pass, advance_progress).chain().in_set(PipelineSystems::Render));
+    schedule.add_systems(
+        (plan_pass, trace_pass, advance_progress)
+            .chain()
+            .in_set(PipelineSystems::Render),
+    );
 }
 
 /// Chooses how many samples per pixel this pass adds: never past the requested count, and never
 /// past the next sample count at which an intermediate image is due.
-pub fn plan_pass(film: Res<Film>, settings: Res<RenderSettings>, plan: Res<OutputPlan>, mut progress: ResMut<Progress>) {
+pub fn plan_pass(
+    film: Res<Film>,
+    settings: Res<RenderSettings>,
+    plan: Res<OutputPlan>,
+    mut progress: ResMut<Progress>,
+) {
     let mut n = (SAMPLES_PER_PASS / film.pixel_count().max(1) as u32).max(1);
     n = n.min(settings.spp.saturating_sub(progress.spp_done));
     if plan.intermediates && plan.next_time.is_none() && plan.next_spp > progress.spp_done {
@@ -69,7 +81,11 @@ pub fn trace_pass(
 }
 
 /// Books the pass and decides whether to stop: sample count, time limit or Ctrl-C.
-pub fn advance_progress(settings: Res<RenderSettings>, interrupt: Res<Interrupt>, mut progress: ResMut<Progress>) {
+pub fn advance_progress(
+    settings: Res<RenderSettings>,
+    interrupt: Res<Interrupt>,
+    mut progress: ResMut<Progress>,
+) {
     progress.spp_done += progress.pass_spp;
     progress.pass += 1;
     progress.stop = if progress.spp_done >= settings.spp {

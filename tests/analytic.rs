@@ -9,10 +9,21 @@ mod common;
 use std::path::Path;
 
 use glam::{DVec3, Vec2};
-use glimpse::{accel::Accel, bsdf::Bsdf, camera::RasterCamera, geometry::SurfacePoint, scene::{Scene, load::load_scene}};
+use glimpse::{
+    accel::Accel,
+    bsdf::Bsdf,
+    camera::RasterCamera,
+    geometry::SurfacePoint,
+    scene::{Scene, load::load_scene},
+};
 
 fn scene(name: &str) -> Scene {
-    load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)).unwrap()
+    load_scene(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/scenes")
+            .join(name),
+    )
+    .unwrap()
 }
 
 /// Irradiance at `p` (normal `n`) from a polygon of radiance `le` (Lambert's formula:
@@ -46,14 +57,22 @@ fn check_pixels(scene: Scene, spp: u32, expected: impl Fn(&Scene, &SurfacePoint,
             let mut n = 0;
             for sy in 0..4 {
                 for sx in 0..4 {
-                    let d = cam.ray_direction(x, y, Vec2::new((sx as f32 + 0.5) / 4.0, (sy as f32 + 0.5) / 4.0));
-                    let Some(hit) = accel.intersect(cam.origin, d, f32::INFINITY) else { continue };
+                    let d = cam.ray_direction(
+                        x,
+                        y,
+                        Vec2::new((sx as f32 + 0.5) / 4.0, (sy as f32 + 0.5) / 4.0),
+                    );
+                    let Some(hit) = accel.intersect(cam.origin, d, f32::INFINITY) else {
+                        continue;
+                    };
                     let sp = SurfacePoint::from_hit(&scene, &hit, cam.origin, d);
                     let m = &scene.materials[sp.material as usize];
                     if m.is_emitter() {
                         continue;
                     }
-                    let Bsdf::Diffuse { albedo } = m.bsdf else { continue };
+                    let Bsdf::Diffuse { albedo } = m.bsdf else {
+                        continue;
+                    };
                     sum += expected(&scene, &sp, albedo.x as f64);
                     n += 1;
                 }
@@ -66,7 +85,10 @@ fn check_pixels(scene: Scene, spp: u32, expected: impl Fn(&Scene, &SurfacePoint,
             let got = out.image[i].x as f64;
             let se = (out.variance[i] as f64).sqrt();
             let err = (got - want).abs();
-            assert!(err < 5.0 * se + 0.01 * want + 1e-4, "pixel ({x},{y}): rendered {got:.5} ± {se:.5}, analytic {want:.5}");
+            assert!(
+                err < 5.0 * se + 0.01 * want + 1e-4,
+                "pixel ({x},{y}): rendered {got:.5} ± {se:.5}, analytic {want:.5}"
+            );
             worst = worst.max(err / want.max(1e-6));
             checked += 1;
         }
@@ -99,7 +121,12 @@ fn area_light_over_a_lambertian_floor() {
                 // Only the front face emits: it must face the shaded point.
                 let n_l = (verts[1] - verts[0]).cross(verts[2] - verts[0]);
                 if n_l.dot(sp.p.as_dvec3() - verts[0]) > 0.0 {
-                    e += polygon_irradiance(sp.p.as_dvec3(), sp.ng.as_dvec3(), &verts, m.emission.x as f64);
+                    e += polygon_irradiance(
+                        sp.p.as_dvec3(),
+                        sp.ng.as_dvec3(),
+                        &verts,
+                        m.emission.x as f64,
+                    );
                 }
             }
         }

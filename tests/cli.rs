@@ -12,7 +12,9 @@ fn glimpse() -> Command {
 }
 
 fn test_scene(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scenes")
+        .join(name)
 }
 
 fn run(args: &[&str]) -> Output {
@@ -27,17 +29,44 @@ fn stderr(o: &Output) -> String {
 fn render_writes_final_image_log_and_doubling_intermediates() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r/quad.exr");
-    let o = run(&["render", test_scene("lit-quad.gltf").to_str().unwrap(), "--spp", "8", "--resolution", "16x12", "-o", out.to_str().unwrap(), "--quiet"]);
+    let o = run(&[
+        "render",
+        test_scene("lit-quad.gltf").to_str().unwrap(),
+        "--spp",
+        "8",
+        "--resolution",
+        "16x12",
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["quad.exr", "quad.png", "quad.csv", "quad.0001.exr", "quad.0002.exr", "quad.0003.exr", "quad.0004.exr", "quad.0004.png"] {
+    for f in [
+        "quad.exr",
+        "quad.png",
+        "quad.csv",
+        "quad.0001.exr",
+        "quad.0002.exr",
+        "quad.0003.exr",
+        "quad.0004.exr",
+        "quad.0004.png",
+    ] {
         assert!(dir.path().join("r").join(f).exists(), "{f} missing");
     }
     assert!(!dir.path().join("r/quad.0005.exr").exists());
     // No temporary files are left behind.
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("r")).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("r"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
     assert!(leftovers.is_empty());
     let csv = std::fs::read_to_string(dir.path().join("r/quad.csv")).unwrap();
-    let spp: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(2).unwrap()).collect();
+    let spp: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap())
+        .collect();
     assert_eq!(spp, ["1", "2", "4", "8", "8"], "{csv}");
     let img = glimpse::image::read_exr(&out).unwrap();
     assert_eq!((img.width, img.height), (16, 12));
@@ -72,12 +101,28 @@ fn stats_table_lists_systems_and_stages_and_chrome_trace_is_json() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
-    for needle in ["path_tracing::trace_pass", "output::write_final", "pixels::spawn_pixels", "build_bvh", "Render", "Output", "Prepare", "invalid samples (NaN/Inf, dropped): 0"] {
-        assert!(out.contains(needle), "--stats output lacks '{needle}':\n{out}");
+    for needle in [
+        "path_tracing::trace_pass",
+        "output::write_final",
+        "pixels::spawn_pixels",
+        "build_bvh",
+        "Render",
+        "Output",
+        "Prepare",
+        "invalid samples (NaN/Inf, dropped): 0",
+    ] {
+        assert!(
+            out.contains(needle),
+            "--stats output lacks '{needle}':\n{out}"
+        );
     }
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
     let events = json.as_array().expect("chrome trace is an array of events");
-    assert!(events.iter().any(|e| e["name"].as_str() == Some("system")), "no system spans in the trace");
+    assert!(
+        events.iter().any(|e| e["name"].as_str() == Some("system")),
+        "no system spans in the trace"
+    );
 }
 
 #[test]
@@ -87,13 +132,54 @@ fn bad_input_fails_cleanly_without_output() {
     let bad = dir.path().join("bad.gltf");
     std::fs::write(&bad, "{ not json").unwrap();
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (vec!["render".into(), "no/such/scene.gltf".into()], "not found"),
-        (vec!["render".into(), bad.to_string_lossy().into()], "bad.gltf"),
-        (vec!["render".into(), test_scene("lit-quad.gltf").to_string_lossy().into(), "--spp".into(), "0".into()], "--spp"),
-        (vec!["render".into(), test_scene("lit-quad.gltf").to_string_lossy().into(), "--resolution".into(), "0x5".into()], "resolution"),
-        (vec!["render".into(), test_scene("lit-quad.gltf").to_string_lossy().into(), "--max-depth".into(), "0".into()], "max-depth"),
-        (vec!["render".into(), test_scene("lit-quad.gltf").to_string_lossy().into(), "--time".into(), "-3".into()], "--time"),
-        (vec!["info".into(), bad.to_string_lossy().into()], "bad.gltf"),
+        (
+            vec!["render".into(), "no/such/scene.gltf".into()],
+            "not found",
+        ),
+        (
+            vec!["render".into(), bad.to_string_lossy().into()],
+            "bad.gltf",
+        ),
+        (
+            vec![
+                "render".into(),
+                test_scene("lit-quad.gltf").to_string_lossy().into(),
+                "--spp".into(),
+                "0".into(),
+            ],
+            "--spp",
+        ),
+        (
+            vec![
+                "render".into(),
+                test_scene("lit-quad.gltf").to_string_lossy().into(),
+                "--resolution".into(),
+                "0x5".into(),
+            ],
+            "resolution",
+        ),
+        (
+            vec![
+                "render".into(),
+                test_scene("lit-quad.gltf").to_string_lossy().into(),
+                "--max-depth".into(),
+                "0".into(),
+            ],
+            "max-depth",
+        ),
+        (
+            vec![
+                "render".into(),
+                test_scene("lit-quad.gltf").to_string_lossy().into(),
+                "--time".into(),
+                "-3".into(),
+            ],
+            "--time",
+        ),
+        (
+            vec!["info".into(), bad.to_string_lossy().into()],
+            "bad.gltf",
+        ),
     ];
     for (args, needle) in cases {
         let mut a = args.clone();
@@ -104,7 +190,10 @@ fn bad_input_fails_cleanly_without_output() {
         let o = glimpse().args(&a).output().unwrap();
         let err = stderr(&o);
         assert!(!o.status.success(), "{args:?} succeeded");
-        assert!(err.contains(needle), "{args:?}: stderr lacks '{needle}': {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: stderr lacks '{needle}': {err}"
+        );
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
         assert!(!out.exists(), "{args:?} wrote an output");
     }
@@ -115,18 +204,33 @@ fn bad_input_fails_cleanly_without_output() {
 fn ctrl_c_stops_after_the_current_pass_and_writes_the_image() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("long.exr");
-    let mut child = glimpse()
-        .args(["render", test_scene("lit-quad.gltf").to_str().unwrap(), "--spp", "100000000", "--resolution", "64x64", "--no-intermediates", "-o", out.to_str().unwrap()])
+    let child = glimpse()
+        .args([
+            "render",
+            test_scene("lit-quad.gltf").to_str().unwrap(),
+            "--spp",
+            "100000000",
+            "--resolution",
+            "64x64",
+            "--no-intermediates",
+            "-o",
+            out.to_str().unwrap(),
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     // SIGINT, as Ctrl-C sends.
-    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(ok.success());
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
     let img = glimpse::image::read_exr(&out).unwrap();
-    assert!(matches!(img.attribute("samplesPerPixel"), Some(glimpse::image::Attribute::I32(n)) if *n > 0));
+    assert!(
+        matches!(img.attribute("samplesPerPixel"), Some(glimpse::image::Attribute::I32(n)) if *n > 0)
+    );
 }

@@ -13,7 +13,10 @@ fn emissive_furnace_is_one_everywhere() {
     // Every pixel is an unbiased estimate of 1: no pixel is far off.
     for (i, c) in o.image.iter().enumerate() {
         let se = o.variance[i].sqrt();
-        assert!((c.x - 1.0).abs() < 6.0 * se + 0.02, "pixel {i}: {c} (se {se})");
+        assert!(
+            (c.x - 1.0).abs() < 6.0 * se + 0.02,
+            "pixel {i}: {c} (se {se})"
+        );
     }
 }
 
@@ -21,7 +24,14 @@ fn emissive_furnace_is_one_everywhere() {
 /// ρ·I/(π R²) = ½ is doubled by interreflection (1/(1−ρ)), so L = 1.
 #[test]
 fn point_light_furnace_is_one_everywhere() {
-    let o = render_scene(furnace_scene(0.5, 0.0, Some(std::f32::consts::PI), 1.0), 16, 16, 256, -1, 2);
+    let o = render_scene(
+        furnace_scene(0.5, 0.0, Some(std::f32::consts::PI), 1.0),
+        16,
+        16,
+        256,
+        -1,
+        2,
+    );
     let mean = image_mean(&o);
     // The light sits 0.026 off centre, which changes the mean by < 0.1%.
     assert!((mean - 1.0).abs() < 0.01, "image mean {mean}");
@@ -35,7 +45,10 @@ fn max_depth_truncates_the_neumann_series() {
     for (depth, expected) in [(1, 0.5), (2, 0.75), (3, 0.875)] {
         let o = render_scene(furnace_scene(0.5, 0.5, None, 1.0), 8, 8, 128, depth, 3);
         let mean = image_mean(&o);
-        assert!((mean - expected).abs() < 0.01, "depth {depth}: mean {mean}, expected {expected}");
+        assert!(
+            (mean - expected).abs() < 0.01,
+            "depth {depth}: mean {mean}, expected {expected}"
+        );
     }
 }
 

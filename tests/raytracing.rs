@@ -19,12 +19,17 @@ fn soup(n: usize, scale: f32, offset: Vec3) -> Scene {
     for _ in 0..n {
         let c = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * scale + offset;
         for _ in 0..3 {
-            positions.push(c + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * (0.1 * scale));
+            positions.push(
+                c + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5)
+                    * (0.1 * scale),
+            );
         }
     }
     let normals = (0..n)
         .flat_map(|i| {
-            let ng = (positions[3 * i + 1] - positions[3 * i]).cross(positions[3 * i + 2] - positions[3 * i]).normalize();
+            let ng = (positions[3 * i + 1] - positions[3 * i])
+                .cross(positions[3 * i + 2] - positions[3 * i])
+                .normalize();
             [ng; 3]
         })
         .collect();
@@ -34,10 +39,28 @@ fn soup(n: usize, scale: f32, offset: Vec3) -> Scene {
         positions,
         normals,
         triangle_object: vec![0; n],
-        objects: vec![Object { name: "soup".into(), material: 0, node: 0, first_triangle: 0, triangle_count: n as u32, area: 1.0 }],
-        materials: vec![Material { name: "m".into(), bsdf: Bsdf::Diffuse { albedo: Vec3::splat(0.5) }, emission: Vec3::ZERO }],
+        objects: vec![Object {
+            name: "soup".into(),
+            material: 0,
+            node: 0,
+            first_triangle: 0,
+            triangle_count: n as u32,
+            area: 1.0,
+        }],
+        materials: vec![Material {
+            name: "m".into(),
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        }],
         point_lights: vec![],
-        camera: Camera { name: "c".into(), world_from_camera: Mat4::IDENTITY, yfov: 1.0, aspect_ratio: None },
+        camera: Camera {
+            name: "c".into(),
+            world_from_camera: Mat4::IDENTITY,
+            yfov: 1.0,
+            aspect_ratio: None,
+        },
         default_resolution: None,
         bounds_min: offset - scale,
         bounds_max: offset + scale,
@@ -89,9 +112,17 @@ fn closest_hit_and_any_hit_match_brute_force() {
                 if h.triangle as usize == i || ((h.t as f64) - t).abs() < 1e-4 * t.max(1.0) {
                     agree += 1;
                 }
-                assert!(((h.t as f64) - t).abs() < 1e-3 * t.max(1.0), "t {} vs {}", h.t, t);
+                assert!(
+                    ((h.t as f64) - t).abs() < 1e-3 * t.max(1.0),
+                    "t {} vs {}",
+                    h.t,
+                    t
+                );
                 assert!(accel.occluded(o, d, f32::INFINITY));
-                assert!(!accel.occluded(o, d, (t * 0.999) as f32) || brute_force_before(&scene, o, d, t * 0.999));
+                assert!(
+                    !accel.occluded(o, d, (t * 0.999) as f32)
+                        || brute_force_before(&scene, o, d, t * 0.999)
+                );
             }
             (a, b) => {
                 // Disagreement allowed only for grazing edge hits: count it.
@@ -101,7 +132,10 @@ fn closest_hit_and_any_hit_match_brute_force() {
     }
     assert!(hits > 500, "too few hits ({hits}) for a meaningful test");
     // Edge cases on shared edges may differ in f32; they must be rare.
-    assert!(agree as f64 >= 0.998 * total as f64, "{agree}/{total} agree");
+    assert!(
+        agree as f64 >= 0.998 * total as f64,
+        "{agree}/{total} agree"
+    );
 }
 
 fn brute_force_before(scene: &Scene, o: Vec3, d: Vec3, tmax: f64) -> bool {
@@ -112,35 +146,49 @@ fn brute_force_before(scene: &Scene, o: Vec3, d: Vec3, tmax: f64) -> bool {
 /// near the origin and at large coordinates alike.
 #[test]
 fn spawned_rays_never_rehit_their_own_triangle() {
-    for offset in [Vec3::ZERO, Vec3::new(1.0e4, -2.0e4, 3.0e4), Vec3::splat(2.5e5)] {
+    for offset in [
+        Vec3::ZERO,
+        Vec3::new(1.0e4, -2.0e4, 3.0e4),
+        Vec3::splat(2.5e5),
+    ] {
         let scene = soup(2000, 10.0, offset);
         let accel = Accel::build(&scene);
         let mut rng = SampleRng::new(3, 0, 5);
         let mut tested = 0;
         let mut self_hits = 0;
         for _ in 0..20000 {
-            let o = offset + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 14.0;
+            let o =
+                offset + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 14.0;
             let d = square_to_uniform_sphere(rng.next_2d());
-            let Some(hit) = accel.intersect(o, d, f32::INFINITY) else { continue };
+            let Some(hit) = accel.intersect(o, d, f32::INFINITY) else {
+                continue;
+            };
             let sp = SurfacePoint::from_hit(&scene, &hit, o, d);
             for k in 0..4 {
                 let mut wi = square_to_uniform_sphere(rng.next_2d());
                 // Alternate between reflection (back towards the ray's side) and transmission.
-                let side = if k % 2 == 0 { -d.dot(sp.ng).signum() } else { d.dot(sp.ng).signum() };
+                let side = if k % 2 == 0 {
+                    -d.dot(sp.ng).signum()
+                } else {
+                    d.dot(sp.ng).signum()
+                };
                 if wi.dot(sp.ng) * side < 0.0 {
                     wi = -wi;
                 }
                 let o2 = offset_ray_origin(sp.p, sp.ng * side);
                 tested += 1;
-                if let Some(h2) = accel.intersect(o2, wi, f32::INFINITY) {
-                    if h2.triangle == hit.triangle {
-                        self_hits += 1;
-                    }
+                if let Some(h2) = accel.intersect(o2, wi, f32::INFINITY)
+                    && h2.triangle == hit.triangle
+                {
+                    self_hits += 1;
                 }
             }
         }
         assert!(tested > 10000, "only {tested} rays tested");
-        assert_eq!(self_hits, 0, "offset {offset}: {self_hits} of {tested} spawned rays re-hit their triangle");
+        assert_eq!(
+            self_hits, 0,
+            "offset {offset}: {self_hits} of {tested} spawned rays re-hit their triangle"
+        );
     }
 }
 
@@ -148,14 +196,26 @@ fn spawned_rays_never_rehit_their_own_triangle() {
 #[test]
 fn images_are_bit_identical_across_thread_counts() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| render_scene(furnace_scene(0.5, 0.5, Some(1.0), 1.0), 24, 16, 8, -1, 77))
     };
     let (a, b) = (run(1), run(2));
-    let bits = |o: &glimpse::pipeline::RenderOutcome| o.image.iter().flat_map(|c| c.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+    let bits = |o: &glimpse::pipeline::RenderOutcome| {
+        o.image
+            .iter()
+            .flat_map(|c| c.to_array().map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
     assert_eq!(bits(&a), bits(&b));
     // A different seed gives a different image (the test would pass vacuously otherwise).
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-    let c = pool.install(|| render_scene(furnace_scene(0.5, 0.5, Some(1.0), 1.0), 24, 16, 8, -1, 78));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let c =
+        pool.install(|| render_scene(furnace_scene(0.5, 0.5, Some(1.0), 1.0), 24, 16, 8, -1, 78));
     assert_ne!(bits(&a), bits(&c));
 }

@@ -18,20 +18,33 @@ pub fn furnace_scene(albedo: f32, emission: f32, point_intensity: Option<f32>, r
     let vert = |i: u32, j: u32| {
         let phi = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
         let theta = std::f32::consts::PI * j as f32 / nv as f32;
-        Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * r
+        Vec3::new(
+            theta.sin() * phi.cos(),
+            theta.cos(),
+            theta.sin() * phi.sin(),
+        ) * r
     };
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     for j in 0..nv {
         for i in 0..nu {
-            let (a, b, c, d) = (vert(i, j), vert(i + 1, j), vert(i + 1, j + 1), vert(i, j + 1));
+            let (a, b, c, d) = (
+                vert(i, j),
+                vert(i + 1, j),
+                vert(i + 1, j + 1),
+                vert(i, j + 1),
+            );
             for tri in [[a, b, c], [a, c, d]] {
                 let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
                 if n.length() < 1e-9 {
                     continue;
                 }
                 // Face the centre.
-                let tri = if n.dot(tri[0]) > 0.0 { [tri[0], tri[2], tri[1]] } else { tri };
+                let tri = if n.dot(tri[0]) > 0.0 {
+                    [tri[0], tri[2], tri[1]]
+                } else {
+                    tri
+                };
                 positions.extend(tri);
                 normals.extend(tri.map(|p| -p.normalize()));
             }
@@ -44,12 +57,36 @@ pub fn furnace_scene(albedo: f32, emission: f32, point_intensity: Option<f32>, r
         positions,
         normals,
         triangle_object: vec![0; count],
-        objects: vec![Object { name: "sphere".into(), material: 0, node: 0, first_triangle: 0, triangle_count: count as u32, area: 4.0 * std::f32::consts::PI * r * r }],
-        materials: vec![Material { name: "furnace".into(), bsdf: Bsdf::Diffuse { albedo: Vec3::splat(albedo) }, emission: Vec3::splat(emission) }],
+        objects: vec![Object {
+            name: "sphere".into(),
+            material: 0,
+            node: 0,
+            first_triangle: 0,
+            triangle_count: count as u32,
+            area: 4.0 * std::f32::consts::PI * r * r,
+        }],
+        materials: vec![Material {
+            name: "furnace".into(),
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(albedo),
+            },
+            emission: Vec3::splat(emission),
+        }],
         point_lights: point_intensity
-            .map(|i| vec![PointLight { name: "centre".into(), position: Vec3::new(0.013, -0.021, 0.007), intensity: Vec3::splat(i) }])
+            .map(|i| {
+                vec![PointLight {
+                    name: "centre".into(),
+                    position: Vec3::new(0.013, -0.021, 0.007),
+                    intensity: Vec3::splat(i),
+                }]
+            })
             .unwrap_or_default(),
-        camera: Camera { name: "cam".into(), world_from_camera: Mat4::IDENTITY, yfov: 1.2, aspect_ratio: None },
+        camera: Camera {
+            name: "cam".into(),
+            world_from_camera: Mat4::IDENTITY,
+            yfov: 1.2,
+            aspect_ratio: None,
+        },
         default_resolution: Some((16, 16)),
         bounds_min: Vec3::splat(-r),
         bounds_max: Vec3::splat(r),
@@ -58,7 +95,14 @@ pub fn furnace_scene(albedo: f32, emission: f32, point_intensity: Option<f32>, r
 }
 
 /// Renders without writing files.
-pub fn render_scene(scene: Scene, w: u32, h: u32, spp: u32, max_depth: i32, seed: u64) -> RenderOutcome {
+pub fn render_scene(
+    scene: Scene,
+    w: u32,
+    h: u32,
+    spp: u32,
+    max_depth: i32,
+    seed: u64,
+) -> RenderOutcome {
     render(RenderJob {
         scene: Arc::new(scene),
         width: w,
@@ -69,7 +113,10 @@ pub fn render_scene(scene: Scene, w: u32, h: u32, spp: u32, max_depth: i32, seed
             time_limit: None,
             every: None,
             seed,
-            path: PathParams { max_depth, ..PathParams::default() },
+            path: PathParams {
+                max_depth,
+                ..PathParams::default()
+            },
         },
         output: None,
         intermediates: false,
@@ -81,5 +128,9 @@ pub fn render_scene(scene: Scene, w: u32, h: u32, spp: u32, max_depth: i32, seed
 
 /// Image mean over pixels of the channel mean.
 pub fn image_mean(o: &RenderOutcome) -> f64 {
-    o.image.iter().map(|c| (c.x + c.y + c.z) as f64 / 3.0).sum::<f64>() / o.image.len() as f64
+    o.image
+        .iter()
+        .map(|c| (c.x + c.y + c.z) as f64 / 3.0)
+        .sum::<f64>()
+        / o.image.len() as f64
 }
