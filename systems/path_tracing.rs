@@ -98,3 +98,75 @@ pub fn advance_progress(
         None
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use bevy_ecs::system::RunSystemOnce;
+
+    use super::*;
+    use crate::{components::Method, integrator::PathParams};
+
+    fn world(w: u32, h: u32, spp: u32, intermediates: bool) -> World {
+        let mut world = World::new();
+        let camera = crate::camera::RasterCamera::new(
+            &crate::scene::Camera { name: "c".into(), world_from_camera: glam::Mat4::IDENTITY, yfov: 1.0, aspect_ratio: None },
+            w,
+            h,
+        );
+        world.insert_resource(Film { width: w, height: h, camera });
+        world.insert_resource(RenderSettings { method: Method::Pt, spp, time_limit: None, every: None, seed: 0, path: PathParams::default() });
+        world.insert_resource(OutputPlan::new(PathBuf::from("x.exr"), None, intermediates));
+        world.insert_resource(Progress::new());
+        world.insert_resource(Interrupt::default());
+        world
+    }
+
+    /// Passes never step over a doubling sample count at which an intermediate is due, and never
+    /// past the requested total.
+    #[test]
+    fn passes_stop_at_every_intermediate_and_at_the_total() {
+        let mut w = world(4, 4, 100, true);
+        let mut seen = Vec::new();
+        loop {
+            w.run_system_once(plan_pass).unwrap();
+            w.run_system_once(advance_progress).unwrap();
+            let spp = w.resource::<Progress>().spp_done;
+            seen.push(spp);
+            // What write_intermediate does to the plan once an image is written.
+            let mut plan = w.resource_mut::<OutputPlan>();
+            while plan.next_spp <= spp {
+                plan.next_spp *= 2;
+            }
+            if w.resource::<Progress>().stop.is_some() {
+                break;
+            }
+        }
+        for p in [1, 2, 4, 8, 16, 32, 64] {
+            assert!(seen.contains(&p), "no pass ended at {p} spp: {seen:?}");
+        }
+        assert_eq!(*seen.last().unwrap(), 100);
+        assert_eq!(w.resource::<Progress>().stop, Some(StopReason::SampleCount));
+    }
+
+    /// Without intermediates a small image takes large passes (2^18 samples each).
+    #[test]
+    fn small_images_take_several_samples_per_pass() {
+        let mut w = world(64, 64, 1000, false);
+        w.run_system_once(plan_pass).unwrap();
+        assert_eq!(w.resource::<Progress>().pass_spp, (1 << 18) / (64 * 64));
+    }
+
+    /// Ctrl-C (the interrupt flag) stops after the pass.
+    #[test]
+    fn interrupt_stops_after_the_pass() {
+        let mut w = world(4, 4, 1_000_000, false);
+        w.resource::<Interrupt>().0.store(true, std::sync::atomic::Ordering::Relaxed);
+        w.run_system_once(plan_pass).unwrap();
+        w.run_system_once(advance_progress).unwrap();
+        let p = w.resource::<Progress>();
+        assert_eq!(p.stop, Some(StopReason::Interrupted));
+        assert!(p.spp_done > 0);
+    }
+}
