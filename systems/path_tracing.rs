@@ -111,12 +111,28 @@ mod tests {
     fn world(w: u32, h: u32, spp: u32, intermediates: bool) -> World {
         let mut world = World::new();
         let camera = crate::camera::RasterCamera::new(
-            &crate::scene::Camera { name: "c".into(), world_from_camera: glam::Mat4::IDENTITY, yfov: 1.0, aspect_ratio: None },
+            &crate::scene::Camera {
+                name: "c".into(),
+                world_from_camera: glam::Mat4::IDENTITY,
+                yfov: 1.0,
+                aspect_ratio: None,
+            },
             w,
             h,
         );
-        world.insert_resource(Film { width: w, height: h, camera });
-        world.insert_resource(RenderSettings { method: Method::Pt, spp, time_limit: None, every: None, seed: 0, path: PathParams::default() });
+        world.insert_resource(Film {
+            width: w,
+            height: h,
+            camera,
+        });
+        world.insert_resource(RenderSettings {
+            method: Method::Pt,
+            spp,
+            time_limit: None,
+            every: None,
+            seed: 0,
+            path: PathParams::default(),
+        });
         world.insert_resource(OutputPlan::new(PathBuf::from("x.exr"), None, intermediates));
         world.insert_resource(Progress::new());
         world.insert_resource(Interrupt::default());
@@ -162,7 +178,9 @@ mod tests {
     #[test]
     fn interrupt_stops_after_the_pass() {
         let mut w = world(4, 4, 1_000_000, false);
-        w.resource::<Interrupt>().0.store(true, std::sync::atomic::Ordering::Relaxed);
+        w.resource::<Interrupt>()
+            .0
+            .store(true, std::sync::atomic::Ordering::Relaxed);
         w.run_system_once(plan_pass).unwrap();
         w.run_system_once(advance_progress).unwrap();
         let p = w.resource::<Progress>();

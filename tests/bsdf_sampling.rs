@@ -157,7 +157,7 @@ const FAMILY_ALPHA: f64 = 0.01;
 /// Every chi-square test in this file, for the Šidák correction. Keep in sync when adding one:
 /// cosine 1, uniform sphere 1, diffuse BSDF 2 (both sides), GGX (one full-sphere test per case
 /// plus a lobe-centred one for narrow lobes), triangle 1, Distribution1D 1, RNG pairs 1.
-const CHI2_TESTS: usize = 1 + 1 + 2 + ggx_test_count() + 1 + 1 + 1;
+const CHI2_TESTS: usize = 1 + 1 + 2 + ggx_test_count() + 1 + 1 + 1 + 1; // + light sampling
 
 /// Per-test α such that the chance of any false rejection over the file is FAMILY_ALPHA.
 fn sidak_alpha() -> f64 {
@@ -1577,4 +1577,144 @@ fn power_heuristic_edge_cases() {
             "{f} {g}: {a} + {b}"
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Light sampling: next-event estimation's direction distribution against its own solid-angle pdf.
+
+/// Three one-sided emissive triangles around the origin: two facing it with different power,
+/// one facing away (it must never be sampled from the origin).
+fn light_scene() -> glimpse::scene::Scene {
+    use glimpse::scene::{Camera, LoadReport, Material, Object, Scene};
+    let tris: [[Vec3; 3]; 3] = [
+        // Above, facing down (front = (v1−v0)×(v2−v0) points to −y).
+        [
+            Vec3::new(-1.5, 1.0, -1.0),
+            Vec3::new(1.5, 1.0, -1.5),
+            Vec3::new(1.0, 1.0, 1.5),
+        ],
+        // To the side (+x), facing −x, brighter.
+        [
+            Vec3::new(1.2, -1.0, -1.0),
+            Vec3::new(1.2, 0.0, 1.3),
+            Vec3::new(1.2, 1.0, -1.0),
+        ],
+        // Below, facing away (−y): emits downwards only.
+        [
+            Vec3::new(-1.0, -1.0, -1.0),
+            Vec3::new(1.0, -1.0, -1.0),
+            Vec3::new(1.0, -1.0, 1.0),
+        ],
+    ];
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    for t in &tris {
+        let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+        positions.extend(t);
+        normals.extend([n; 3]);
+    }
+    let mat = |name: &str, e: f32| Material {
+        name: name.into(),
+        bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+        emission: Vec3::splat(e),
+    };
+    Scene {
+        name: "lights".into(),
+        source: "<code>".into(),
+        positions,
+        normals,
+        triangle_object: vec![0, 1, 2],
+        objects: (0..3)
+            .map(|i| Object {
+                name: format!("light {i}"),
+                material: i,
+                node: 0,
+                first_triangle: i,
+                triangle_count: 1,
+                area: 1.0,
+            })
+            .collect(),
+        materials: vec![mat("a", 1.0), mat("b", 3.0), mat("c", 2.0)],
+        point_lights: vec![],
+        camera: Camera {
+            name: "c".into(),
+            world_from_camera: glam::Mat4::IDENTITY,
+            yfov: 1.0,
+            aspect_ratio: None,
+        },
+        default_resolution: None,
+        bounds_min: Vec3::splat(-2.0),
+        bounds_max: Vec3::splat(2.0),
+        report: LoadReport::default(),
+    }
+}
+
+/// t of the ray `o + t·d` on triangle `tri`, if it hits (double precision).
+fn ray_triangle(o: Vec3, d: Vec3, tri: [Vec3; 3]) -> Option<f64> {
+    let (o, d) = (o.as_dvec3(), d.as_dvec3());
+    let [a, b, c] = tri.map(|v| v.as_dvec3());
+    let (e1, e2) = (b - a, c - a);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-14 {
+        return None;
+    }
+    let t0 = o - a;
+    let u = t0.dot(p) / det;
+    let q = t0.cross(e1);
+    let v = d.dot(q) / det;
+    let t = e2.dot(q) / det;
+    (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some(t)
+}
+
+#[test]
+fn chi2_area_light_sampling() {
+    let scene = light_scene();
+    let lights = glimpse::lights::Lights::new(&scene);
+    let p = Vec3::new(0.05, -0.1, 0.02);
+    // The pdf of a direction sums over every emissive triangle the ray crosses (sampling ignores
+    // occlusion), each through the same conversion the integrator uses for MIS.
+    let pdf = |w: Vec3| -> f32 {
+        (0..scene.triangle_count())
+            .filter_map(|t| {
+                let dist = ray_triangle(p, w, scene.triangle(t))? as f32;
+                let tri = scene.triangle(t);
+                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+                Some(lights.pdf_triangle(&scene, t as u32, p, p + w * dist, n))
+            })
+            .sum()
+    };
+    let r = chi2_directions(
+        "area light sampling",
+        &SphereBins::full_sphere(),
+        |rng| {
+            let u_pick = rng.next_f32();
+            let u = rng.next_2d();
+            lights.sample(&scene, p, u_pick, u).map(|ls| {
+                // The sample's pdf is its own triangle's term of the sum (triangles may overlap
+                // in direction, so it can be smaller than the total but never larger).
+                let total = pdf(ls.wi);
+                assert!(
+                    ls.pdf > 0.0 && ls.pdf <= total * 1.002,
+                    "pdf {} vs total {}",
+                    ls.pdf,
+                    total
+                );
+                ls.wi
+            })
+        },
+        &|w| pdf(w),
+    );
+    assert_chi2_accepts("area light sampling", r);
+    // The back-facing triangle (index 2) is below p and faces away: never sampled.
+    let mut below = 0;
+    for i in 0..100_000 {
+        let mut rng = SampleRng::new(i, 1, 3);
+        let (u_pick, u) = (rng.next_f32(), rng.next_2d());
+        if let Some(ls) = lights.sample(&scene, p, u_pick, u) {
+            // Points of triangle 2 lie on y = −1 with x ≤ 1; triangle 1 is at x = 1.2.
+            below += usize::from(ls.point.y < -0.999 && ls.point.x < 1.1);
+        }
+    }
+    assert_eq!(below, 0, "the one-sided emitter facing away was sampled");
 }

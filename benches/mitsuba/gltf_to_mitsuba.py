@@ -550,8 +550,14 @@ def parse_gltf(path: str, strict: bool = False) -> GltfScene:
             avg = wn[tris].sum(axis=1)
             disagree = int((np.einsum("ij,ij->i", avg, fn) < 0).sum())
             if disagree:
-                _warn(warnings, f"{where}: {disagree} of {len(tris)} triangles have vertex "
-                                f"normals opposite to their CCW winding normal")
+                msg = (f"{where}: {disagree} of {len(tris)} triangles have vertex normals "
+                       f"opposite to their CCW winding normal")
+                if material(mi_).is_emitter:
+                    # Mitsuba emits towards the shading normal, glimpse towards the CCW
+                    # front: drop the normals so that both emit to the same side.
+                    wn = None
+                    msg += ": emitter, vertex normals dropped so Mitsuba emits to the CCW front"
+                _warn(warnings, msg)
         meshes.append(MeshData(name=_sanitize(name), node=ni, primitive=pi, positions=wpos,
                                normals=wn, faces=tris.astype(np.uint32), material=material(mi_)))
 
