@@ -48,3 +48,32 @@ pub fn load(spec: Option<&str>) -> Result<Scene> {
         BUNDLED.join(", ")
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The copy embedded in the binary is the bundled file, and it loads on its own (no files).
+    #[test]
+    fn embedded_default_scene_is_the_bundled_file_and_loads() {
+        let on_disk = std::fs::read(bundled_dir().join("glass-egg.gltf")).unwrap();
+        assert!(
+            on_disk == EMBEDDED_DEFAULT,
+            "rebuild: the embedded glass-egg differs from scenes/glass-egg.gltf"
+        );
+        let scene =
+            load::load_scene_from_slice(EMBEDDED_DEFAULT, DEFAULT_SCENE, "<embedded>", None)
+                .unwrap();
+        assert_eq!(scene.point_lights.len(), 2);
+        assert!(scene.triangle_count() > 1000);
+    }
+
+    #[test]
+    fn unknown_scene_names_list_the_bundled_ones() {
+        let e = load(Some("no-such-scene")).unwrap_err().to_string();
+        assert!(
+            e.contains("no-such-scene") && e.contains("cornell-bunny"),
+            "{e}"
+        );
+    }
+}

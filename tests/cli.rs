@@ -234,3 +234,38 @@ fn ctrl_c_stops_after_the_current_pass_and_writes_the_image() {
         matches!(img.attribute("samplesPerPixel"), Some(glimpse::image::Attribute::I32(n)) if *n > 0)
     );
 }
+
+#[test]
+fn every_seconds_writes_timed_intermediates() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let o = run(&[
+        "render",
+        test_scene("lit-quad.gltf").to_str().unwrap(),
+        "--spp",
+        "100000000",
+        "--time",
+        "1.2",
+        "--every",
+        "0.25",
+        "--resolution",
+        "64x64",
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("t.csv")).unwrap();
+    let secs: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .filter(|l| !l.starts_with("final"))
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    assert!(secs.len() >= 2, "{csv}");
+    for (k, s) in secs.iter().enumerate() {
+        // The k-th intermediate is written at the first pass end after (k+1)·0.25 s.
+        assert!(*s >= 0.25 * (k + 1) as f64, "row {k} at {s} s: {csv}");
+    }
+    assert!(dir.path().join("t.0001.exr").exists());
+}

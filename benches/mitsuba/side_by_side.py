@@ -74,6 +74,7 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="timed renders per renderer (median)")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "mitsuba"))
+    ap.add_argument("--speed-only", action="store_true", help="no reference, no image comparison")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     w, h = (int(x) for x in args.resolution.split("x"))
@@ -81,7 +82,7 @@ def main() -> int:
     for name in args.scenes.split(","):
         scene = os.path.join(ROOT, "scenes", f"{name}.gltf")
         ref = os.path.join(args.out, f"{name}.mitsuba.ref.exr")
-        if not os.path.exists(ref):
+        if not args.speed_only and not os.path.exists(ref):
             mitsuba(scene, args.ref_spp, args, ref)
         t_m, t_g = [], []
         for _ in range(args.repeats):
@@ -89,8 +90,11 @@ def main() -> int:
             t_g.append(glimpse(scene, args.spp, args, os.path.join(args.out, f"{name}.glimpse.exr")))
         g_img = os.path.join(args.out, f"{name}.glimpse.exr")
         m_img = os.path.join(args.out, f"{name}.mitsuba.exr")
-        cg = compare(g_img, ref, os.path.join(args.out, f"{name}.glimpse_vs_ref.png"))
-        cm = compare(m_img, ref, os.path.join(args.out, f"{name}.mitsuba_vs_ref.png"))
+        if args.speed_only:
+            cg = cm = {"rel_diff_of_mean_luminance": float("nan"), "relmse": float("nan")}
+        else:
+            cg = compare(g_img, ref, os.path.join(args.out, f"{name}.glimpse_vs_ref.png"))
+            cm = compare(m_img, ref, os.path.join(args.out, f"{name}.mitsuba_vs_ref.png"))
         n = w * h * args.spp
         row = {
             "scene": name, "resolution": args.resolution, "spp": args.spp, "ref_spp": args.ref_spp,
@@ -102,7 +106,8 @@ def main() -> int:
         }
         row["speed_ratio"] = row["glimpse_msamples_per_s"] / row["mitsuba_msamples_per_s"]
         rows.append(row)
-        with open(os.path.join(args.out, "side_by_side.json"), "w") as f:
+        tag = "speed" if args.speed_only else "side_by_side"
+        with open(os.path.join(args.out, f"{tag}.json"), "w") as f:
             json.dump(rows, f, indent=2)
     lines = [
         f"| scene | glimpse mean − ref | Mitsuba mean − ref | relMSE glimpse | relMSE Mitsuba | glimpse M spl/s | Mitsuba M spl/s | ratio |",
@@ -115,7 +120,8 @@ def main() -> int:
             f"| {r['glimpse_msamples_per_s']:.3f} | {r['mitsuba_msamples_per_s']:.3f} | {r['speed_ratio']:.2f}× |")
     table = "\n".join(lines)
     print(table)
-    with open(os.path.join(args.out, "side_by_side.md"), "w") as f:
+    tag = "speed" if args.speed_only else "side_by_side"
+    with open(os.path.join(args.out, f"{tag}.md"), "w") as f:
         f.write(table + "\n")
     return 0
 
