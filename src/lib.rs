@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod image;
 pub mod integrator;
 pub mod lights;
+pub mod lpt;
 pub mod pipeline;
 pub mod sampling;
 pub mod scene;
