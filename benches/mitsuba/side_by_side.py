@@ -28,6 +28,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
 GLIMPSE = os.path.join(ROOT, "target", "release", "glimpse")
+REF_SEED = 1009
 
 
 def run(cmd: list[str]) -> None:
@@ -35,9 +36,9 @@ def run(cmd: list[str]) -> None:
     subprocess.run(cmd, check=True)
 
 
-def mitsuba(scene: str, spp: int, args, out: str) -> float:
+def mitsuba(scene: str, spp: int, args, out: str, seed: int = 0) -> float:
     tj = out.replace(".exr", ".time.json")
-    run([sys.executable, os.path.join(HERE, "render_mitsuba.py"), scene, "--spp", str(spp),
+    run([sys.executable, os.path.join(HERE, "render_mitsuba.py"), scene, "--spp", str(spp), "--seed", str(seed),
          "--max-depth", str(args.max_depth), "--resolution", args.resolution,
          "--threads", str(args.threads), "-o", out, "--time-json", tj])
     with open(tj) as f:
@@ -83,7 +84,9 @@ def main() -> int:
         scene = os.path.join(ROOT, "scenes", f"{name}.gltf")
         ref = os.path.join(args.out, f"{name}.mitsuba.ref.exr")
         if not args.speed_only and not os.path.exists(ref):
-            mitsuba(scene, args.ref_spp, args, ref)
+            # Another seed: with the same seed a renderer's first --spp samples would be the
+            # reference's own, correlating its test image with the reference.
+            mitsuba(scene, args.ref_spp, args, ref, seed=REF_SEED)
         t_m, t_g = [], []
         for _ in range(args.repeats):
             t_m.append(mitsuba(scene, args.spp, args, os.path.join(args.out, f"{name}.mitsuba.exr")))
