@@ -294,26 +294,7 @@ fn run_bench(what: BenchCommand) -> Result<()> {
             let pool = thread_pool(sargs.threads)?;
             let mut rates = Vec::new();
             for _ in 0..repeats.max(1) {
-                let job = RenderJob {
-                    scene: scene.clone(),
-                    width: w,
-                    height: h,
-                    settings: RenderSettings {
-                        method: glimpse::components::Method::Pt,
-                        spp,
-                        time_limit: None,
-                        every: None,
-                        seed: 0,
-                        path: PathParams {
-                            max_depth,
-                            ..PathParams::default()
-                        },
-                    },
-                    output: None,
-                    intermediates: false,
-                    interrupt: Interrupt::default(),
-                    on_pass: None,
-                };
+                let job = RenderJob::in_memory(scene.clone(), w, h, spp, max_depth, 0);
                 let out = pool.install(|| render(job))?;
                 rates.push(out.counters.samples as f64 / out.elapsed.as_secs_f64());
             }

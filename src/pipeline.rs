@@ -123,6 +123,39 @@ pub struct RenderJob {
     pub on_pass: Option<PassCallback>,
 }
 
+impl RenderJob {
+    /// A progressive path-tracing job that writes no files (benchmarks, tests).
+    pub fn in_memory(
+        scene: Arc<Scene>,
+        width: u32,
+        height: u32,
+        spp: u32,
+        max_depth: i32,
+        seed: u64,
+    ) -> Self {
+        Self {
+            scene,
+            width,
+            height,
+            settings: RenderSettings {
+                method: Method::Pt,
+                spp,
+                time_limit: None,
+                every: None,
+                seed,
+                path: crate::integrator::PathParams {
+                    max_depth,
+                    ..Default::default()
+                },
+            },
+            output: None,
+            intermediates: false,
+            interrupt: Interrupt::default(),
+            on_pass: None,
+        }
+    }
+}
+
 /// What a finished render produced.
 pub struct RenderOutcome {
     pub width: u32,

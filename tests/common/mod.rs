@@ -6,8 +6,6 @@ use std::sync::Arc;
 use glam::{Mat4, Vec3};
 use glimpse::{
     bsdf::Bsdf,
-    components::{Interrupt, Method, RenderSettings},
-    integrator::PathParams,
     pipeline::{RenderJob, RenderOutcome, render},
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene},
 };
@@ -103,26 +101,14 @@ pub fn render_scene(
     max_depth: i32,
     seed: u64,
 ) -> RenderOutcome {
-    render(RenderJob {
-        scene: Arc::new(scene),
-        width: w,
-        height: h,
-        settings: RenderSettings {
-            method: Method::Pt,
-            spp,
-            time_limit: None,
-            every: None,
-            seed,
-            path: PathParams {
-                max_depth,
-                ..PathParams::default()
-            },
-        },
-        output: None,
-        intermediates: false,
-        interrupt: Interrupt::default(),
-        on_pass: None,
-    })
+    render(RenderJob::in_memory(
+        Arc::new(scene),
+        w,
+        h,
+        spp,
+        max_depth,
+        seed,
+    ))
     .expect("render")
 }
 
