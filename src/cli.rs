@@ -33,6 +33,10 @@ pub enum Command {
         /// A glTF file, or the name of a bundled scene (e.g. glass-egg).
         scene: String,
     },
+    /// Run the analysis alone: photons, the per-pixel light path type estimate and the
+    /// geometric segmentation; writes estimate.exr (layers estimate.<type>.R/G/B), false-colour
+    /// PNGs per type and segments.png.
+    Estimate(EstimateArgs),
     /// Measure ray-tracing or path-tracing throughput.
     Bench {
         #[command(subcommand)]
@@ -88,6 +92,102 @@ pub struct RenderArgs {
     /// Write a Chrome/Perfetto trace of every system run to FILE.
     #[arg(long, value_name = "FILE")]
     pub trace_chrome: Option<PathBuf>,
+    #[command(flatten)]
+    pub lpt: LptArgs,
+    /// Write only the beauty image: no per-light-path-type layers.
+    #[arg(long, conflicts_with_all = ["lpt", "lpt_file"])]
+    pub no_lpt: bool,
+}
+
+/// The light path types of a run (SPEC §2).
+#[derive(Args, Debug, Clone, Default)]
+pub struct LptArgs {
+    /// A light path type NAME=EXPR in Heckbert notation (e.g. caustic=LS+DE); repeat for more.
+    /// Replaces the default set (emitter, direct, caustic, indirect, multi-diffuse,
+    /// diffuse-caustic); paths no type matches go to an added type `rest`.
+    #[arg(long, value_name = "NAME=EXPR")]
+    pub lpt: Vec<String>,
+    /// Read the light path types from FILE: one NAME = EXPR per line, # comments.
+    #[arg(long, value_name = "FILE", conflicts_with = "lpt")]
+    pub lpt_file: Option<PathBuf>,
+}
+
+impl LptArgs {
+    /// The set these arguments name (the thesis's default set without any).
+    pub fn to_set(&self) -> Result<crate::lpt::LptSet, crate::lpt::LptError> {
+        use crate::lpt::LptSet;
+        if let Some(file) = &self.lpt_file {
+            return LptSet::from_file(file);
+        }
+        if self.lpt.is_empty() {
+            return Ok(LptSet::thesis_default());
+        }
+        let types = self
+            .lpt
+            .iter()
+            .map(|a| LptSet::parse_arg(a))
+            .collect::<Result<Vec<_>, _>>()?;
+        LptSet::new(types)
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct EstimateArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub photons: PhotonArgs,
+    #[command(flatten)]
+    pub lpt: LptArgs,
+    /// Estimate every pixel (full) or only the adaptive grid's corners (adaptive).
+    #[arg(long, value_enum, default_value_t = EstimateKind::Full)]
+    pub estimate: EstimateKind,
+    /// Adaptive grid: split a rectangle when its corners' photon disks overlap less than D.
+    #[arg(long, value_name = "D", default_value_t = 0.75)]
+    pub overlap: f32,
+    /// Adaptive grid: the overlap formula.
+    #[arg(long, value_enum, default_value_t = crate::adaptive::OverlapForm::Linear)]
+    pub overlap_form: crate::adaptive::OverlapForm,
+    /// Adaptive grid: straight distances between gather points, not measured across creases.
+    #[arg(long)]
+    pub euclidean: bool,
+    /// Seed of the photon hash.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory [default: out/<scene>].
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Print wall time per system and per stage at exit.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+/// `--estimate`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum EstimateKind {
+    Full,
+    Adaptive,
+}
+
+impl EstimateArgs {
+    /// The estimate method these arguments select.
+    pub fn method(&self) -> Result<crate::components::EstimateMethod, String> {
+        use crate::components::EstimateMethod;
+        if !(self.overlap > 0.0 && self.overlap <= 1.0) {
+            return Err(format!(
+                "--overlap must be in (0, 1] (got {})",
+                self.overlap
+            ));
+        }
+        Ok(match self.estimate {
+            EstimateKind::Full => EstimateMethod::Full,
+            EstimateKind::Adaptive => EstimateMethod::Adaptive(crate::adaptive::GridParams {
+                threshold: self.overlap,
+                form: self.overlap_form,
+                normals: !self.euclidean,
+            }),
+        })
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -114,6 +214,58 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
+    /// Photon shooting (with the kd-tree build) and the full per-pixel estimate.
+    Photons {
+        #[command(flatten)]
+        scene: SceneArgs,
+        #[command(flatten)]
+        photons: PhotonArgs,
+        /// Timed repetitions; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+    },
+}
+
+/// Photon map parameters (SPEC §3).
+#[derive(Args, Debug, Clone)]
+pub struct PhotonArgs {
+    /// Stored D/G photons.
+    #[arg(long, default_value_t = crate::components::PhotonSettings::DEFAULT_PHOTONS)]
+    pub photons: usize,
+    /// Photons gathered per estimate.
+    #[arg(long, default_value_t = crate::components::PhotonSettings::DEFAULT_K)]
+    pub k: usize,
+    /// Maximum gather radius in scene units [default: 0.05 × the scene's bounding-box diagonal].
+    #[arg(long)]
+    pub radius: Option<f32>,
+}
+
+impl PhotonArgs {
+    /// The settings for `scene`; bad values are errors.
+    pub fn settings(
+        &self,
+        scene: &crate::scene::Scene,
+        seed: u64,
+    ) -> Result<crate::components::PhotonSettings, String> {
+        if self.photons == 0 {
+            return Err("--photons must be at least 1".into());
+        }
+        if self.k == 0 {
+            return Err("--k must be at least 1".into());
+        }
+        if let Some(r) = self.radius
+            && !(r > 0.0 && r.is_finite())
+        {
+            return Err(format!("--radius must be a positive length (got {r})"));
+        }
+        let mut s = crate::components::PhotonSettings::for_scene(scene, seed);
+        s.photons = self.photons;
+        s.k = self.k;
+        if let Some(r) = self.radius {
+            s.radius = r;
+        }
+        Ok(s)
+    }
 }
 
 /// Parses `WIDTHxHEIGHT`.

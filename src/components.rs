@@ -258,3 +258,131 @@ pub struct RenderCounters {
     pub samples: u64,
     pub invalid_samples: u64,
 }
+
+/// The light path types of the run (SPEC §2): photons carry states of its automaton, the
+/// estimate and the per-type path-tracer output are indexed by its types.
+#[derive(Resource, Clone)]
+pub struct LptTypes(pub Arc<crate::lpt::LptSet>);
+
+/// Photon-map parameters (`--photons`, `--k`, `--radius`). Present only when a run needs the
+/// photon map: its absence leaves photon shooting and the estimate out.
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct PhotonSettings {
+    /// Stored D/G photons.
+    pub photons: usize,
+    /// Photons gathered per estimate.
+    pub k: usize,
+    /// Maximum gather radius (world units).
+    pub radius: f32,
+    pub seed: u64,
+}
+
+impl PhotonSettings {
+    /// Default number of stored photons (thesis §5.1).
+    pub const DEFAULT_PHOTONS: usize = 160_000;
+    /// Default photons per estimate (thesis §5.1).
+    pub const DEFAULT_K: usize = 160;
+    /// Default maximum radius as a fraction of the scene's bounding-box diagonal. With k = 160
+    /// the k-th photon is usually much closer; the maximum matters only where photons are
+    /// sparse, and there a radius of 5% of the scene keeps the blur local.
+    pub const DEFAULT_RADIUS_FRACTION: f32 = 0.05;
+
+    /// The defaults for `scene`.
+    pub fn for_scene(scene: &Scene, seed: u64) -> Self {
+        Self {
+            photons: Self::DEFAULT_PHOTONS,
+            k: Self::DEFAULT_K,
+            radius: Self::default_radius(scene),
+            seed,
+        }
+    }
+
+    /// `DEFAULT_RADIUS_FRACTION` × the bounding-box diagonal (1 if the scene is degenerate).
+    pub fn default_radius(scene: &Scene) -> f32 {
+        let d = scene.diagonal();
+        if d.is_finite() && d > 0.0 {
+            Self::DEFAULT_RADIUS_FRACTION * d
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Marker resource: the path tracer classifies its contributions by light path type
+/// ([`LptTypes`]) into per-pixel [`LptStats`], written as `lpt.<name>.R/G/B` layers.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct LptOutput;
+
+/// Per-pixel sums of the path tracer's samples split by light path type (index = type of
+/// [`LptTypes`]); divided by [`SampleStats::count`] they are the per-type means, and their sum
+/// over types is the pixel's mean.
+#[derive(Component, Clone, Debug, Default)]
+pub struct LptStats {
+    pub sums: Vec<[f64; 3]>,
+}
+
+impl LptStats {
+    pub fn new(types: usize) -> Self {
+        Self {
+            sums: vec![[0.0; 3]; types],
+        }
+    }
+
+    /// Adds one sample's per-type values.
+    #[inline]
+    pub fn add(&mut self, per_type: &[Vec3]) {
+        for (s, v) in self.sums.iter_mut().zip(per_type) {
+            for c in 0..3 {
+                s[c] += v[c] as f64;
+            }
+        }
+    }
+
+    /// Mean of type `t` over `count` samples.
+    pub fn mean(&self, t: usize, count: u32) -> Vec3 {
+        if count == 0 {
+            return Vec3::ZERO;
+        }
+        let n = count as f64;
+        let s = self.sums[t];
+        Vec3::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32)
+    }
+}
+
+/// The per-pixel light path type estimate (SPEC §4), on the pixel entities.
+#[derive(Component, Clone, Debug, Default, PartialEq)]
+pub struct LptEstimate {
+    /// Radiance per type (index = type of [`LptTypes`]).
+    pub rgb: Vec<Vec3>,
+    /// The same as CIE L*u*v* (D65 white, Y_n = 1; see [`crate::estimate::rgb_to_luv`]).
+    pub luv: Vec<Vec3>,
+    /// Where the photons were gathered (none when the eye ray found no D/G surface, or the
+    /// pixel was interpolated).
+    pub hit: Option<crate::estimate::GatherPoint>,
+    /// Estimated from the photon map (false: interpolated by the adaptive grid).
+    pub estimated: bool,
+}
+
+/// How the per-pixel estimate is computed (`--estimate`).
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Default)]
+pub enum EstimateMethod {
+    /// Every pixel from the photon map.
+    #[default]
+    Full,
+    /// The adaptive grid (SPEC §4 AB): corners estimated, smooth rectangles interpolated.
+    Adaptive(crate::adaptive::GridParams),
+}
+
+/// A geometric segment (SPEC §5, thesis §3.3.2): the pixels whose primary hit is on `object`
+/// (`None`: the pixels that see nothing), grown by one pixel (4-neighbours), so pixels on a
+/// border belong to the segments on both sides.
+#[derive(Component, Clone, Debug, PartialEq, Eq)]
+pub struct Segment {
+    pub object: Option<u32>,
+    /// Row-major pixel indices, ascending.
+    pub pixels: Vec<u32>,
+}
+
+/// The object of a pixel's primary hit through its centre (`None`: background).
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct PrimaryObject(pub Option<u32>);

@@ -13,6 +13,7 @@ use crate::{
     camera::RasterCamera,
     geometry::SurfacePoint,
     lights::Lights,
+    lpt::{LptRevState, LptSet, Symbol},
     sampling::{Frame, SampleRng, power_heuristic},
     scene::Scene,
 };
@@ -71,9 +72,57 @@ impl RenderContext<'_> {
         self.radiance(self.camera.origin, dir, &mut rng)
     }
 
+    /// Like [`sample_pixel`](Self::sample_pixel), and also adds every contribution to
+    /// `per_type[t]`, `t` the light path type of its full path (SPEC §2; `per_type` has one
+    /// entry per type of `lpt`). The returned radiance is bit-identical to `sample_pixel`'s.
+    #[inline]
+    pub fn sample_pixel_lpt(
+        &self,
+        x: u32,
+        y: u32,
+        sample_index: u32,
+        seed: u64,
+        lpt: &LptSet,
+        per_type: &mut [Vec3],
+    ) -> Vec3 {
+        let pixel = y * self.camera.width + x;
+        let mut rng = SampleRng::new(pixel, sample_index, seed);
+        let dir = self.camera.ray_direction(x, y, rng.next_2d());
+        self.trace(self.camera.origin, dir, &mut rng, Some((lpt, per_type)))
+    }
+
     /// Radiance arriving at `origin` from direction `-dir`.
     pub fn radiance(&self, origin: Vec3, dir: Vec3, rng: &mut SampleRng) -> Vec3 {
+        self.trace(origin, dir, rng, None)
+    }
+
+    /// The path tracer. With `classify`, each contribution is also added to the entry of its
+    /// light path type: the eye path is read backwards by the reversed automaton (`E`, then
+    /// each vertex's kind and object), and the light vertex (`L` and its id) closes it, for
+    /// emission found by the BSDF-sampled ray and for next-event estimation alike. The
+    /// classification only reads the path, so the radiance does not depend on it.
+    #[inline]
+    fn trace(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        rng: &mut SampleRng,
+        classify: Option<(&LptSet, &mut [Vec3])>,
+    ) -> Vec3 {
         let scene = self.scene;
+        let (lpt, mut per_type) = match classify {
+            Some((lpt, per_type)) => (Some(lpt), Some(per_type)),
+            None => (None, None),
+        };
+        // The eye path read so far, eye first (only with `classify`).
+        let mut rev: Option<LptRevState> = lpt.map(|l| l.step_rev(l.start_rev(), Symbol::EYE));
+        let mut book = |rev: Option<LptRevState>, light: u32, value: Vec3| {
+            if let (Some(lpt), Some(per_type), Some(rev)) = (lpt, per_type.as_deref_mut(), rev)
+                && let Some(t) = lpt.matched_rev(lpt.step_rev(rev, Symbol::light(light)))
+            {
+                per_type[t] += value;
+            }
+        };
         let max_depth = if self.params.max_depth < 0 {
             u32::MAX
         } else {
@@ -109,13 +158,19 @@ impl RenderContext<'_> {
                             .pdf_triangle(scene, sp.triangle, prev_p, sp.p, sp.ng);
                     power_heuristic(prev_pdf, light_pdf)
                 };
-                radiance += beta * material.emission * w;
+                let value = beta * material.emission * w;
+                radiance += value;
+                book(rev, self.lights.triangle_light_id(sp.triangle), value);
             }
             if depth >= max_depth {
                 break;
             }
 
             let bsdf = material.bsdf;
+            // From here on this hit is a scattering vertex of the path.
+            if let (Some(r), Some(lpt)) = (rev, lpt) {
+                rev = Some(lpt.step_rev(r, Symbol::surface(bsdf.kind(), sp.object)));
+            }
             let (ng, ns) = shading_normals(&bsdf, &sp, wo);
             let frame = Frame::from_normal(ns);
             let wo_local = frame.to_local(wo);
@@ -145,7 +200,9 @@ impl RenderContext<'_> {
                                 } else {
                                     power_heuristic(ls.pdf, bsdf.pdf(wo_local, wi_local))
                                 };
-                                radiance += beta * f * ls.li * (w / ls.pdf);
+                                let value = beta * f * ls.li * (w / ls.pdf);
+                                radiance += value;
+                                book(rev, ls.light, value);
                             }
                         }
                     }

@@ -6,16 +6,19 @@
 //! family; [`pipeline`] chains them into schedules.
 
 pub mod accel;
+pub mod adaptive;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;
 pub mod cli;
 pub mod components;
+pub mod estimate;
 pub mod geometry;
 pub mod image;
 pub mod integrator;
 pub mod lights;
 pub mod lpt;
+pub mod photon;
 pub mod pipeline;
 pub mod sampling;
 pub mod scene;

@@ -32,6 +32,8 @@ pub struct LightSample {
     /// Solid-angle pdf at the reference point (area lights) or discrete pmf (point lights).
     pub pdf: f32,
     pub delta: bool,
+    /// Light id of the sampled light ([`Lights::light_id`]), for light path classification.
+    pub light: u32,
 }
 
 /// All emitters of a scene and the distribution used to pick one.
@@ -43,6 +45,8 @@ pub struct Lights {
     triangle_entry: Vec<u32>,
     /// Emitted power per entry, RGB (W).
     powers: Vec<Vec3>,
+    /// The light id of each entry, as light path types name it (`L1`): see [`Lights::light_id`].
+    light_ids: Vec<u32>,
 }
 
 /// Area of triangle `[a, b, c]`.
@@ -55,10 +59,21 @@ impl Lights {
     pub fn new(scene: &Scene) -> Self {
         let mut entries = Vec::new();
         let mut powers = Vec::new();
+        let mut light_ids = Vec::new();
         let mut triangle_entry = vec![u32::MAX; scene.triangle_count()];
+        // Emissive objects are lights 0, 1, … in object order; point lights follow.
+        let mut object_light = vec![u32::MAX; scene.objects.len()];
+        let mut next_id = 0u32;
+        for (o, object) in scene.objects.iter().enumerate() {
+            if scene.materials[object.material as usize].is_emitter() {
+                object_light[o] = next_id;
+                next_id += 1;
+            }
+        }
         for (i, entry) in triangle_entry.iter_mut().enumerate() {
             let m = scene.triangle_material(i);
             if m.is_emitter() {
+                light_ids.push(object_light[scene.triangle_object[i] as usize]);
                 // A one-sided Lambertian emitter of radiance L and area A emits Φ = π·L·A.
                 let power = m.emission * (std::f32::consts::PI * triangle_area(scene.triangle(i)));
                 *entry = entries.len() as u32;
@@ -69,6 +84,7 @@ impl Lights {
         for (i, l) in scene.point_lights.iter().enumerate() {
             entries.push(LightRef::Point(i as u32));
             powers.push(l.intensity * (4.0 * std::f32::consts::PI));
+            light_ids.push(next_id + i as u32);
         }
         let weights: Vec<f32> = powers.iter().map(|p| p.element_sum() / 3.0).collect();
         let distribution = Distribution1D::new(&weights);
@@ -77,6 +93,24 @@ impl Lights {
             distribution,
             triangle_entry,
             powers,
+            light_ids,
+        }
+    }
+
+    /// The id light path types use for entry `i` (`L<id>`): emissive objects are numbered 0, 1,
+    /// … in object order, point lights follow in file order. All triangles of one emissive object
+    /// share its id.
+    #[inline]
+    pub fn light_id(&self, i: usize) -> u32 {
+        self.light_ids[i]
+    }
+
+    /// The light id of emissive triangle `triangle` (`u32::MAX` if it does not emit).
+    #[inline]
+    pub fn triangle_light_id(&self, triangle: u32) -> u32 {
+        match self.triangle_entry[triangle as usize] {
+            u32::MAX => u32::MAX,
+            e => self.light_ids[e as usize],
         }
     }
 
@@ -136,6 +170,7 @@ impl Lights {
                     li: l.intensity / dist2,
                     pdf: pmf,
                     delta: true,
+                    light: self.light_ids[entry],
                 })
             }
             LightRef::Triangle(t) => {
@@ -167,6 +202,7 @@ impl Lights {
                     li,
                     pdf,
                     delta: false,
+                    light: self.light_ids[entry],
                 })
             }
         }

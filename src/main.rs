@@ -14,7 +14,7 @@ use glimpse::{
     accel::Accel,
     bench,
     camera::RasterCamera,
-    cli::{BenchCommand, Cli, Command, RenderArgs, SceneArgs},
+    cli::{BenchCommand, Cli, Command, EstimateArgs, RenderArgs, SceneArgs},
     components::{Interrupt, RenderSettings},
     integrator::PathParams,
     pipeline::{RenderJob, render},
@@ -140,6 +140,7 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", info::describe(&scene));
             Ok(())
         }
+        Command::Estimate(args) => run_estimate(args, cli.quiet, &timings),
         Command::Bench { what } => run_bench(what),
     };
     drop(guard);
@@ -160,6 +161,15 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             args.max_depth
         );
     }
+    let lpt = if args.no_lpt {
+        None
+    } else {
+        let set = args.lpt.to_set().context("invalid light path types")?;
+        for line in set.report().lines() {
+            tracing::info!("{line}");
+        }
+        Some(Arc::new(set))
+    };
     let scene = load_scene(&args.scene)?;
     let (width, height) = resolution(&args.scene, &scene);
     let output = args.output.clone().unwrap_or_else(|| {
@@ -216,6 +226,9 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             bar2.set_position(spp as u64);
             bar2.set_message(format!("{:.1} s", elapsed.as_secs_f64()));
         })),
+        lpt,
+        photons: None,
+        estimate: glimpse::components::EstimateMethod::Full,
     };
     let pool = thread_pool(args.scene.threads)?;
     let outcome = pool.install(|| render(job))?;
@@ -252,6 +265,68 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     Ok(())
 }
 
+fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()> {
+    let wall = Instant::now();
+    let lpt = args.lpt.to_set().context("invalid light path types")?;
+    for line in lpt.report().lines() {
+        tracing::info!("{line}");
+    }
+    let scene = load_scene(&args.scene)?;
+    let (width, height) = resolution(&args.scene, &scene);
+    let photons = args
+        .photons
+        .settings(&scene, args.seed)
+        .map_err(anyhow::Error::msg)?;
+    let dir = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let mut job = RenderJob::new(
+        scene.clone(),
+        width,
+        height,
+        RenderSettings {
+            method: glimpse::components::Method::Pt,
+            spp: 1,
+            time_limit: None,
+            every: None,
+            seed: args.seed,
+            path: PathParams::default(),
+        },
+    );
+    job.lpt = Some(Arc::new(lpt));
+    job.photons = Some(photons);
+    job.estimate = args.method().map_err(anyhow::Error::msg)?;
+    let pool = thread_pool(args.scene.threads)?;
+    let analysis = pool.install(|| glimpse::pipeline::analyse(job))?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let files = glimpse::estimate::write_estimate_images(&dir, &analysis)?;
+    if !quiet {
+        let (paths, stored, dg) = analysis.photon_counts;
+        eprintln!(
+            "{}: {}×{} estimate ({:.1}% of the pixels estimated) from {} photons ({} D/G, {} paths), k {}, radius {:.4}, {} segments in {:.2} s; wrote {} files to {}",
+            scene.name,
+            width,
+            height,
+            100.0 * analysis.estimate.iter().filter(|e| e.estimated).count() as f64
+                / analysis.estimate.len().max(1) as f64,
+            stored,
+            dg,
+            paths,
+            photons.k,
+            photons.radius,
+            analysis.segments.len(),
+            analysis.elapsed.as_secs_f64(),
+            files,
+            dir.display()
+        );
+    }
+    if args.stats {
+        println!("{}", timings.table(&analysis.stages, wall.elapsed()));
+    }
+    Ok(())
+}
+
 fn run_bench(what: BenchCommand) -> Result<()> {
     match what {
         BenchCommand::Rays {
@@ -281,6 +356,79 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 println!("primary rays   {:>9} rays ({} hit)  median {:>7.2} M rays/s  (min {:.2}, max {:.2})", primary.dirs.len(), p_hits, bench::median(p_rates.clone()) * 1e-6, p_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, p_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
                 println!("diffuse bounce {:>9} rays            median {:>7.2} M rays/s  (min {:.2}, max {:.2})", bounce.dirs.len(), bench::median(b_rates.clone()) * 1e-6, b_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, b_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
             });
+            Ok(())
+        }
+        BenchCommand::Photons {
+            scene: sargs,
+            photons,
+            repeats,
+        } => {
+            let scene = load_scene(&sargs)?;
+            let (w, h) = resolution(&sargs, &scene);
+            let settings = photons.settings(&scene, 0).map_err(anyhow::Error::msg)?;
+            let pool = thread_pool(sargs.threads)?;
+            let data = glimpse::pipeline::prepare_scene(scene.clone());
+            let lpt = glimpse::lpt::LptSet::thesis_default();
+            let camera = RasterCamera::new(&scene.camera, w, h);
+            let (mut shoot, mut est) = (Vec::new(), Vec::new());
+            let mut counts = (0, 0, 0);
+            pool.install(|| {
+                for _ in 0..repeats.max(1) {
+                    let t0 = Instant::now();
+                    let map = glimpse::photon::PhotonContext {
+                        scene: &data.scene,
+                        accel: &data.accel,
+                        lights: &data.lights,
+                        lpt: &lpt,
+                    }
+                    .shoot(&glimpse::photon::PhotonParams::new(settings.photons, 0));
+                    shoot.push(t0.elapsed().as_secs_f64());
+                    counts = (map.paths, map.len(), map.searchable.len());
+                    let ctx = glimpse::estimate::EstimateContext {
+                        scene: &data.scene,
+                        accel: &data.accel,
+                        lights: &data.lights,
+                        camera: &camera,
+                        map: &map,
+                        lpt: &lpt,
+                        k: settings.k,
+                        radius: settings.radius,
+                        seed: 0,
+                    };
+                    let t0 = Instant::now();
+                    let pixels: Vec<(u32, u32)> =
+                        (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).collect();
+                    use rayon::prelude::*;
+                    let n: usize = pixels
+                        .par_chunks(64)
+                        .map(|c| {
+                            let mut found = Vec::new();
+                            c.iter()
+                                .map(|&(x, y)| ctx.estimate_pixel(x, y, &mut found).rgb.len())
+                                .sum::<usize>()
+                        })
+                        .sum();
+                    std::hint::black_box(n);
+                    est.push(t0.elapsed().as_secs_f64());
+                }
+            });
+            println!(
+                "scene {}  {} photon paths  {} stored ({} D/G)  k {}  radius {:.4}  threads {}",
+                scene.name,
+                counts.0,
+                counts.1,
+                counts.2,
+                settings.k,
+                settings.radius,
+                pool.current_num_threads()
+            );
+            println!(
+                "photon shooting + kd-tree  median {:.3} s   estimate {}x{}  median {:.3} s",
+                bench::median(shoot),
+                w,
+                h,
+                bench::median(est)
+            );
             Ok(())
         }
         BenchCommand::Pt {
@@ -313,6 +461,9 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                     intermediates: false,
                     interrupt: Interrupt::default(),
                     on_pass: None,
+                    lpt: None,
+                    photons: None,
+                    estimate: glimpse::components::EstimateMethod::Full,
                 };
                 let out = pool.install(|| render(job))?;
                 rates.push(out.counters.samples as f64 / out.elapsed.as_secs_f64());

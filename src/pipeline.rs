@@ -1,7 +1,9 @@
 //! The pipeline is the architecture: one chain of system sets, assembled here, run as bevy_ecs
 //! schedules over a `World` whose entities are the image's pixels.
 //!
-//! * `Startup` (once): spawn the pixel entities.
+//! * `Startup` (once): [`PipelineSystems::Prepare`] spawns the pixel entities; when the run
+//!   needs the photon map, [`PipelineSystems::ShootPhotons`] shoots it and
+//!   [`PipelineSystems::Estimate`] computes the per-pixel light-path-type estimate.
 //! * `Pass` (repeated until a stop condition): [`PipelineSystems::Render`] adds samples,
 //!   [`PipelineSystems::Output`] writes the intermediates that are due.
 //! * `Finish` (once): write the final image and the log.
@@ -16,7 +18,8 @@ use bevy_ecs::{prelude::*, schedule::ScheduleLabel};
 use glam::Vec3;
 
 use crate::{
-    accel::Accel, camera::RasterCamera, components::*, lights::Lights, scene::Scene, systems,
+    accel::Accel, camera::RasterCamera, components::*, lights::Lights, lpt::LptSet, scene::Scene,
+    systems,
 };
 
 /// The stages of one pass, in order. Set enums end in `Systems` (bevy's convention).
@@ -24,6 +27,12 @@ use crate::{
 pub enum PipelineSystems {
     /// Creates the per-pixel entities.
     Prepare,
+    /// Shoots photons: photon entities and the photon map (SPEC §3).
+    ShootPhotons,
+    /// The per-pixel, per-light-path-type estimate from the photon map (SPEC §4).
+    Estimate,
+    /// Segmentations of the image (SPEC §5).
+    Segment,
     /// Adds samples to pixels.
     Render,
     /// Writes images and logs.
@@ -31,8 +40,11 @@ pub enum PipelineSystems {
 }
 
 impl PipelineSystems {
-    pub const ALL: [PipelineSystems; 3] = [
+    pub const ALL: [PipelineSystems; 6] = [
         PipelineSystems::Prepare,
+        PipelineSystems::ShootPhotons,
+        PipelineSystems::Estimate,
+        PipelineSystems::Segment,
         PipelineSystems::Render,
         PipelineSystems::Output,
     ];
@@ -56,20 +68,34 @@ pub struct Schedules {
     pub finish: Schedule,
 }
 
-/// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests).
-pub fn build_schedules(write_outputs: bool) -> Schedules {
-    let mut startup = Schedule::new(Startup);
-    startup.add_systems(systems::pixels::spawn_pixels.in_set(PipelineSystems::Prepare));
-
-    let mut pass = Schedule::new(Pass);
-    pass.configure_sets(
+/// The method in order: every schedule runs its systems in this chain of stages.
+fn configure_stages(schedule: &mut Schedule) {
+    schedule.configure_sets(
         (
             PipelineSystems::Prepare,
+            PipelineSystems::ShootPhotons,
+            PipelineSystems::Estimate,
+            PipelineSystems::Segment,
             PipelineSystems::Render,
             PipelineSystems::Output,
         )
             .chain(),
     );
+}
+
+/// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests).
+pub fn build_schedules(write_outputs: bool) -> Schedules {
+    let mut startup = Schedule::new(Startup);
+    configure_stages(&mut startup);
+    startup.add_systems(systems::pixels::spawn_pixels.in_set(PipelineSystems::Prepare));
+    // The analysis runs once, in the startup schedule (its systems run only when the run has
+    // `PhotonSettings`).
+    systems::photon_shooting::add_systems(&mut startup);
+    systems::estimation::add_systems(&mut startup);
+    systems::segmentation::add_systems(&mut startup);
+
+    let mut pass = Schedule::new(Pass);
+    configure_stages(&mut pass);
     systems::path_tracing::add_systems(&mut pass);
     if write_outputs {
         systems::output::add_systems(&mut pass);
@@ -121,6 +147,33 @@ pub struct RenderJob {
     pub interrupt: Interrupt,
     /// Called after every pass with (spp done, target spp, elapsed).
     pub on_pass: Option<PassCallback>,
+    /// Classify the path tracer's contributions by these light path types (per-type layers
+    /// `lpt.<name>.R/G/B`); `None` renders only the beauty image.
+    pub lpt: Option<Arc<LptSet>>,
+    /// Shoot photons (and estimate per pixel) before rendering; the light path types are
+    /// `lpt`'s, else the thesis's default set.
+    pub photons: Option<PhotonSettings>,
+    /// How the estimate is computed (with `photons`).
+    pub estimate: EstimateMethod,
+}
+
+impl RenderJob {
+    /// A path-tracing job with no files, no per-type output and no photons.
+    pub fn new(scene: Arc<Scene>, width: u32, height: u32, settings: RenderSettings) -> Self {
+        Self {
+            scene,
+            width,
+            height,
+            settings,
+            output: None,
+            intermediates: false,
+            interrupt: Interrupt::default(),
+            on_pass: None,
+            lpt: None,
+            photons: None,
+            estimate: EstimateMethod::Full,
+        }
+    }
 }
 
 /// What a finished render produced.
@@ -138,6 +191,12 @@ pub struct RenderOutcome {
     /// `(system, stage)` pairs of the schedules, for the timing table.
     pub stages: Vec<(String, String)>,
     pub intermediates: u32,
+    /// Per-type mean images `(type name, pixels)` when the job classified by light path type.
+    pub lpt_layers: Vec<(String, Vec<Vec3>)>,
+    /// The per-pixel estimate (row-major) when the job shot photons.
+    pub estimate: Option<Vec<LptEstimate>>,
+    /// Photon map statistics when the job shot photons: (paths, stored, D/G stored).
+    pub photon_counts: Option<(u64, usize, usize)>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -157,18 +216,8 @@ pub fn prepare_scene(scene: Arc<Scene>) -> SceneData {
     }
 }
 
-/// Runs a render to completion: startup, passes until a stop condition, finish.
-pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
-    if job.width == 0 || job.height == 0 {
-        bail!(
-            "the resolution must be at least 1×1 (got {}×{})",
-            job.width,
-            job.height
-        );
-    }
-    if job.settings.spp == 0 {
-        bail!("--spp must be at least 1");
-    }
+/// The world of a job: its resources, before any schedule ran.
+fn build_world(job: &RenderJob) -> World {
     let data = prepare_scene(job.scene.clone());
     let mut world = World::new();
     let camera = RasterCamera::new(&job.scene.camera, job.width, job.height);
@@ -181,6 +230,17 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     world.insert_resource(job.settings.clone());
     world.insert_resource(job.interrupt.clone());
     world.insert_resource(RenderCounters::default());
+    if let Some(lpt) = &job.lpt {
+        world.insert_resource(LptTypes(lpt.clone()));
+        world.insert_resource(LptOutput);
+    }
+    if let Some(photons) = job.photons {
+        if job.lpt.is_none() {
+            world.insert_resource(LptTypes(Arc::new(LptSet::thesis_default())));
+        }
+        world.insert_resource(photons);
+        world.insert_resource(job.estimate);
+    }
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
     world.insert_resource(OutputPlan::new(
@@ -189,6 +249,84 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         write && job.intermediates,
     ));
 
+    world
+}
+
+/// What the analysis (photons, estimate, segmentation) produced, without rendering.
+pub struct Analysis {
+    pub width: u32,
+    pub height: u32,
+    pub lpt: Arc<LptSet>,
+    /// Per-pixel estimate, row-major.
+    pub estimate: Vec<LptEstimate>,
+    /// Object of each pixel's primary hit, row-major.
+    pub objects: Vec<Option<u32>>,
+    /// Geometric segments.
+    pub segments: Vec<Segment>,
+    /// (photon paths, stored photons, stored D/G photons).
+    pub photon_counts: (u64, usize, usize),
+    /// `(system, stage)` pairs of the startup schedule, for the timing table.
+    pub stages: Vec<(String, String)>,
+    pub elapsed: Duration,
+}
+
+/// Runs only the analysis stages of `job` (which must have `photons`): photon shooting, the
+/// per-pixel estimate and the geometric segmentation.
+pub fn analyse(job: RenderJob) -> Result<Analysis> {
+    if job.width == 0 || job.height == 0 {
+        bail!(
+            "the resolution must be at least 1×1 (got {}×{})",
+            job.width,
+            job.height
+        );
+    }
+    if job.photons.is_none() {
+        bail!("the analysis needs photon settings");
+    }
+    let t0 = std::time::Instant::now();
+    let mut world = build_world(&job);
+    // The types classify the estimate; no path tracing follows, so no per-type sample sums.
+    world.remove_resource::<LptOutput>();
+    let mut schedules = build_schedules(false);
+    schedules.startup.run(&mut world);
+    let film = world.resource::<Film>().clone();
+    let lpt = world.resource::<LptTypes>().0.clone();
+    let mut q = world.query::<(&Pixel, &LptEstimate)>();
+    let estimate =
+        systems::pixels::gather_cloned(&film, q.iter(&world).map(|(p, e)| (*p, e.clone())));
+    let mut q = world.query::<(&Pixel, &PrimaryObject)>();
+    let objects = systems::pixels::gather(&film, q.iter(&world).map(|(p, o)| (*p, o.0)));
+    let mut q = world.query::<&Segment>();
+    let mut segments: Vec<Segment> = q.iter(&world).cloned().collect();
+    segments.sort_by_key(|s| s.object);
+    let map = world.resource::<crate::photon::PhotonMap>();
+    Ok(Analysis {
+        width: film.width,
+        height: film.height,
+        lpt,
+        estimate,
+        objects,
+        segments,
+        photon_counts: (map.paths, map.len(), map.searchable.len()),
+        stages: stage_map(&schedules.startup),
+        elapsed: t0.elapsed(),
+    })
+}
+
+/// Runs a render to completion: startup, passes until a stop condition, finish.
+pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
+    if job.width == 0 || job.height == 0 {
+        bail!(
+            "the resolution must be at least 1×1 (got {}×{})",
+            job.width,
+            job.height
+        );
+    }
+    if job.settings.spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    let mut world = build_world(&job);
+    let write = job.output.is_some();
     let mut schedules = build_schedules(write);
     schedules.startup.run(&mut world);
     // The clock starts once the scene is ready: render time excludes loading and BVH build.
@@ -215,6 +353,29 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let film = world.resource::<Film>().clone();
     let mut q = world.query::<(&Pixel, &SampleStats)>();
     let stats = systems::pixels::gather(&film, q.iter(&world).map(|(p, s)| (*p, *s)));
+    let mut lpt_layers = Vec::new();
+    if let (Some(lpt), true) = (
+        world.get_resource::<LptTypes>().cloned(),
+        world.contains_resource::<LptOutput>(),
+    ) {
+        let mut q = world.query::<(&Pixel, &SampleStats, &LptStats)>();
+        for (t, ty) in lpt.0.types().iter().enumerate() {
+            let layer = systems::pixels::gather(
+                &film,
+                q.iter(&world).map(|(p, s, l)| (*p, l.mean(t, s.count))),
+            );
+            lpt_layers.push((ty.name.clone(), layer));
+        }
+    }
+    let estimate = world
+        .contains_resource::<crate::photon::PhotonMap>()
+        .then(|| {
+            let mut q = world.query::<(&Pixel, &LptEstimate)>();
+            systems::pixels::gather_cloned(&film, q.iter(&world).map(|(p, e)| (*p, e.clone())))
+        });
+    let photon_counts = world
+        .get_resource::<crate::photon::PhotonMap>()
+        .map(|m| (m.paths, m.len(), m.searchable.len()));
     let progress = world.resource::<Progress>();
     Ok(RenderOutcome {
         width: film.width,
@@ -228,6 +389,9 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         counters: world.resource::<RenderCounters>().clone(),
         stages,
         intermediates: world.resource::<OutputPlan>().step,
+        lpt_layers,
+        estimate,
+        photon_counts,
     })
 }
 

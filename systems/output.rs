@@ -8,7 +8,9 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    components::{Film, LogRow, OutputPlan, Pixel, Progress, RenderSettings, SampleStats},
+    components::{
+        Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings, SampleStats,
+    },
     image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
     pipeline::{OutputErrors, PipelineSystems},
     systems::pixels::gather,
@@ -18,15 +20,28 @@ pub fn add_systems(schedule: &mut Schedule) {
     schedule.add_systems(write_intermediate.in_set(PipelineSystems::Output));
 }
 
-/// The current image as EXR channels (RGB + variance of the mean luminance) with the header
-/// attributes of the run.
+/// The pixels as the output systems read them.
+pub type OutputPixels<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static Pixel,
+        &'static SampleStats,
+        Option<&'static LptStats>,
+    ),
+>;
+
+/// The current image as EXR channels (RGB + variance of the mean luminance, and one
+/// `lpt.<name>.R/G/B` layer per light path type when the path tracer classifies) with the
+/// header attributes of the run.
 pub fn current_image(
     film: &Film,
     settings: &RenderSettings,
     progress: &Progress,
-    pixels: &Query<(&Pixel, &SampleStats)>,
+    lpt: Option<&LptTypes>,
+    pixels: &OutputPixels,
 ) -> (ChannelImage, Vec<Vec3>) {
-    let stats = gather(film, pixels.iter().map(|(p, s)| (*p, *s)));
+    let stats = gather(film, pixels.iter().map(|(p, s, _)| (*p, *s)));
     let rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
     let variance: Vec<f32> = stats
         .iter()
@@ -38,6 +53,21 @@ pub fn current_image(
     let mut img = ChannelImage::new(film.width as usize, film.height as usize);
     img.push_rgb("", &rgb);
     img.push_channel("variance", variance);
+    if let Some(lpt) = lpt {
+        let mut layers = vec![vec![Vec3::ZERO; film.pixel_count()]; lpt.0.len()];
+        for (p, s, l) in pixels.iter() {
+            let Some(l) = l else { continue };
+            let i = (p.y * film.width + p.x) as usize;
+            for (t, layer) in layers.iter_mut().enumerate() {
+                layer[i] = l.mean(t, s.count);
+            }
+        }
+        if pixels.iter().any(|(_, _, l)| l.is_some()) {
+            for (ty, layer) in lpt.0.types().iter().zip(&layers) {
+                img.push_rgb(&format!("lpt.{}.", ty.name), layer);
+            }
+        }
+    }
     img.attributes = vec![
         (
             "renderTimeSeconds".into(),
@@ -70,7 +100,8 @@ pub fn write_intermediate(
     progress: Res<Progress>,
     mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
-    pixels: Query<(&Pixel, &SampleStats)>,
+    lpt: Option<Res<LptTypes>>,
+    pixels: OutputPixels,
 ) {
     if !plan.intermediates {
         return;
@@ -84,7 +115,7 @@ pub fn write_intermediate(
     }
     plan.step += 1;
     let path = plan.step_path(plan.step, "exr");
-    let (img, rgb) = current_image(&film, &settings, &progress, &pixels);
+    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels);
     if let Err(e) = write_image_pair(&path, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
     }
@@ -121,9 +152,10 @@ pub fn write_final(
     progress: Res<Progress>,
     plan: Res<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
-    pixels: Query<(&Pixel, &SampleStats)>,
+    lpt: Option<Res<LptTypes>>,
+    pixels: OutputPixels,
 ) {
-    let (img, rgb) = current_image(&film, &settings, &progress, &pixels);
+    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels);
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
         return;

@@ -5,8 +5,8 @@ use rayon::prelude::*;
 
 use crate::{
     components::{
-        Film, Interrupt, OutputPlan, Pixel, Progress, RenderCounters, RenderSettings, SampleStats,
-        SceneData, StopReason,
+        Film, Interrupt, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderCounters,
+        RenderSettings, SampleStats, SceneData, StopReason,
     },
     integrator::RenderContext,
     pipeline::PipelineSystems,
@@ -49,7 +49,8 @@ pub fn trace_pass(
     settings: Res<RenderSettings>,
     progress: Res<Progress>,
     mut counters: ResMut<RenderCounters>,
-    mut pixels: Query<(&Pixel, &mut SampleStats)>,
+    lpt: Option<Res<LptTypes>>,
+    mut pixels: Query<(&Pixel, &mut SampleStats, Option<&mut LptStats>)>,
 ) {
     let ctx = RenderContext {
         scene: &data.scene,
@@ -61,15 +62,32 @@ pub fn trace_pass(
     let first = progress.spp_done;
     let n = progress.pass_spp;
     let seed = settings.seed;
-    let mut items: Vec<(&Pixel, Mut<SampleStats>)> = pixels.iter_mut().collect();
+    let lpt = lpt.as_ref().map(|l| &*l.0);
+    let mut items: Vec<_> = pixels.iter_mut().collect();
     let invalid: u64 = items
         .par_chunks_mut(64)
         .map(|chunk| {
             let mut invalid = 0u64;
-            for (p, stats) in chunk.iter_mut() {
+            let mut per_type = vec![glam::Vec3::ZERO; lpt.map_or(0, |l| l.len())];
+            for (p, stats, lpt_stats) in chunk.iter_mut() {
                 let before = stats.invalid;
-                for s in first..first + n {
-                    stats.add(ctx.sample_pixel(p.x, p.y, s, seed));
+                match (lpt, lpt_stats.as_mut()) {
+                    (Some(lpt), Some(lpt_stats)) => {
+                        for s in first..first + n {
+                            per_type.fill(glam::Vec3::ZERO);
+                            let v = ctx.sample_pixel_lpt(p.x, p.y, s, seed, lpt, &mut per_type);
+                            stats.add(v);
+                            // Dropped samples are dropped from every type too.
+                            if v.is_finite() {
+                                lpt_stats.add(&per_type);
+                            }
+                        }
+                    }
+                    _ => {
+                        for s in first..first + n {
+                            stats.add(ctx.sample_pixel(p.x, p.y, s, seed));
+                        }
+                    }
                 }
                 invalid += (stats.invalid - before) as u64;
             }

@@ -269,3 +269,148 @@ fn every_seconds_writes_timed_intermediates() {
     }
     assert!(dir.path().join("t.0001.exr").exists());
 }
+
+/// `render` writes one `lpt.<name>.R/G/B` layer per light path type beside R, G, B (the
+/// default set, or the user's with `rest`); `--no-lpt` writes none.
+#[test]
+fn render_writes_light_path_type_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("lit-quad.gltf");
+    let base = [
+        "render",
+        scene.to_str().unwrap(),
+        "--spp",
+        "2",
+        "--resolution",
+        "8x8",
+        "--no-intermediates",
+    ];
+    let out = dir.path().join("a.exr");
+    let o = glimpse()
+        .args(base)
+        .args(["-o", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = glimpse::image::read_exr(&out).unwrap();
+    for name in [
+        "emitter",
+        "direct",
+        "caustic",
+        "indirect",
+        "multi-diffuse",
+        "diffuse-caustic",
+    ] {
+        for c in ["R", "G", "B"] {
+            assert!(
+                img.channel(&format!("lpt.{name}.{c}")).is_some(),
+                "lpt.{name}.{c}"
+            );
+        }
+    }
+    let out = dir.path().join("b.exr");
+    let o = glimpse()
+        .args(base)
+        .args(["-o", out.to_str().unwrap(), "--lpt", "direct=LDE", "-v"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("gaps, filled by 'rest'"),
+        "{}",
+        stderr(&o)
+    );
+    let img = glimpse::image::read_exr(&out).unwrap();
+    assert!(img.channel("lpt.direct.R").is_some() && img.channel("lpt.rest.B").is_some());
+    assert!(img.channel("lpt.caustic.R").is_none());
+    let out = dir.path().join("c.exr");
+    let o = glimpse()
+        .args(base)
+        .args(["-o", out.to_str().unwrap(), "--no-lpt"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = glimpse::image::read_exr(&out).unwrap();
+    assert!(img.channel("R").is_some() && img.channel("lpt.direct.R").is_none());
+}
+
+/// A bad expression is an error exit that names the position; an overlapping set too.
+#[test]
+fn bad_light_path_types_are_errors_with_a_position() {
+    let scene = test_scene("lit-quad.gltf");
+    let o = run(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--spp",
+        "1",
+        "--lpt",
+        "x=L[DG",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("at 6") && e.contains("expected"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    let o = run(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--spp",
+        "1",
+        "--lpt",
+        "a=LDE",
+        "--lpt",
+        "b=L[DG]E",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("LDE"), "{}", stderr(&o));
+}
+
+/// `glimpse estimate` writes the per-type EXR, the false-colour pictures, the segmentation
+/// and the grid; bad parameters are errors.
+#[test]
+fn estimate_writes_its_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("lit-quad.gltf");
+    let o = run(&[
+        "estimate",
+        scene.to_str().unwrap(),
+        "--resolution",
+        "16x16",
+        "--photons",
+        "5000",
+        "--estimate",
+        "adaptive",
+        "-o",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = glimpse::image::read_exr(&dir.path().join("estimate.exr")).unwrap();
+    assert!(img.channel("estimate.direct.G").is_some());
+    assert!(img.channel("object").is_some());
+    for f in [
+        "estimate.direct.png",
+        "relative.direct.png",
+        "segments.png",
+        "grid.png",
+    ] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    for bad in [
+        ["--photons", "0"],
+        ["--k", "0"],
+        ["--radius", "-1"],
+        ["--overlap", "1.5"],
+    ] {
+        let o = run(&[
+            "estimate",
+            scene.to_str().unwrap(),
+            "--resolution",
+            "4x4",
+            bad[0],
+            bad[1],
+            "-o",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(!o.status.success(), "{bad:?}");
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
+}

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Mat4, Vec3};
 use glimpse::{
     bsdf::Bsdf,
-    components::{Interrupt, Method, RenderSettings},
+    components::{Method, RenderSettings},
     integrator::PathParams,
     pipeline::{RenderJob, RenderOutcome, render},
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene},
@@ -103,11 +103,11 @@ pub fn render_scene(
     max_depth: i32,
     seed: u64,
 ) -> RenderOutcome {
-    render(RenderJob {
-        scene: Arc::new(scene),
-        width: w,
-        height: h,
-        settings: RenderSettings {
+    render(RenderJob::new(
+        Arc::new(scene),
+        w,
+        h,
+        RenderSettings {
             method: Method::Pt,
             spp,
             time_limit: None,
@@ -118,11 +118,7 @@ pub fn render_scene(
                 ..PathParams::default()
             },
         },
-        output: None,
-        intermediates: false,
-        interrupt: Interrupt::default(),
-        on_pass: None,
-    })
+    ))
     .expect("render")
 }
 
@@ -133,4 +129,80 @@ pub fn image_mean(o: &RenderOutcome) -> f64 {
         .map(|c| (c.x + c.y + c.z) as f64 / 3.0)
         .sum::<f64>()
         / o.image.len() as f64
+}
+
+/// A 90° corner: a diffuse floor (y = 0, object 0) meeting a diffuse back wall (z = −1,
+/// object 1), lit by a point light, seen from the front so the crease runs across the image.
+pub fn corner_scene() -> Scene {
+    let quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3| [a, b, c, a, c, d];
+    // Counter-clockwise seen from the lit side.
+    let floor = quad(
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+    );
+    let wall = quad(
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+        Vec3::new(1.0, 2.0, -1.0),
+        Vec3::new(-1.0, 2.0, -1.0),
+    );
+    let mut positions = Vec::new();
+    positions.extend(floor);
+    positions.extend(wall);
+    let mut normals = vec![Vec3::Y; 6];
+    normals.extend([Vec3::Z; 6]);
+    // Looking down at 45° so floor and wall pixels are about equally far apart.
+    let eye = Vec3::new(0.0, 1.4, 0.6);
+    let target = Vec3::new(0.0, 0.0, -1.0);
+    let forward = (target - eye).normalize();
+    let right = forward.cross(Vec3::Y).normalize();
+    let up = right.cross(forward);
+    let view = Mat4::from_cols(
+        right.extend(0.0),
+        up.extend(0.0),
+        (-forward).extend(0.0),
+        eye.extend(1.0),
+    );
+    let objects = (0..2)
+        .map(|o| Object {
+            name: ["floor", "wall"][o].into(),
+            material: 0,
+            node: o,
+            first_triangle: 2 * o as u32,
+            triangle_count: 2,
+            area: 4.0,
+        })
+        .collect();
+    Scene {
+        name: "corner".into(),
+        source: "<code>".into(),
+        positions,
+        normals,
+        triangle_object: vec![0, 0, 1, 1],
+        objects,
+        materials: vec![Material {
+            name: "grey".into(),
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        }],
+        point_lights: vec![PointLight {
+            name: "light".into(),
+            position: Vec3::new(0.2, 1.0, 0.0),
+            intensity: Vec3::splat(1.0),
+        }],
+        camera: Camera {
+            name: "cam".into(),
+            world_from_camera: view,
+            yfov: 0.9,
+            aspect_ratio: None,
+        },
+        default_resolution: Some((64, 64)),
+        bounds_min: Vec3::new(-1.0, 0.0, -1.0),
+        bounds_max: Vec3::new(1.0, 2.0, 1.0),
+        report: LoadReport::default(),
+    }
 }

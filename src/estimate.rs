@@ -1,0 +1,355 @@
+//! The per-pixel light path type estimate (SPEC §4, thesis §5.1).
+//!
+//! Per pixel one eye ray through the pixel centre follows specular (S) bounces, at most
+//! [`MAX_SPECULAR_BOUNCES`], to the first D/G hit; the eye path read so far (`E`, then the S
+//! vertices) is kept as a state of the reversed automaton. There the k nearest photons within
+//! the maximum radius are gathered, and each adds `β·f_r(wo, wi_p)·Φ_p / (π r²)` to the type
+//! `join(photon state, eye state)` — the photon's state already includes the gather vertex (its
+//! own hit), so the eye state stops before it. `r` is the distance to the k-th photon found, or
+//! the maximum radius when fewer were found (then the disk really is that large). Emitters seen
+//! along the eye path (`LS*E`) add their emission to their type directly.
+//!
+//! At a dielectric the eye path continues into one lobe, chosen by a hash of the pixel (a
+//! single sample of the reflection/refraction split, with the Fresnel weight folded in): the
+//! estimate is meant to be cheap and noise-free where it matters, not a full specular tree.
+//!
+//! Only photons arriving on the side of the surface the eye looks at count (the sign of
+//! `wi·n_g` must match that of `wo·n_g`), so thin walls do not leak light through.
+
+use glam::Vec3;
+
+use crate::{
+    accel::{Accel, offset_ray_origin},
+    bsdf::TransportMode,
+    camera::RasterCamera,
+    geometry::SurfacePoint,
+    integrator::shading_normals,
+    lights::Lights,
+    lpt::{LptSet, Symbol},
+    photon::{Found, PhotonMap},
+    sampling::{Frame, SampleRng},
+    scene::{Scene, SurfaceKind},
+};
+
+/// Longest specular chain followed from the eye before giving up (the eye part `S…SE`).
+pub const MAX_SPECULAR_BOUNCES: u32 = 16;
+
+/// Mixed into the seed of the estimate's lobe choices at dielectrics.
+pub const ESTIMATE_SALT: u64 = 0x6573_7469_6d61_7465; // "estimate"
+
+/// The estimate of one pixel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PixelEstimate {
+    /// Radiance per light path type (index = type of the set).
+    pub rgb: Vec<Vec3>,
+    /// The first D/G hit the photons were gathered at, if any.
+    pub hit: Option<GatherPoint>,
+}
+
+/// Where a pixel's photons were gathered: what the adaptive grid and the segmentations read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GatherPoint {
+    pub position: Vec3,
+    /// Geometric normal, facing the eye path.
+    pub normal: Vec3,
+    pub object: u32,
+    /// Gather radius: distance to the k-th photon, or the maximum radius.
+    pub radius: f32,
+    /// Photons gathered.
+    pub photons: u32,
+}
+
+/// Everything the estimate reads.
+#[derive(Clone, Copy)]
+pub struct EstimateContext<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a Accel,
+    pub lights: &'a Lights,
+    pub camera: &'a RasterCamera,
+    pub map: &'a PhotonMap,
+    pub lpt: &'a LptSet,
+    /// Photons per estimate.
+    pub k: usize,
+    /// Maximum gather radius.
+    pub radius: f32,
+    pub seed: u64,
+}
+
+impl EstimateContext<'_> {
+    /// The estimate through the centre of pixel `(x, y)`; `found` is scratch space.
+    pub fn estimate_pixel(&self, x: u32, y: u32, found: &mut Vec<Found>) -> PixelEstimate {
+        let dir = self.camera.ray_direction(x, y, glam::Vec2::splat(0.5));
+        let mut rng = SampleRng::new(y * self.camera.width + x, 0, self.seed ^ ESTIMATE_SALT);
+        self.estimate_ray(self.camera.origin, dir, &mut rng, found)
+    }
+
+    /// The estimate of the radiance arriving at `origin` from `-dir`, by light path type.
+    pub fn estimate_ray(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        rng: &mut SampleRng,
+        found: &mut Vec<Found>,
+    ) -> PixelEstimate {
+        let lpt = self.lpt;
+        let scene = self.scene;
+        let mut out = PixelEstimate {
+            rgb: vec![Vec3::ZERO; lpt.len()],
+            hit: None,
+        };
+        let mut rev = lpt.step_rev(lpt.start_rev(), Symbol::EYE);
+        let mut beta = Vec3::ONE;
+        let (mut origin, mut dir) = (origin, dir);
+        for _ in 0..=MAX_SPECULAR_BOUNCES {
+            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
+                break;
+            };
+            let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
+            let material = &scene.materials[sp.material as usize];
+            let wo = -dir;
+            if material.is_emitter() && sp.ng.dot(wo) > 0.0 {
+                let light = Symbol::light(self.lights.triangle_light_id(sp.triangle));
+                if let Some(t) = lpt.matched_rev(lpt.step_rev(rev, light)) {
+                    out.rgb[t] += beta * material.emission;
+                }
+            }
+            let bsdf = material.bsdf;
+            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
+            let frame = Frame::from_normal(ns);
+            let wo_local = frame.to_local(wo);
+            let wo_side = wo.dot(ng);
+            if bsdf.kind() != SurfaceKind::Specular {
+                out.hit = Some(self.gather(
+                    &sp,
+                    ng,
+                    wo_side,
+                    &frame,
+                    wo_local,
+                    beta,
+                    rev,
+                    &mut out.rgb,
+                    found,
+                ));
+                break;
+            }
+            rev = lpt.step_rev(rev, Symbol::surface(bsdf.kind(), sp.object));
+            let u_lobe = rng.next_f32();
+            let u = rng.next_2d();
+            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else {
+                break;
+            };
+            let wi = frame.to_world(bs.wi);
+            let wi_side = wi.dot(ng);
+            if (bs.transmission && wi_side * wo_side >= 0.0)
+                || (!bs.transmission && wi_side * wo_side <= 0.0)
+            {
+                break;
+            }
+            beta *= bs.weight;
+            if beta.max_element() <= 0.0 {
+                break;
+            }
+            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            dir = wi;
+        }
+        out
+    }
+
+    /// Gathers the photons around a D/G hit into `rgb`.
+    #[allow(clippy::too_many_arguments)]
+    fn gather(
+        &self,
+        sp: &SurfacePoint,
+        ng: Vec3,
+        wo_side: f32,
+        frame: &Frame,
+        wo_local: Vec3,
+        beta: Vec3,
+        rev: crate::lpt::LptRevState,
+        rgb: &mut [Vec3],
+        found: &mut Vec<Found>,
+    ) -> GatherPoint {
+        let map = self.map;
+        let bsdf = self.scene.materials[sp.material as usize].bsdf;
+        map.nearest(sp.p, self.k, self.radius, found);
+        let radius = if found.len() >= self.k {
+            found.last().map_or(self.radius, |f| f.dist2.sqrt())
+        } else {
+            self.radius
+        };
+        let point = GatherPoint {
+            position: sp.p,
+            normal: ng,
+            object: sp.object,
+            radius,
+            photons: found.len() as u32,
+        };
+        if radius <= 0.0 || found.is_empty() {
+            return point;
+        }
+        let scale = beta / (std::f32::consts::PI * radius * radius);
+        for f in found.iter() {
+            let i = f.photon as usize;
+            let wi = map.wi[i];
+            if wi.dot(ng) * wo_side <= 0.0 {
+                continue;
+            }
+            let fr = bsdf.eval(wo_local, frame.to_local(wi), TransportMode::Radiance);
+            if let Some(t) = self.lpt.join(map.state[i], rev) {
+                rgb[t] += scale * fr * map.power[i];
+            }
+        }
+        point
+    }
+}
+
+/// Rec. 709 (linear, D65) RGB to CIE 1976 L*u*v*, white point D65 with Y_n = 1: radiance 1 in
+/// every channel is white with L* = 100 (higher radiances give L* > 100).
+pub fn rgb_to_luv(c: Vec3) -> Vec3 {
+    let x = 0.412_456_4 * c.x + 0.357_576_1 * c.y + 0.180_437_5 * c.z;
+    let y = 0.212_672_9 * c.x + 0.715_152_2 * c.y + 0.072_175 * c.z;
+    let z = 0.019_333_9 * c.x + 0.119_192 * c.y + 0.950_304_1 * c.z;
+    // D65 white (x, y) = (0.3127, 0.3290) → u'n, v'n.
+    const UN: f32 = 0.197_83;
+    const VN: f32 = 0.468_319_9;
+    let l = if y > (6.0f32 / 29.0).powi(3) {
+        116.0 * y.cbrt() - 16.0
+    } else {
+        (29.0f32 / 3.0).powi(3) * y
+    };
+    let d = x + 15.0 * y + 3.0 * z;
+    if d <= 0.0 || l <= 0.0 {
+        return Vec3::new(l.max(0.0), 0.0, 0.0);
+    }
+    let (u, v) = (4.0 * x / d, 9.0 * y / d);
+    Vec3::new(l, 13.0 * l * (u - UN), 13.0 * l * (v - VN))
+}
+
+/// A blue → cyan → green → yellow → red ramp for `t ∈ [0, 1]` (false colour).
+pub fn false_colour(t: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [
+        [0.0, 0.0, 0.5],
+        [0.0, 0.8, 1.0],
+        [0.1, 0.9, 0.1],
+        [1.0, 0.9, 0.0],
+        [0.9, 0.0, 0.0],
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * (STOPS.len() - 1) as f32;
+    let i = (x as usize).min(STOPS.len() - 2);
+    let f = x - i as f32;
+    let c = |k: usize| ((STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f) * 255.0).round() as u8;
+    [c(0), c(1), c(2)]
+}
+
+/// Writes what `glimpse estimate` shows into `dir`: `estimate.exr` (layers
+/// `estimate.<type>.R/G/B` and an `object` channel, −1 for background), per type a false-colour
+/// picture of its luminance (`estimate.<type>.png`: log scale over four decades below the
+/// brightest pixel of any type, black where zero) and of its share of the pixel's luminance
+/// (`relative.<type>.png`, Y_type / ΣY, 0 blue … 1 red), and `segments.png` (one colour per
+/// object of the primary hit) and `grid.png` (white: pixels estimated from the photon map).
+/// Returns the number of files written.
+pub fn write_estimate_images(
+    dir: &std::path::Path,
+    a: &crate::pipeline::Analysis,
+) -> anyhow::Result<usize> {
+    use crate::{
+        components::luminance,
+        image::{ChannelImage, write_exr, write_png_rgb8},
+    };
+    let (w, h) = (a.width as usize, a.height as usize);
+    let mut img = ChannelImage::new(w, h);
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let layer: Vec<Vec3> = a
+            .estimate
+            .iter()
+            .map(|e| e.rgb.get(t).copied().unwrap_or_default())
+            .collect();
+        img.push_rgb(&format!("estimate.{}.", ty.name), &layer);
+    }
+    img.push_channel(
+        "object",
+        a.objects
+            .iter()
+            .map(|o| o.map_or(-1.0, |o| o as f32))
+            .collect(),
+    );
+    write_exr(&dir.join("estimate.exr"), &img)?;
+    let mut files = 1;
+    let lum =
+        |e: &crate::components::LptEstimate, t: usize| e.rgb.get(t).map_or(0.0, |&c| luminance(c));
+    let max = a
+        .estimate
+        .iter()
+        .flat_map(|e| (0..a.lpt.len()).map(move |t| lum(e, t)))
+        .fold(0.0f32, f32::max);
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let mut abs = Vec::with_capacity(w * h * 3);
+        let mut rel = Vec::with_capacity(w * h * 3);
+        for e in &a.estimate {
+            let y = lum(e, t);
+            let total: f32 = (0..a.lpt.len()).map(|u| lum(e, u)).sum();
+            abs.extend(if y > 0.0 && max > 0.0 {
+                false_colour(1.0 + (y / max).log10() / 4.0)
+            } else {
+                [0, 0, 0]
+            });
+            rel.extend(if total > 0.0 {
+                false_colour(y / total)
+            } else {
+                [0, 0, 0]
+            });
+        }
+        write_png_rgb8(&dir.join(format!("estimate.{}.png", ty.name)), w, h, &abs)?;
+        write_png_rgb8(&dir.join(format!("relative.{}.png", ty.name)), w, h, &rel)?;
+        files += 2;
+    }
+    let mut seg = Vec::with_capacity(w * h * 3);
+    for o in &a.objects {
+        seg.extend(match o {
+            None => [0, 0, 0],
+            Some(o) => {
+                let hsh = (o.wrapping_add(1)).wrapping_mul(0x9E37_79B1);
+                [
+                    (hsh >> 24) as u8 | 0x40,
+                    (hsh >> 16) as u8 | 0x40,
+                    (hsh >> 8) as u8 | 0x40,
+                ]
+            }
+        });
+    }
+    write_png_rgb8(&dir.join("segments.png"), w, h, &seg)?;
+    // The pixels estimated from the photon map (white; the adaptive grid's samples).
+    let grid: Vec<u8> = a
+        .estimate
+        .iter()
+        .flat_map(|e| if e.estimated { [255u8; 3] } else { [0u8; 3] })
+        .collect();
+    write_png_rgb8(&dir.join("grid.png"), w, h, &grid)?;
+    Ok(files + 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// White is (100, 0, 0); black is zero; the luminance of grey follows L* = 116 Y^{1/3} − 16.
+    #[test]
+    fn luv_of_greys() {
+        let w = rgb_to_luv(Vec3::ONE);
+        assert!(
+            (w.x - 100.0).abs() < 0.01 && w.y.abs() < 0.05 && w.z.abs() < 0.05,
+            "{w}"
+        );
+        assert_eq!(rgb_to_luv(Vec3::ZERO), Vec3::ZERO);
+        let g = rgb_to_luv(Vec3::splat(0.18));
+        assert!((g.x - (116.0 * 0.18f32.cbrt() - 16.0)).abs() < 0.01, "{g}");
+        assert!(g.y.abs() < 0.05 && g.z.abs() < 0.05);
+        // Red has positive u*.
+        assert!(rgb_to_luv(Vec3::X).y > 50.0);
+    }
+}

@@ -1,0 +1,421 @@
+//! Photon shooting and the photon map with light path bookkeeping (SPEC §3, thesis §2.5.3, §3.4).
+//!
+//! **Shooting.** Photon path `i` draws all its numbers from `SampleRng::new(i, 0, seed ^
+//! PHOTON_SALT)`: a light picked by emitted power ([`Lights::pick`]), a point on it (area lights:
+//! uniform by area, direction cosine-distributed about the front face; point lights: uniform
+//! sphere), then bounces with [`TransportMode::Importance`]. Every surface hit is stored as a
+//! [`Photon`], S hits included (they are the parents of caustic photons), each with the forward
+//! light-path-type state of its prefix `L…X` (this hit included) and the index of its parent
+//! hit, so the whole partial path can be read back.
+//!
+//! **Russian roulette** after every scattering: the photon survives with probability
+//! q = min(1, max component of [`Bsdf::reflectance_hint`]) and its power is multiplied by the
+//! BSDF weight / q. With the max component (not the mean), a coloured surface never kills more
+//! photons than the channel it reflects best, so no channel's power grows above what it carried:
+//! for a diffuse surface the power after a bounce is `Φ·ρ/max(ρ)`, at most Φ per channel. Grey
+//! surfaces keep the power constant, which is what makes photons of similar power.
+//!
+//! **Counting and normalisation.** Paths are shot in batches until the stored D/G photons reach
+//! the target; the list is then cut at exactly that many D/G photons in path order (the photons
+//! of the last path after the cut are dropped, as are all later paths). Each path carries
+//! `Φ_light / pmf_light / paths`, `paths` being the number of paths up to and including the
+//! one the cut fell in; paths that leave the scene without a hit are counted too, so the total
+//! power of the first hits plus that of the escaped paths is the lights' emitted power (exactly,
+//! when all lights share one chromaticity — light picking uses the mean over RGB; in general
+//! it is exact in expectation).
+//!
+//! **Determinism.** Path indices are split into fixed-size chunks traced in parallel (rayon)
+//! and concatenated in index order, so the map does not depend on the number of threads or on
+//! batch sizes.
+//!
+//! Shading normals: the adjoint BSDF correction for shading normals (Veach §5.3) is not applied;
+//! the photon power uses the same BSDF weight as eye paths, which is exact for flat shading.
+
+use std::num::NonZero;
+
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+use kiddo::{SquaredEuclidean, immutable::float::kdtree::ImmutableKdTree};
+use rayon::prelude::*;
+
+use crate::{
+    accel::{Accel, offset_ray_origin},
+    bsdf::TransportMode,
+    geometry::SurfacePoint,
+    integrator::shading_normals,
+    lights::{LightRef, Lights},
+    lpt::{LptSet, LptState, Symbol},
+    sampling::{
+        Frame, SampleRng, square_to_cosine_hemisphere, square_to_uniform_sphere,
+        square_to_uniform_triangle,
+    },
+    scene::{Scene, SurfaceKind},
+};
+
+/// Mixed into the seed of photon paths so they never share random numbers with eye samples.
+pub const PHOTON_SALT: u64 = 0x7068_6f74_6f6e_7321; // "photons!"
+
+/// `parent` of a photon that is the first hit of its path.
+pub const NO_PARENT: u32 = u32::MAX;
+
+/// Paths traced per parallel work item; fixed so the split does not depend on the thread count.
+const CHUNK: usize = 256;
+
+/// Longest photon path (surface hits); Russian roulette ends almost all paths long before.
+const MAX_PHOTON_DEPTH: u32 = 64;
+
+/// A stored surface hit of a photon path. Photons are entities (the model); [`PhotonMap`] is
+/// the flat copy queries run on.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Photon {
+    /// Where the photon hit.
+    pub position: Vec3,
+    /// Unit direction towards where the photon came from (away from the surface).
+    pub wi: Vec3,
+    /// Geometric normal of the surface hit (front face, as modelled).
+    pub normal: Vec3,
+    /// Power (RGB, W).
+    pub power: Vec3,
+    /// Kind of the surface hit.
+    pub kind: SurfaceKind,
+    /// Object hit.
+    pub object: u32,
+    /// Index (into [`PhotonMap`]) of the hit that caused this one; [`NO_PARENT`] for a first hit.
+    pub parent: u32,
+    /// Forward light-path-type state after `L…` up to and including this hit.
+    pub state: LptState,
+}
+
+/// What to shoot.
+#[derive(Clone, Copy, Debug)]
+pub struct PhotonParams {
+    /// Stored D/G photons to reach (`--photons`).
+    pub target: usize,
+    pub seed: u64,
+    /// Give up after this many paths even if the target is not reached (a scene whose light
+    /// never reaches a D/G surface would otherwise loop forever).
+    pub max_paths: u64,
+}
+
+impl PhotonParams {
+    pub fn new(target: usize, seed: u64) -> Self {
+        Self {
+            target,
+            seed,
+            max_paths: (target as u64).max(1 << 14) * 64,
+        }
+    }
+}
+
+/// The photon map: every stored hit as flat arrays (struct of arrays, index = photon id) and a
+/// kd-tree over the searchable (D/G) ones.
+#[derive(Resource)]
+pub struct PhotonMap {
+    pub position: Vec<Vec3>,
+    pub wi: Vec<Vec3>,
+    pub normal: Vec<Vec3>,
+    pub power: Vec<Vec3>,
+    pub kind: Vec<SurfaceKind>,
+    pub object: Vec<u32>,
+    pub parent: Vec<u32>,
+    pub state: Vec<LptState>,
+    /// Photon ids of the D/G photons, in photon order; the kd-tree's items index this.
+    pub searchable: Vec<u32>,
+    tree: Option<ImmutableKdTree<f32, u32, 3, 32>>,
+    /// Photon paths shot (the normalisation: every path carries 1/paths of the emitted power).
+    pub paths: u64,
+    /// Paths that left the scene without any hit.
+    pub escaped_paths: u64,
+    /// Total (normalised) power of those paths.
+    pub escaped_power: Vec3,
+    /// Whether the target was reached (false when `max_paths` stopped shooting).
+    pub complete: bool,
+}
+
+/// One photon found by a query: its id and squared distance to the query point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Found {
+    pub photon: u32,
+    pub dist2: f32,
+}
+
+impl PhotonMap {
+    /// Number of stored photons (all kinds).
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Photon `i` as a component value.
+    pub fn photon(&self, i: usize) -> Photon {
+        Photon {
+            position: self.position[i],
+            wi: self.wi[i],
+            normal: self.normal[i],
+            power: self.power[i],
+            kind: self.kind[i],
+            object: self.object[i],
+            parent: self.parent[i],
+            state: self.state[i],
+        }
+    }
+
+    /// Builds the map from photons in path order (`parent` indices refer to this order).
+    pub fn from_photons(photons: &[Photon]) -> Self {
+        let mut map = PhotonMap {
+            position: Vec::with_capacity(photons.len()),
+            wi: Vec::with_capacity(photons.len()),
+            normal: Vec::with_capacity(photons.len()),
+            power: Vec::with_capacity(photons.len()),
+            kind: Vec::with_capacity(photons.len()),
+            object: Vec::with_capacity(photons.len()),
+            parent: Vec::with_capacity(photons.len()),
+            state: Vec::with_capacity(photons.len()),
+            searchable: Vec::new(),
+            tree: None,
+            paths: 0,
+            escaped_paths: 0,
+            escaped_power: Vec3::ZERO,
+            complete: true,
+        };
+        for (i, p) in photons.iter().enumerate() {
+            map.position.push(p.position);
+            map.wi.push(p.wi);
+            map.normal.push(p.normal);
+            map.power.push(p.power);
+            map.kind.push(p.kind);
+            map.object.push(p.object);
+            map.parent.push(p.parent);
+            map.state.push(p.state);
+            if p.kind != SurfaceKind::Specular {
+                map.searchable.push(i as u32);
+            }
+        }
+        if !map.searchable.is_empty() {
+            let points: Vec<[f32; 3]> = map
+                .searchable
+                .iter()
+                .map(|&i| map.position[i as usize].to_array())
+                .collect();
+            map.tree = Some(ImmutableKdTree::new_from_slice(&points));
+        }
+        map
+    }
+
+    /// The (at most) `k` searchable photons nearest to `p` within distance `radius`, nearest
+    /// first, into `out` (cleared first).
+    pub fn nearest(&self, p: Vec3, k: usize, radius: f32, out: &mut Vec<Found>) {
+        out.clear();
+        let (Some(tree), Some(k)) = (&self.tree, NonZero::new(k)) else {
+            return;
+        };
+        let found =
+            tree.nearest_n_within::<SquaredEuclidean>(&p.to_array(), radius * radius, k, true);
+        out.extend(found.into_iter().map(|n| Found {
+            photon: self.searchable[n.item as usize],
+            dist2: n.distance,
+        }));
+    }
+
+    /// The partial light path of photon `i`, light first: the kinds and objects of its hits
+    /// from the first one to itself (the light vertex is not stored per photon).
+    pub fn prefix(&self, i: usize) -> Vec<Symbol> {
+        let mut out = Vec::new();
+        let mut j = i as u32;
+        while j != NO_PARENT {
+            out.push(Symbol::surface(
+                self.kind[j as usize],
+                self.object[j as usize],
+            ));
+            j = self.parent[j as usize];
+        }
+        out.reverse();
+        out
+    }
+}
+
+/// The photons of one path; `parent` indices are local to the path until the paths are joined.
+#[derive(Default)]
+struct PathPhotons {
+    photons: Vec<Photon>,
+    /// Power the path left the light with (unnormalised: Φ_light / pmf).
+    power: Vec3,
+}
+
+/// Everything photon tracing reads.
+#[derive(Clone, Copy)]
+pub struct PhotonContext<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a Accel,
+    pub lights: &'a Lights,
+    pub lpt: &'a LptSet,
+}
+
+impl PhotonContext<'_> {
+    /// Traces photon path `index`.
+    fn trace_path(&self, index: u64, seed: u64) -> PathPhotons {
+        let scene = self.scene;
+        let mut rng = SampleRng::new(index as u32, (index >> 32) as u32, seed ^ PHOTON_SALT);
+        let mut out = PathPhotons::default();
+        let Some((entry, pmf, _)) = self.lights.pick(rng.next_f32()) else {
+            return out;
+        };
+        let mut power = self.lights.power(entry) / pmf;
+        out.power = power;
+        let u = rng.next_2d();
+        let u_dir = rng.next_2d();
+        let (mut origin, mut dir) = match self.lights.entries()[entry] {
+            LightRef::Point(i) => (
+                scene.point_lights[i as usize].position,
+                square_to_uniform_sphere(u_dir),
+            ),
+            LightRef::Triangle(t) => {
+                let tri = scene.triangle(t as usize);
+                let b = square_to_uniform_triangle(u);
+                let q = tri[0] * (1.0 - b.x - b.y) + tri[1] * b.x + tri[2] * b.y;
+                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+                let d = Frame::from_normal(n).to_world(square_to_cosine_hemisphere(u_dir));
+                (offset_ray_origin(q, n), d)
+            }
+        };
+        let mut state = self
+            .lpt
+            .step(self.lpt.start(), Symbol::light(self.lights.light_id(entry)));
+        let mut parent = NO_PARENT;
+        for _ in 0..MAX_PHOTON_DEPTH {
+            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
+                break;
+            };
+            let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
+            let bsdf = scene.materials[sp.material as usize].bsdf;
+            let kind = bsdf.kind();
+            let wo = -dir;
+            state = self.lpt.step(state, Symbol::surface(kind, sp.object));
+            out.photons.push(Photon {
+                position: sp.p,
+                wi: wo,
+                normal: sp.ng,
+                power,
+                kind,
+                object: sp.object,
+                parent,
+                state,
+            });
+            parent = out.photons.len() as u32 - 1;
+
+            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
+            let frame = Frame::from_normal(ns);
+            let wo_local = frame.to_local(wo);
+            let wo_side = wo.dot(ng);
+            let u_lobe = rng.next_f32();
+            let u = rng.next_2d();
+            let u_rr = rng.next_f32();
+            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Importance) else {
+                break;
+            };
+            let wi = frame.to_world(bs.wi);
+            let wi_side = wi.dot(ng);
+            if (bs.transmission && wi_side * wo_side >= 0.0)
+                || (!bs.transmission && wi_side * wo_side <= 0.0)
+            {
+                break;
+            }
+            let q = bsdf.reflectance_hint().max_element().min(1.0);
+            if u_rr >= q || q.is_nan() {
+                break;
+            }
+            power *= bs.weight / q;
+            if power.max_element() <= 0.0 || !power.is_finite() {
+                break;
+            }
+            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            dir = wi;
+        }
+        out
+    }
+
+    /// Shoots photons until `params.target` D/G photons are stored (see the module docs).
+    pub fn shoot(&self, params: &PhotonParams) -> PhotonMap {
+        let mut paths: Vec<PathPhotons> = Vec::new();
+        let mut searchable = 0usize;
+        let mut complete = params.target == 0;
+        if self.lights.is_empty() {
+            let mut map = PhotonMap::from_photons(&[]);
+            map.complete = complete;
+            return map;
+        }
+        let mut batch = (params.target as u64).clamp(1024, 1 << 16);
+        while !complete && (paths.len() as u64) < params.max_paths {
+            let first = paths.len() as u64;
+            let n = batch.min(params.max_paths - first);
+            let chunks: Vec<u64> = (first..first + n).step_by(CHUNK).collect();
+            let traced: Vec<Vec<PathPhotons>> = chunks
+                .par_iter()
+                .map(|&c| {
+                    (c..(c + CHUNK as u64).min(first + n))
+                        .map(|i| self.trace_path(i, params.seed))
+                        .collect()
+                })
+                .collect();
+            for chunk in traced {
+                for path in chunk {
+                    if !complete {
+                        searchable += path
+                            .photons
+                            .iter()
+                            .filter(|p| p.kind != SurfaceKind::Specular)
+                            .count();
+                        complete = searchable >= params.target;
+                        paths.push(path);
+                    }
+                }
+            }
+            batch = (batch * 2).min(1 << 18);
+        }
+        // Cut at exactly `target` D/G photons inside the last path.
+        if complete && searchable > params.target {
+            let last = paths.last_mut().expect("the target is positive");
+            let mut excess = searchable - params.target;
+            while excess > 0 {
+                let p = last
+                    .photons
+                    .pop()
+                    .expect("the excess photons are in the last path");
+                if p.kind != SurfaceKind::Specular {
+                    excess -= 1;
+                }
+            }
+        }
+        let scale = 1.0 / paths.len().max(1) as f32;
+        let mut photons = Vec::with_capacity(paths.iter().map(|p| p.photons.len()).sum());
+        let mut escaped_paths = 0u64;
+        let mut escaped = [0.0f64; 3];
+        for path in &paths {
+            let base = photons.len() as u32;
+            if path.photons.is_empty() {
+                escaped_paths += 1;
+                for (c, e) in escaped.iter_mut().enumerate() {
+                    *e += (path.power[c] * scale) as f64;
+                }
+            }
+            photons.extend(path.photons.iter().map(|p| Photon {
+                power: p.power * scale,
+                parent: if p.parent == NO_PARENT {
+                    NO_PARENT
+                } else {
+                    base + p.parent
+                },
+                ..*p
+            }));
+        }
+        let mut map = PhotonMap::from_photons(&photons);
+        map.paths = paths.len() as u64;
+        map.escaped_paths = escaped_paths;
+        map.escaped_power = Vec3::new(escaped[0] as f32, escaped[1] as f32, escaped[2] as f32);
+        map.complete = complete;
+        map
+    }
+}

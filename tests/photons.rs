@@ -1,0 +1,232 @@
+//! Photon shooting and the photon map (SPEC §3) against oracles: brute-force neighbour search,
+//! the lights' emitted power, the analytic irradiance under a point light.
+
+use std::path::Path;
+
+use glam::Vec3;
+use glimpse::{
+    accel::Accel,
+    lights::Lights,
+    lpt::{LptSet, Symbol},
+    photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams},
+    sampling::SampleRng,
+    scene::{Scene, SurfaceKind, load::load_scene},
+};
+
+mod common;
+
+fn scene(file: &str) -> Scene {
+    load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap()
+}
+
+fn shoot(scene: &Scene, lpt: &LptSet, target: usize, seed: u64) -> PhotonMap {
+    let accel = Accel::build(scene);
+    let lights = Lights::new(scene);
+    let ctx = PhotonContext {
+        scene,
+        accel: &accel,
+        lights: &lights,
+        lpt,
+    };
+    ctx.shoot(&PhotonParams::new(target, seed))
+}
+
+/// The map holds exactly the requested number of D/G photons, and each photon's stored state
+/// is the automaton's state after `L` and the kinds of its parent chain.
+#[test]
+fn cut_is_exact_and_states_follow_the_parent_chain() {
+    let lpt = LptSet::thesis_default();
+    for file in ["scenes/glass-egg.gltf", "tests/scenes/lit-quad.gltf"] {
+        let s = scene(file);
+        let map = shoot(&s, &lpt, 12_345, 7);
+        assert!(map.complete, "{file}");
+        assert_eq!(map.searchable.len(), 12_345, "{file}");
+        assert_eq!(
+            map.searchable.len(),
+            map.kind
+                .iter()
+                .filter(|k| **k != SurfaceKind::Specular)
+                .count()
+        );
+        let mut with_parent = 0;
+        for i in 0..map.len() {
+            let parent = map.parent[i];
+            if parent != NO_PARENT {
+                assert!((parent as usize) < i, "{file}: parent after child");
+                with_parent += 1;
+            }
+            // The default set names no ids, so light 0 stands for every light.
+            let mut st = lpt.step(lpt.start(), Symbol::light(0));
+            for sym in map.prefix(i) {
+                st = lpt.step(st, sym);
+            }
+            assert_eq!(st, map.state[i], "{file}: photon {i}");
+        }
+        if file.contains("egg") {
+            assert!(with_parent > 0, "the egg scene has bounces");
+            let caustic = (0..map.len())
+                .filter(|&i| {
+                    map.kind[i] != SurfaceKind::Specular
+                        && map.parent[i] != NO_PARENT
+                        && map.kind[map.parent[i] as usize] == SurfaceKind::Specular
+                })
+                .count();
+            assert!(caustic > 0, "the glass egg focuses caustic photons");
+        }
+    }
+}
+
+/// The power leaving the lights is the scene's emitted power: first hits plus escaped paths.
+#[test]
+fn first_hits_and_escaped_paths_carry_the_emitted_power() {
+    let lpt = LptSet::thesis_default();
+    let furnace = common::furnace_scene(0.5, 0.5, None, 1.0);
+    for (name, s) in [
+        ("lit-quad", scene("tests/scenes/lit-quad.gltf")),
+        ("glass-egg", scene("scenes/glass-egg.gltf")),
+        ("quad-area", scene("tests/scenes/quad-area.gltf")),
+        ("furnace", furnace),
+    ] {
+        let map = shoot(&s, &lpt, 20_000, 1);
+        let mut total = [0.0f64; 3];
+        for i in 0..map.len() {
+            if map.parent[i] == NO_PARENT {
+                for (c, t) in total.iter_mut().enumerate() {
+                    *t += map.power[i][c] as f64;
+                }
+            }
+        }
+        let expected = Lights::new(&s).total_power();
+        for c in 0..3 {
+            let got = total[c] + map.escaped_power[c] as f64;
+            let want = expected[c] as f64;
+            assert!(
+                (got - want).abs() <= 1e-4 * want,
+                "{name}: channel {c}: {got} vs emitted {want} ({} paths, {} escaped)",
+                map.paths,
+                map.escaped_paths
+            );
+        }
+        if name == "furnace" {
+            assert_eq!(map.escaped_paths, 0, "nothing escapes a closed sphere");
+        }
+    }
+}
+
+fn brute_force(map: &PhotonMap, p: Vec3, k: usize, r: f32) -> Vec<Found> {
+    let mut all: Vec<Found> = map
+        .searchable
+        .iter()
+        .map(|&i| {
+            let d = map.position[i as usize] - p;
+            Found {
+                photon: i,
+                dist2: d.x * d.x + d.y * d.y + d.z * d.z,
+            }
+        })
+        .filter(|f| f.dist2 <= r * r)
+        .collect();
+    all.sort_by(|a, b| a.dist2.total_cmp(&b.dist2).then(a.photon.cmp(&b.photon)));
+    all.truncate(k);
+    all
+}
+
+/// Fixed-radius k-nearest queries return what a linear scan returns: the same distances, and
+/// the same photons up to ties at the k-th distance. Queries at random points of the scene's
+/// box and at photon positions (whose nearest photon is themselves).
+#[test]
+fn nearest_matches_a_linear_scan() {
+    let lpt = LptSet::thesis_default();
+    let s = scene("scenes/glass-egg.gltf");
+    let map = shoot(&s, &lpt, 20_000, 3);
+    let (lo, hi) = (s.bounds_min, s.bounds_max);
+    let mut rng = SampleRng::new(0, 0, 99);
+    let mut found = Vec::new();
+    for q in 0..300 {
+        let p = if q % 2 == 0 {
+            let u = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            lo + (hi - lo) * u
+        } else {
+            let i = (rng.next_f32() * map.searchable.len() as f32) as usize;
+            map.position[map.searchable[i] as usize]
+        };
+        let k = [1, 10, 160, 1000][q % 4];
+        let r = s.diagonal() * [0.01, 0.05, 0.2][q % 3];
+        map.nearest(p, k, r, &mut found);
+        let want = brute_force(&map, p, k, r);
+        assert_eq!(found.len(), want.len(), "query {q} at {p}");
+        for (a, b) in found.iter().zip(&want) {
+            assert!(
+                (a.dist2 - b.dist2).abs() <= 1e-6 * b.dist2.max(1e-12),
+                "query {q}: {a:?} vs {b:?}"
+            );
+        }
+        let kth = want.last().map(|f| f.dist2).unwrap_or(0.0);
+        let mut a: Vec<u32> = found
+            .iter()
+            .filter(|f| f.dist2 < kth)
+            .map(|f| f.photon)
+            .collect();
+        let mut b: Vec<u32> = want
+            .iter()
+            .filter(|f| f.dist2 < kth)
+            .map(|f| f.photon)
+            .collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "query {q}: different photons");
+        if q % 2 == 1 {
+            assert_eq!(found[0].dist2, 0.0);
+        }
+    }
+}
+
+/// Photon density under the point light of lit-quad (I = 1 W/sr at height h = 1 over a diffuse
+/// plane): Σ Φ / (π r²) over a disk of radius r matches the irradiance I·h/(h² + ρ²)^{3/2}
+/// within 5% (the photon count in each disk is ≈ 4000, so the noise is ≈ 1.6%; the curvature
+/// of the irradiance over the disk changes the mean by < 0.5%).
+#[test]
+fn photon_density_matches_the_analytic_irradiance() {
+    let lpt = LptSet::thesis_default();
+    let s = scene("tests/scenes/lit-quad.gltf");
+    let map = shoot(&s, &lpt, 320_000, 11);
+    let r = 0.1f32;
+    let mut found = Vec::new();
+    for (x, y) in [(0.0, 0.0), (0.3, 0.1), (-0.5, 0.4), (0.6, -0.6), (0.0, 0.8)] {
+        map.nearest(Vec3::new(x, y, 0.0), 1_000_000, r, &mut found);
+        let power: f64 = found
+            .iter()
+            .map(|f| map.power[f.photon as usize].y as f64)
+            .sum();
+        let estimate = power / (std::f64::consts::PI * (r * r) as f64);
+        let rho2 = (x * x + y * y) as f64;
+        let analytic = 1.0 / (1.0 + rho2).powf(1.5);
+        assert!(
+            (estimate / analytic - 1.0).abs() < 0.05,
+            "at ({x}, {y}): {estimate} vs {analytic} ({} photons)",
+            found.len()
+        );
+    }
+}
+
+/// Same photons for one and for two worker threads, bit for bit.
+#[test]
+fn shooting_does_not_depend_on_the_thread_count() {
+    let lpt = LptSet::thesis_default();
+    let s = scene("scenes/glass-egg.gltf");
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| shoot(&s, &lpt, 30_000, 5))
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.len(), b.len());
+    assert_eq!(a.paths, b.paths);
+    for i in 0..a.len() {
+        assert_eq!(a.photon(i), b.photon(i), "photon {i}");
+    }
+    let c = shoot(&s, &lpt, 30_000, 6);
+    assert_ne!(a.position[..100], c.position[..100], "the seed matters");
+}
