@@ -173,7 +173,7 @@ impl EstimateContext<'_> {
         let bsdf = self.scene.materials[sp.material as usize].bsdf;
         map.nearest(sp.p, self.k, self.radius, found);
         let radius = if found.len() >= self.k {
-            found.last().map_or(self.radius, |f| f.dist2.sqrt())
+            found.iter().map(|f| f.dist2).fold(0.0f32, f32::max).sqrt()
         } else {
             self.radius
         };

@@ -205,15 +205,16 @@ impl PhotonMap {
         map
     }
 
-    /// The (at most) `k` searchable photons nearest to `p` within distance `radius`, nearest
-    /// first, into `out` (cleared first).
+    /// The (at most) `k` searchable photons nearest to `p` within distance `radius`, in no
+    /// particular order, into `out` (cleared first). Unsorted because the estimate only needs
+    /// the largest distance, and kiddo's sorted collection costs O(k) per insertion.
     pub fn nearest(&self, p: Vec3, k: usize, radius: f32, out: &mut Vec<Found>) {
         out.clear();
         let (Some(tree), Some(k)) = (&self.tree, NonZero::new(k)) else {
             return;
         };
         let found =
-            tree.nearest_n_within::<SquaredEuclidean>(&p.to_array(), radius * radius, k, true);
+            tree.nearest_n_within::<SquaredEuclidean>(&p.to_array(), radius * radius, k, false);
         out.extend(found.into_iter().map(|n| Found {
             photon: self.searchable[n.item as usize],
             dist2: n.distance,

@@ -49,3 +49,40 @@ pub fn shoot_photons(
     commands.spawn_batch((0..map.len()).map(|i| map.photon(i)).collect::<Vec<_>>());
     commands.insert_resource(map);
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use bevy_ecs::system::RunSystemOnce;
+
+    use super::*;
+    use crate::{lpt::LptSet, photon::Photon, photon::PhotonMap};
+
+    /// The system spawns one entity per row of the flat map, with the same contents.
+    #[test]
+    fn photon_entities_mirror_the_flat_map() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-egg.gltf");
+        let scene = Arc::new(crate::scene::load::load_scene(&path).unwrap());
+        let mut world = World::new();
+        world.insert_resource(crate::pipeline::prepare_scene(scene.clone()));
+        world.insert_resource(LptTypes(Arc::new(LptSet::thesis_default())));
+        world.insert_resource(PhotonSettings {
+            photons: 3000,
+            ..PhotonSettings::for_scene(&scene, 2)
+        });
+        world.run_system_once(shoot_photons).unwrap();
+        let map = world.resource::<PhotonMap>();
+        assert_eq!(map.searchable.len(), 3000);
+        let rows: Vec<Photon> = (0..map.len()).map(|i| map.photon(i)).collect();
+        let mut q = world.query::<&Photon>();
+        let mut entities: Vec<Photon> = q.iter(&world).copied().collect();
+        assert_eq!(entities.len(), rows.len());
+        // Entity order is not guaranteed: compare as multisets keyed by position bits.
+        let key = |p: &Photon| (p.position.to_array().map(f32::to_bits), p.parent);
+        entities.sort_by_key(key);
+        let mut rows = rows;
+        rows.sort_by_key(key);
+        assert_eq!(entities, rows);
+    }
+}

@@ -153,6 +153,7 @@ fn nearest_matches_a_linear_scan() {
         let k = [1, 10, 160, 1000][q % 4];
         let r = s.diagonal() * [0.01, 0.05, 0.2][q % 3];
         map.nearest(p, k, r, &mut found);
+        found.sort_by(|a, b| a.dist2.total_cmp(&b.dist2));
         let want = brute_force(&map, p, k, r);
         assert_eq!(found.len(), want.len(), "query {q} at {p}");
         for (a, b) in found.iter().zip(&want) {
