@@ -23,6 +23,7 @@ pub mod pipeline;
 pub mod sampling;
 pub mod scene;
 pub mod scenes;
+pub mod segment;
 pub mod timing;
 
 #[path = "../systems/mod.rs"]

@@ -1,0 +1,109 @@
+//! The mean-shift segmentation pipeline (thesis §5.5–§5.7, SPEC §5): filter → connected regions
+//! of close modes → transitive fusion → pruning → rounding → refinement by the geometry.
+
+use std::time::{Duration, Instant};
+
+use super::filter::{Filtered, mean_shift_filter};
+use super::image::{Image, Labels};
+use super::merge::{RegionGraph, connect_modes};
+use super::params::{MeanShiftParams, RoundingMode};
+use super::regions::relabel_contiguous;
+use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
+
+/// Wall-clock time of each stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MeanShiftTimings {
+    /// Mean-shift filtering.
+    pub filter: Duration,
+    /// Connected regions of close modes.
+    pub connect: Duration,
+    /// Transitive fusion.
+    pub fuse: Duration,
+    /// Pruning of small regions.
+    pub prune: Duration,
+    /// Rounding.
+    pub round: Duration,
+    /// Refinement by the geometric segmentation.
+    pub refine: Duration,
+}
+
+impl MeanShiftTimings {
+    /// Filtering + fusion + pruning (with connecting): the stage of the speed target.
+    pub fn core(&self) -> Duration {
+        self.filter + self.connect + self.fuse + self.prune
+    }
+
+    /// All stages.
+    pub fn total(&self) -> Duration {
+        self.core() + self.round + self.refine
+    }
+}
+
+/// The result of [`segment_mean_shift`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeanShiftSegmentation {
+    /// Final regions, contiguous ids.
+    pub labels: Labels,
+    /// The filtered image (modes) and filter statistics.
+    pub filtered: Filtered,
+    /// Regions after connecting, before fusion (count only).
+    pub connected_regions: usize,
+    /// Regions after fusion, before pruning.
+    pub fused_regions: usize,
+    /// Stage timings.
+    pub timings: MeanShiftTimings,
+}
+
+/// Segments `image` by mean shift. `geometry` (object ids per pixel) holds rounding back from
+/// geometric borders and drives the refinement; without it both treat the image as one object.
+pub fn segment_mean_shift(
+    image: &Image,
+    geometry: Option<&Labels>,
+    params: &MeanShiftParams,
+) -> MeanShiftSegmentation {
+    let mut timings = MeanShiftTimings::default();
+    let mut clock = Instant::now();
+    let mut lap = |slot: &mut Duration| {
+        let now = Instant::now();
+        *slot = now - clock;
+        clock = now;
+    };
+    let filtered = mean_shift_filter(image, params);
+    lap(&mut timings.filter);
+    let connected = connect_modes(&filtered, params);
+    lap(&mut timings.connect);
+    // One region graph for fusion and pruning: built from the connected regions, contracted in
+    // place, pixels relabelled once.
+    let inv_hr = filtered.inv_hr();
+    let mut graph = RegionGraph::new(&connected, &filtered, params.connectivity);
+    graph.fuse(&inv_hr, params);
+    let fused_regions = graph.len();
+    lap(&mut timings.fuse);
+    graph.prune(&inv_hr, image.len(), params);
+    let mut labels = graph.relabel(&connected);
+    lap(&mut timings.prune);
+    if let Some(rounding) = params.rounding {
+        labels = match rounding.mode {
+            RoundingMode::Sequential => {
+                let order: Vec<u32> = (0..labels.count as u32).collect();
+                round_sequential(&labels, geometry, rounding.radius, &order)
+            }
+            RoundingMode::Symmetric => round_symmetric(&labels, geometry, rounding.radius),
+        };
+        relabel_contiguous(&mut labels);
+    }
+    lap(&mut timings.round);
+    if params.refine_with_geometry
+        && let Some(geometry) = geometry
+    {
+        labels = refine_with_geometry(&labels, geometry, params.connectivity);
+    }
+    lap(&mut timings.refine);
+    MeanShiftSegmentation {
+        labels,
+        filtered,
+        connected_regions: connected.count,
+        fused_regions,
+        timings,
+    }
+}

@@ -1,0 +1,277 @@
+//! Typed parameters of the mean-shift segmenter, with named presets (the obvhs
+//! `BvhBuildParams::medium_build()` pattern): [`MeanShiftParams::edison`] is Comaniciu & Meer's
+//! reference pipeline, [`MeanShiftParams::thesis`] adds every refinement of thesis §5.6–§5.7
+//! exactly as the thesis ran them, and [`MeanShiftParams::glimpse`] (the default) swaps the
+//! thesis's order-dependent rounding for the order-independent one.
+
+use super::image::Connectivity;
+
+/// The profile `g` that weights the points of the window in the mean (the "shadow" of the
+/// density kernel, Comaniciu & Meer 2002 eq. 13–20). The joint kernel is the product of a
+/// spatial and a range profile (C&M eq. 35); every profile is truncated at normalised distance 1,
+/// so all three scan the same (2hs+1)² window and `hr` keeps its meaning "window radius".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// Uniform weights inside the window (EDISON). Climbs an Epanechnikov density estimate.
+    #[default]
+    Flat,
+    /// Weights `1 − d²`. Climbs a biweight density estimate.
+    Epanechnikov,
+    /// Weights `exp(−d²/(2σ²))` with σ = h/3, cut off at d = 1 (3σ, weight e^−4.5 ≈ 0.011).
+    /// A Gaussian of standard deviation `s` therefore corresponds to a bandwidth `h = 3s`.
+    Gaussian,
+}
+
+impl Kernel {
+    /// Weight of a point at normalised squared distance `d2 < 1` in the mean.
+    #[inline(always)]
+    pub fn weight(self, d2: f32) -> f32 {
+        match self {
+            Kernel::Flat => 1.0,
+            Kernel::Epanechnikov => 1.0 - d2,
+            Kernel::Gaussian => (-4.5 * d2).exp(),
+        }
+    }
+
+    /// The density profile `k` whose gradient this kernel's mean shift climbs (`g = −k′` up to
+    /// a constant), used for the pilot density of the variable bandwidth.
+    #[inline(always)]
+    pub fn density(self, d2: f32) -> f32 {
+        match self {
+            Kernel::Flat => 1.0 - d2,
+            Kernel::Epanechnikov => (1.0 - d2) * (1.0 - d2),
+            Kernel::Gaussian => (-4.5 * d2).exp(),
+        }
+    }
+}
+
+/// How the spatial bandwidth `hs` (pixels) and the range bandwidth `hr` (range units) are
+/// chosen (thesis §5.6.1, SPEC §5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Bandwidth {
+    /// The same `hr` for every channel and pixel; the thesis's empirical `hr = 0.02`.
+    Fixed {
+        /// Spatial window radius in pixels.
+        hs: f32,
+        /// Range window radius.
+        hr: f32,
+    },
+    /// Silverman's rule per range channel: `h = (4σ⁵ / 3n)^{1/5} ≈ 1.06 σ n^{−1/5}`, σ the
+    /// channel's standard deviation over the image, n its pixel count.
+    Silverman {
+        /// Spatial window radius in pixels.
+        hs: f32,
+    },
+    /// Variable-bandwidth mean shift (Comaniciu, Ramesh & Meer 2001) on the range bandwidth:
+    /// a pilot density f̂ at each pixel with the fixed `(hs, hr)`, then
+    /// `h(xᵢ) = hr · (λ / f̂(xᵢ))^{1/2}` with `log λ = n⁻¹ Σ log f̂(xᵢ)`; each data point weighs
+    /// in with its own bandwidth (sample-point estimator). The thesis found it worse.
+    Variable {
+        /// Spatial window radius in pixels (not varied).
+        hs: f32,
+        /// The pilot range bandwidth `h₀`.
+        hr: f32,
+    },
+}
+
+impl Bandwidth {
+    /// The spatial bandwidth.
+    pub fn hs(&self) -> f32 {
+        match *self {
+            Bandwidth::Fixed { hs, .. }
+            | Bandwidth::Silverman { hs }
+            | Bandwidth::Variable { hs, .. } => hs,
+        }
+    }
+}
+
+/// EDISON's basin-of-attraction speed-ups. Both are sequential by nature; here they run
+/// sequentially inside fixed 32×32 tiles (tiles in parallel, each with its own mode table), so
+/// the result does not depend on the thread count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SpeedUp {
+    /// Every pixel climbs to its own mode.
+    None,
+    /// A pixel whose lattice site a trajectory passes (range within `basin_radius`) is given
+    /// that trajectory's mode; a trajectory reaching a site that already has a mode stops there
+    /// and takes it.
+    #[default]
+    Medium,
+    /// Medium, and also every pixel of the tile within the joint ball
+    /// ‖(Δxy/hs, Δr/hr)‖ < `basin_radius` around each point of the path. (EDISON takes every
+    /// pixel of the spatial window whose range is close; that lost 0.055 of ARI against no
+    /// speed-up on our synthetic set, the ball about 0.02.)
+    High,
+}
+
+/// The adaptive minimum region size of thesis §5.6.3 (SPEC §5 step 3):
+/// `M_field = √A / C` and
+/// `M(region) = M_field · (1 + (α − 1)·(e^{β(1 − L/Lmax)} − 1)/(e^β − 1))`, α = √A,
+/// so the most important region (L = Lmax) needs `M_field` pixels and a zero one `α·M_field = A/C`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptiveMinRegion {
+    /// `C` in `M_field = √A / C` (thesis: 4).
+    pub c: f32,
+    /// Shape parameter β (thesis: 5).
+    pub beta: f32,
+}
+
+impl AdaptiveMinRegion {
+    /// The thesis's constants, C = 4 and β = 5.
+    pub const THESIS: Self = Self { c: 4.0, beta: 5.0 };
+
+    /// `M_field` for an image of `area` pixels.
+    pub fn field(&self, area: usize) -> f32 {
+        (area as f32).sqrt() / self.c
+    }
+
+    /// `M(region)` for a region whose range vector has length `l`, `lmax` the largest in the
+    /// image. With `lmax = 0` (nothing stands out) every region gets `M_field`.
+    pub fn min_size(&self, area: usize, l: f32, lmax: f32) -> f32 {
+        let alpha = (area as f32).sqrt();
+        let ratio = if lmax > 0.0 {
+            (l / lmax).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let shape = ((self.beta * (1.0 - ratio)).exp() - 1.0) / (self.beta.exp() - 1.0);
+        self.field(area) * (1.0 + (alpha - 1.0) * shape)
+    }
+}
+
+/// Which regions pruning merges away.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MinRegion {
+    /// No pruning.
+    None,
+    /// Regions with fewer pixels than this (EDISON's `minRegion`, default 20).
+    Fixed(usize),
+    /// Thesis §5.6.3.
+    Adaptive(AdaptiveMinRegion),
+}
+
+/// The two rounding variants of §5.7.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RoundingMode {
+    /// The thesis's: region after region (ascending id), each closing applied to the current
+    /// map and every pixel it adds taken over. Depends on the order.
+    Sequential,
+    /// All closings from the same input; a pixel claimed by other regions goes to the candidate
+    /// owning most of its radius-n disc. Independent of how regions are numbered.
+    Symmetric,
+}
+
+/// Rounding of region borders (thesis §5.7): per region, dilate then erode by `radius`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rounding {
+    /// Radius n in pixels (thesis default 10; need not be an integer).
+    pub radius: f32,
+    /// Sequential (thesis) or order-independent.
+    pub mode: RoundingMode,
+}
+
+/// Every knob of [`segment_mean_shift`](super::segment_mean_shift).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeanShiftParams {
+    /// Weight profile of the mean.
+    pub kernel: Kernel,
+    /// Bandwidth selection.
+    pub bandwidth: Bandwidth,
+    /// Basin-of-attraction reuse.
+    pub speedup: SpeedUp,
+    /// Normalised distance within which a trajectory claims or adopts a pixel's basin: range
+    /// distance / hr for the site under the path (EDISON: √0.5), joint distance for the high
+    /// speed-up's ball. 0.5 for both.
+    pub basin_radius: f32,
+    /// A trajectory stops when its shift, in bandwidth-normalised joint units
+    /// ‖(Δxy/hs, Δr/hr)‖, is below this. 0.02: EDISON's 0.1 in original units is ≈ 0.015 at its
+    /// usual bandwidths; at 0.1 the Gaussian kernel, whose steps are short, stops almost at once.
+    pub convergence: f32,
+    /// … or after this many shifts.
+    pub max_iterations: u32,
+    /// Neighbourhood for regions, adjacency and rounding.
+    pub connectivity: Connectivity,
+    /// Neighbouring pixels join a region when their modes are closer than this × hr.
+    pub connect_radius: f32,
+    /// Neighbouring regions fuse (transitively, until stable) when their mean modes are closer
+    /// than this × hr.
+    pub fuse_radius: f32,
+    /// Thesis §5.6.2: with `Some(ε)`, a mode m is "near zero" when ‖m/hr‖² < ε, and a near-zero
+    /// mode is never connected or fused with one that is not.
+    pub near_zero: Option<f32>,
+    /// Pruning of small regions into the neighbour closest in range (ties: the larger).
+    pub min_region: MinRegion,
+    /// Border rounding (§5.7), geometric borders held fixed.
+    pub rounding: Option<Rounding>,
+    /// Split regions at the borders of the geometric segmentation (SPEC §5 step 5).
+    pub refine_with_geometry: bool,
+}
+
+/// ε of the near-zero test: ‖m‖ < √0.1·hr ≈ 0.32 hr (0.0063 at hr = 0.02). A shadow's relative
+/// contribution is exactly 0, a penumbra's small value a few tenths of hr: the split lies between.
+pub const NEAR_ZERO_EPSILON: f32 = 0.1;
+
+impl MeanShiftParams {
+    /// Comaniciu & Meer's pipeline as EDISON runs it: flat kernel, medium speed-up, pixels
+    /// connected when their modes (nearly) coincide — EDISON joins equal modes after rounding to
+    /// integer Luv, ≈ 0.1–0.15 hr — transitive fusion at hr/2, pruning below 20 pixels, no
+    /// thesis refinements.
+    pub fn edison() -> Self {
+        Self {
+            kernel: Kernel::Flat,
+            bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.02 },
+            speedup: SpeedUp::Medium,
+            basin_radius: 0.5,
+            convergence: 0.02,
+            max_iterations: 100,
+            connectivity: Connectivity::Eight,
+            connect_radius: 0.1,
+            fuse_radius: 0.5,
+            near_zero: None,
+            min_region: MinRegion::Fixed(20),
+            rounding: None,
+            refine_with_geometry: false,
+        }
+    }
+
+    /// The thesis's photon segmentation as SPEC §5 states it: hs = 5, hr = 0.02, pixels and
+    /// regions merged within hr, near-zero protection, adaptive minimum size, sequential
+    /// rounding of radius 10, refinement by the geometric segmentation. (Merging within a full
+    /// hr chains across soft edges: see [`glimpse`](Self::glimpse).)
+    pub fn thesis() -> Self {
+        Self {
+            connect_radius: 1.0,
+            fuse_radius: 1.0,
+            near_zero: Some(NEAR_ZERO_EPSILON),
+            min_region: MinRegion::Adaptive(AdaptiveMinRegion::THESIS),
+            rounding: Some(Rounding {
+                radius: 10.0,
+                mode: RoundingMode::Sequential,
+            }),
+            refine_with_geometry: true,
+            ..Self::edison()
+        }
+    }
+
+    /// glimpse's default: every refinement of [`thesis`](Self::thesis), but EDISON's merge
+    /// radii (connect 0.1 hr, fuse 0.5 hr — merging within a full hr chained neighbouring
+    /// regions through the intermediate modes of soft edges on the synthetic set) and the
+    /// order-independent rounding.
+    pub fn glimpse() -> Self {
+        Self {
+            connect_radius: 0.1,
+            fuse_radius: 0.5,
+            rounding: Some(Rounding {
+                radius: 10.0,
+                mode: RoundingMode::Symmetric,
+            }),
+            ..Self::thesis()
+        }
+    }
+}
+
+impl Default for MeanShiftParams {
+    fn default() -> Self {
+        Self::glimpse()
+    }
+}

@@ -1,0 +1,249 @@
+//! Region bookkeeping shared by all segmenters: statistics (area, mean range vector, bounding
+//! box), the region adjacency graph, connected components and contiguous relabelling.
+
+use super::image::{Connectivity, Image, Labels, Rect, for_each_neighbour_pair};
+
+/// Disjoint sets over `0..n` with path halving. The partition it describes is independent of
+/// the order of the `union` calls, which is what keeps fusion and pruning order-free.
+#[derive(Clone, Debug)]
+pub(crate) struct UnionFind {
+    parent: Vec<u32>,
+}
+
+impl UnionFind {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+        }
+    }
+
+    pub(crate) fn find(&mut self, mut a: u32) -> u32 {
+        while self.parent[a as usize] != a {
+            let grand = self.parent[self.parent[a as usize] as usize];
+            self.parent[a as usize] = grand;
+            a = grand;
+        }
+        a
+    }
+
+    /// Joins the sets of `a` and `b`; `true` when they were separate.
+    pub(crate) fn union(&mut self, a: u32, b: u32) -> bool {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return false;
+        }
+        // The smaller root wins: deterministic, and irrelevant to the partition.
+        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+        self.parent[hi as usize] = lo;
+        true
+    }
+}
+
+/// Connected components of the pixel graph whose edges are the neighbouring pairs `(i, j)` with
+/// `same(i, j)`. Regions are numbered by first occurrence in raster order.
+pub fn connected_components(
+    width: usize,
+    height: usize,
+    connectivity: Connectivity,
+    mut same: impl FnMut(usize, usize) -> bool,
+) -> Labels {
+    let mut sets = UnionFind::new(width * height);
+    for_each_neighbour_pair(width, height, connectivity, |i, j| {
+        if same(i, j) {
+            sets.union(i as u32, j as u32);
+        }
+    });
+    let mut root_label = vec![u32::MAX; width * height];
+    let mut next = 0u32;
+    let mut labels = vec![0u32; width * height];
+    for (i, l) in labels.iter_mut().enumerate() {
+        let r = sets.find(i as u32) as usize;
+        if root_label[r] == u32::MAX {
+            root_label[r] = next;
+            next += 1;
+        }
+        *l = root_label[r];
+    }
+    Labels {
+        width,
+        height,
+        labels,
+        count: next as usize,
+    }
+}
+
+/// Compacts ids to `0..count` keeping their relative order; returns `old → new` (`u32::MAX` for
+/// ids that labelled no pixel).
+pub fn relabel_contiguous(labels: &mut Labels) -> Vec<u32> {
+    let mut used = vec![false; labels.count];
+    for &l in &labels.labels {
+        used[l as usize] = true;
+    }
+    let mut map = vec![u32::MAX; labels.count];
+    let mut next = 0u32;
+    for (old, &u) in used.iter().enumerate() {
+        if u {
+            map[old] = next;
+            next += 1;
+        }
+    }
+    if next as usize != labels.count {
+        for l in &mut labels.labels {
+            *l = map[*l as usize];
+        }
+        labels.count = next as usize;
+    }
+    map
+}
+
+/// Per-region statistics of a range image over a label map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionStats {
+    /// Channels of the range vectors.
+    pub channels: usize,
+    /// Pixels per region.
+    pub area: Vec<usize>,
+    /// Mean range vector per region, `channels` floats each (zero for an empty region).
+    pub mean: Vec<f32>,
+    /// Bounding box per region (zero-sized for an empty region).
+    pub bbox: Vec<Rect>,
+    /// Smallest raster index per region (`usize::MAX` when empty): a key that does not depend
+    /// on how regions are numbered, used for order-independent tie-breaks.
+    pub first_pixel: Vec<usize>,
+}
+
+impl RegionStats {
+    /// Statistics of `values` (same size as `labels`) over each region.
+    pub fn compute(labels: &Labels, values: &Image) -> Self {
+        assert_eq!((labels.width, labels.height), (values.width, values.height));
+        let c = values.channels;
+        let n = labels.count;
+        let mut area = vec![0usize; n];
+        let mut sum = vec![0f64; n * c];
+        let mut bounds = vec![[usize::MAX, usize::MAX, 0, 0]; n];
+        let mut first_pixel = vec![usize::MAX; n];
+        for (i, &l) in labels.labels.iter().enumerate() {
+            let l = l as usize;
+            let (x, y) = (i % labels.width, i / labels.width);
+            area[l] += 1;
+            if first_pixel[l] == usize::MAX {
+                first_pixel[l] = i;
+            }
+            for (s, &v) in sum[l * c..(l + 1) * c].iter_mut().zip(values.pixel(i)) {
+                *s += f64::from(v);
+            }
+            let b = &mut bounds[l];
+            b[0] = b[0].min(x);
+            b[1] = b[1].min(y);
+            b[2] = b[2].max(x + 1);
+            b[3] = b[3].max(y + 1);
+        }
+        let mean = sum
+            .iter()
+            .enumerate()
+            .map(|(k, &s)| {
+                if area[k / c] > 0 {
+                    (s / area[k / c] as f64) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let bbox = bounds
+            .iter()
+            .zip(&area)
+            .map(|(b, &a)| {
+                if a == 0 {
+                    Rect::default()
+                } else {
+                    Rect {
+                        x: b[0],
+                        y: b[1],
+                        width: b[2] - b[0],
+                        height: b[3] - b[1],
+                    }
+                }
+            })
+            .collect();
+        Self {
+            channels: c,
+            area,
+            mean,
+            bbox,
+            first_pixel,
+        }
+    }
+
+    /// Number of regions.
+    pub fn len(&self) -> usize {
+        self.area.len()
+    }
+
+    /// `true` when there are no regions.
+    pub fn is_empty(&self) -> bool {
+        self.area.is_empty()
+    }
+
+    /// Mean range vector of region `r`.
+    pub fn mean(&self, r: usize) -> &[f32] {
+        &self.mean[r * self.channels..(r + 1) * self.channels]
+    }
+}
+
+/// The region adjacency graph in compressed rows: `neighbours(r)` is sorted and unique.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Adjacency {
+    offsets: Vec<usize>,
+    targets: Vec<u32>,
+}
+
+impl Adjacency {
+    /// Regions adjacent (under `connectivity`) to each region of `labels`.
+    pub fn compute(labels: &Labels, connectivity: Connectivity) -> Self {
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for_each_neighbour_pair(labels.width, labels.height, connectivity, |i, j| {
+            let (a, b) = (labels.labels[i], labels.labels[j]);
+            if a != b {
+                pairs.push((a, b));
+                pairs.push((b, a));
+            }
+        });
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut offsets = vec![0usize; labels.count + 1];
+        for &(a, _) in &pairs {
+            offsets[a as usize + 1] += 1;
+        }
+        for k in 0..labels.count {
+            offsets[k + 1] += offsets[k];
+        }
+        Self {
+            offsets,
+            targets: pairs.into_iter().map(|(_, b)| b).collect(),
+        }
+    }
+
+    /// Sorted neighbours of region `r`.
+    pub fn neighbours(&self, r: usize) -> &[u32] {
+        &self.targets[self.offsets[r]..self.offsets[r + 1]]
+    }
+
+    /// Number of regions.
+    pub fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// `true` when there are no regions.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Squared Euclidean distance between two range vectors, each channel divided by its bandwidth.
+pub(crate) fn scaled_dist2(a: &[f32], b: &[f32], inv_h: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .zip(inv_h)
+        .map(|((&p, &q), &s)| ((p - q) * s).powi(2))
+        .sum()
+}

@@ -1,0 +1,299 @@
+//! Timings and quality tables of the segmenters — run by hand, in release:
+//! `cargo test --release --test segment_bench -- --ignored --nocapture --test-threads 1`.
+//! Nothing here asserts a time (machines differ); the numbers go into the report.
+
+use std::time::{Duration, Instant};
+
+use glimpse::segment::synthetic::{self, MondrianSpec, ShapesSpec, Synthetic};
+use glimpse::segment::*;
+
+fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, T) {
+    let mut best: Option<(Duration, T)> = None;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let out = f();
+        let e = t.elapsed();
+        if best.as_ref().is_none_or(|(b, _)| e < *b) {
+            best = Some((e, out));
+        }
+    }
+    best.expect("at least one run")
+}
+
+/// CPU seconds of this process so far (user + system, all threads), from /proc on Linux.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat[stat.rfind(')')? + 2..].split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+fn ms(d: Duration) -> String {
+    format!("{:7.1} ms", d.as_secs_f64() * 1e3)
+}
+
+/// 512², 60 shapes, one-step edges of 0.2, soft edges (blur 2), noise σ.
+fn big(sigma: f32) -> Synthetic {
+    synthetic::shapes(&ShapesSpec {
+        width: 512,
+        height: 512,
+        shapes: 60,
+        one_step_edges: true,
+        noise_sigma: sigma,
+        ..Default::default()
+    })
+}
+
+#[test]
+#[ignore = "benchmark: run by hand in release"]
+fn mean_shift_timings_at_512() {
+    println!("rayon threads: {}", rayon::current_num_threads());
+    for (name, image, hr) in [
+        ("σ 0.01, hr 0.02 (thesis hr)", big(0.01), 0.02f32),
+        ("σ 0.02, hr 0.1", big(0.02), 0.1),
+    ] {
+        println!("\n512² {name}: filter + connect + fuse + prune (best of 5, wall)");
+        for kernel in [Kernel::Flat, Kernel::Epanechnikov, Kernel::Gaussian] {
+            for speedup in [SpeedUp::None, SpeedUp::Medium, SpeedUp::High] {
+                let params = MeanShiftParams {
+                    kernel,
+                    speedup,
+                    bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+                    ..MeanShiftParams::edison()
+                };
+                let cpu0 = cpu_seconds();
+                let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &params));
+                let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| format!("{:.0} ms", (b - a) * 200.0));
+                let t = seg.timings;
+                println!(
+                    "{kernel:?}/{speedup:?}: core {} [cpu/run {cpu}] (filter {} connect {} fuse {} prune {}) | trajectories {} iterations {} | regions {} ARI {:.4}",
+                    ms(t.core()),
+                    ms(t.filter),
+                    ms(t.connect),
+                    ms(t.fuse),
+                    ms(t.prune),
+                    seg.filtered.stats.trajectories,
+                    seg.filtered.stats.iterations,
+                    seg.labels.count,
+                    adjusted_rand_index(&seg.labels, &image.truth)
+                );
+            }
+        }
+        let glimpse = MeanShiftParams {
+            bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+            ..MeanShiftParams::glimpse()
+        };
+        let (_, seg) = best_of(3, || segment_mean_shift(&image.image, None, &glimpse));
+        let t = seg.timings;
+        println!(
+            "glimpse preset: core {} round {} refine {} total {} regions {}",
+            ms(t.core()),
+            ms(t.round),
+            ms(t.refine),
+            ms(t.total()),
+            seg.labels.count
+        );
+        let variable = MeanShiftParams {
+            bandwidth: Bandwidth::Variable { hs: 5.0, hr },
+            ..MeanShiftParams::edison()
+        };
+        let (wall, _) = best_of(3, || segment_mean_shift(&image.image, None, &variable));
+        println!("variable bandwidth (medium): {}", ms(wall));
+        let (wall, p) = best_of(5, || {
+            pyramid_segment(&image.image, &PyramidParams::default())
+        });
+        println!("pyramid: {} ({} rectangles)", ms(wall), p.rects.len());
+        let (wall, _) = best_of(5, || edge_segment(&image.image, &EdgeParams::default()));
+        println!("edge detection: {}", ms(wall));
+    }
+}
+
+#[test]
+#[ignore = "quality table: run by hand in release"]
+fn quality_table() {
+    let sets: Vec<(&str, Vec<Synthetic>, f32)> = vec![
+        (
+            "one-step shapes 128² (σ .02, blur 2)",
+            (1..=8)
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        one_step_edges: true,
+                        shapes: 12,
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+            0.1,
+        ),
+        (
+            "separate one-step blobs 128²",
+            (1..=8)
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        one_step_edges: true,
+                        separation: Some(3),
+                        shapes: 12,
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+            0.1,
+        ),
+        (
+            "overlapping shapes, any palette step",
+            (1..=8)
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+            0.1,
+        ),
+        (
+            "Mondrian 128²",
+            (1..=8)
+                .map(|seed| {
+                    synthetic::mondrian(&MondrianSpec {
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+            0.1,
+        ),
+        (
+            "shadow scenes (thesis-like, hr .02)",
+            (1..=4)
+                .map(|seed| {
+                    synthetic::shadow_scene(128, 0.004 * seed as f32 + 0.004, 2, 0.002, seed)
+                })
+                .collect(),
+            0.02,
+        ),
+    ];
+    for (name, set, hr) in &sets {
+        println!("\n{name}");
+        let fixed = Bandwidth::Fixed { hs: 5.0, hr: *hr };
+        let methods: Vec<(&str, MeanShiftParams)> = vec![
+            (
+                "edison / none",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    speedup: SpeedUp::None,
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "edison / medium",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "edison / high",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    speedup: SpeedUp::High,
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "edison gaussian",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    kernel: Kernel::Gaussian,
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "edison epanechnikov",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    kernel: Kernel::Epanechnikov,
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "variable",
+                MeanShiftParams {
+                    bandwidth: Bandwidth::Variable { hs: 5.0, hr: *hr },
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "silverman",
+                MeanShiftParams {
+                    bandwidth: Bandwidth::Silverman { hs: 5.0 },
+                    ..MeanShiftParams::edison()
+                },
+            ),
+            (
+                "thesis (SPEC radii)",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    ..MeanShiftParams::thesis()
+                },
+            ),
+            (
+                "glimpse",
+                MeanShiftParams {
+                    bandwidth: fixed,
+                    ..MeanShiftParams::glimpse()
+                },
+            ),
+        ];
+        for (method, params) in &methods {
+            let aris: Vec<f64> = set
+                .iter()
+                .map(|s| {
+                    adjusted_rand_index(
+                        &segment_mean_shift(&s.image, None, params).labels,
+                        &s.truth,
+                    )
+                })
+                .collect();
+            report(method, &aris);
+        }
+        let pyramid: Vec<f64> = set
+            .iter()
+            .map(|s| {
+                adjusted_rand_index(
+                    &pyramid_segment(&s.image, &PyramidParams::default()).labels,
+                    &s.truth,
+                )
+            })
+            .collect();
+        report("pyramid (DD05), t .01", &pyramid);
+        let fine = PyramidParams {
+            threshold: 1e-3,
+            ..PyramidParams::default()
+        };
+        let pyramid: Vec<f64> = set
+            .iter()
+            .map(|s| adjusted_rand_index(&pyramid_segment(&s.image, &fine).labels, &s.truth))
+            .collect();
+        report("pyramid (DD05), t .001", &pyramid);
+        for sensitivity in [0.04, 0.06, 0.08, 0.1] {
+            let params = EdgeParams {
+                sensitivity,
+                ..EdgeParams::default()
+            };
+            let edges: Vec<f64> = set
+                .iter()
+                .map(|s| adjusted_rand_index(&edge_segment(&s.image, &params).labels, &s.truth))
+                .collect();
+            report(&format!("edge detection t {sensitivity}"), &edges);
+        }
+    }
+}
+
+fn report(method: &str, aris: &[f64]) {
+    let mean = aris.iter().sum::<f64>() / aris.len() as f64;
+    let min = aris.iter().copied().fold(1.0, f64::min);
+    println!("  {method:22} mean {mean:.3} min {min:.3}");
+}

@@ -1,0 +1,480 @@
+//! Mean-shift segmentation against ground truth: exact modes on a noise-free step, ARI on noisy
+//! soft-edged synthetic images, determinism across thread counts and speed-ups, and one test per
+//! thesis refinement that fails without it.
+
+use glimpse::segment::synthetic::{self, ShapesSpec, Synthetic};
+use glimpse::segment::*;
+
+/// EDISON's pipeline with a range bandwidth for the synthetic set: hr = contrast / 2.
+fn edison(hr: f32) -> MeanShiftParams {
+    MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+        ..MeanShiftParams::edison()
+    }
+}
+
+/// Soft edges (box blur half-width 2), σ = 0.02, every edge of contrast exactly 0.2.
+fn synthetic_set() -> Vec<Synthetic> {
+    (1..=6)
+        .map(|seed| {
+            synthetic::shapes(&ShapesSpec {
+                one_step_edges: true,
+                shapes: 12,
+                seed,
+                ..Default::default()
+            })
+        })
+        .collect()
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
+#[test]
+fn flat_kernel_on_a_noise_free_step_converges_to_exactly_its_two_levels() {
+    let s = synthetic::two_level_step(48, 32, 0.25, 0.75);
+    for speedup in [SpeedUp::None, SpeedUp::Medium, SpeedUp::High] {
+        let params = MeanShiftParams {
+            speedup,
+            ..edison(0.1)
+        };
+        let seg = segment_mean_shift(&s.image, None, &params);
+        for (i, (&m, &v)) in seg
+            .filtered
+            .modes
+            .data
+            .iter()
+            .zip(&s.image.data)
+            .enumerate()
+        {
+            assert_eq!(
+                m.to_bits(),
+                v.to_bits(),
+                "{speedup:?}: pixel {i} moved to {m}, its level is {v}"
+            );
+        }
+        assert_eq!(seg.labels.count, 2);
+        assert!(seg.labels.same_partition(&s.truth));
+    }
+}
+
+#[test]
+fn mean_shift_recovers_noisy_soft_edged_shapes() {
+    let aris: Vec<f64> = synthetic_set()
+        .iter()
+        .map(|s| {
+            adjusted_rand_index(
+                &segment_mean_shift(&s.image, None, &edison(0.1)).labels,
+                &s.truth,
+            )
+        })
+        .collect();
+    println!("ARI per image: {aris:.3?}");
+    assert!(aris.iter().all(|&a| a >= 0.9), "{aris:?}");
+}
+
+#[test]
+fn every_kernel_segments_the_synthetic_set() {
+    for kernel in [Kernel::Flat, Kernel::Epanechnikov, Kernel::Gaussian] {
+        let set = synthetic_set();
+        let mean = set
+            .iter()
+            .take(3)
+            .map(|s| {
+                adjusted_rand_index(
+                    &segment_mean_shift(
+                        &s.image,
+                        None,
+                        &MeanShiftParams {
+                            kernel,
+                            ..edison(0.1)
+                        },
+                    )
+                    .labels,
+                    &s.truth,
+                )
+            })
+            .sum::<f64>()
+            / 3.0;
+        assert!(mean >= 0.9, "{kernel:?}: mean ARI {mean}");
+    }
+}
+
+#[test]
+fn filtering_does_not_depend_on_the_thread_count() {
+    let s = &synthetic_set()[0];
+    let rgb = synthetic::add_noise(
+        &Image::from_fn(70, 45, 3, |x, y, v| {
+            v[0] = if x < 30 { 0.2 } else { 0.6 };
+            v[1] = if y < 20 { 0.4 } else { 0.5 };
+            v[2] = 0.3;
+        }),
+        0.02,
+        5,
+        false,
+    );
+    let cases = [
+        (s.image.clone(), edison(0.1)),
+        (
+            s.image.clone(),
+            MeanShiftParams {
+                speedup: SpeedUp::None,
+                ..edison(0.1)
+            },
+        ),
+        (
+            s.image.clone(),
+            MeanShiftParams {
+                speedup: SpeedUp::High,
+                kernel: Kernel::Gaussian,
+                ..edison(0.1)
+            },
+        ),
+        (
+            s.image.clone(),
+            MeanShiftParams {
+                bandwidth: Bandwidth::Variable { hs: 5.0, hr: 0.1 },
+                ..edison(0.1)
+            },
+        ),
+        (rgb.clone(), edison(0.1)),
+        (
+            rgb,
+            MeanShiftParams {
+                bandwidth: Bandwidth::Silverman { hs: 4.0 },
+                kernel: Kernel::Epanechnikov,
+                ..edison(0.1)
+            },
+        ),
+    ];
+    for (image, params) in &cases {
+        let one = in_pool(1, || segment_mean_shift(image, None, params));
+        let two = in_pool(2, || segment_mean_shift(image, None, params));
+        let bits = |f: &Filtered| f.modes.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&one.filtered), bits(&two.filtered), "{params:?}");
+        assert_eq!(one.labels, two.labels);
+        assert_eq!(one.filtered.stats, two.filtered.stats);
+    }
+}
+
+#[test]
+fn the_speed_ups_barely_change_the_segmentation() {
+    let set = synthetic_set();
+    let ari = |speedup| -> Vec<f64> {
+        set.iter()
+            .map(|s| {
+                adjusted_rand_index(
+                    &segment_mean_shift(
+                        &s.image,
+                        None,
+                        &MeanShiftParams {
+                            speedup,
+                            ..edison(0.1)
+                        },
+                    )
+                    .labels,
+                    &s.truth,
+                )
+            })
+            .collect()
+    };
+    let (none, medium, high) = (ari(SpeedUp::None), ari(SpeedUp::Medium), ari(SpeedUp::High));
+    println!("ARI none {none:.3?}\nARI medium {medium:.3?}\nARI high {high:.3?}");
+    for k in 0..set.len() {
+        assert!(
+            (none[k] - medium[k]).abs() < 0.02,
+            "image {k}: medium {} vs none {}",
+            medium[k],
+            none[k]
+        );
+        // High hands whole balls of pixels the same mode: coarser, occasionally a little worse.
+        assert!(
+            (none[k] - high[k]).abs() < 0.05,
+            "image {k}: high {} vs none {}",
+            high[k],
+            none[k]
+        );
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        (mean(&none) - mean(&high)).abs() < 0.02,
+        "mean ARI none {} high {}",
+        mean(&none),
+        mean(&high)
+    );
+    // And the speed-ups do save work.
+    let s = &set[0];
+    let work = |speedup| {
+        segment_mean_shift(
+            &s.image,
+            None,
+            &MeanShiftParams {
+                speedup,
+                ..edison(0.1)
+            },
+        )
+        .filtered
+        .stats
+    };
+    let (n, m, h) = (
+        work(SpeedUp::None),
+        work(SpeedUp::Medium),
+        work(SpeedUp::High),
+    );
+    assert!(
+        n.iterations > m.iterations && m.iterations > 2 * h.iterations,
+        "{n:?} {m:?} {h:?}"
+    );
+    assert_eq!(n.reused, 0);
+}
+
+/// §5.6.2: a shadow (relative contribution exactly 0) next to a large penumbra of small value
+/// 0.008 (= 0.4 hr, within the fusion radius): without the refinement the two fuse into one
+/// region; with it they stay apart.
+#[test]
+fn near_zero_refinement_keeps_a_shadow_apart_from_a_faint_neighbour() {
+    let s = synthetic::shadow_scene(96, 0.008, 2, 0.002, 3);
+    let (lit, shadow, faint) = ((16, 48), (48, 48), (80, 48));
+    for base in [MeanShiftParams::edison(), MeanShiftParams::thesis()] {
+        let without = segment_mean_shift(
+            &s.image,
+            None,
+            &MeanShiftParams {
+                near_zero: None,
+                rounding: None,
+                ..base
+            },
+        );
+        let with = segment_mean_shift(
+            &s.image,
+            None,
+            &MeanShiftParams {
+                near_zero: Some(NEAR_ZERO_EPSILON),
+                rounding: None,
+                ..base
+            },
+        );
+        let at = |l: &Labels, (x, y): (usize, usize)| l.at(x, y);
+        assert_eq!(
+            at(&without.labels, shadow),
+            at(&without.labels, faint),
+            "without §5.6.2 the shadow fuses"
+        );
+        assert_ne!(at(&without.labels, lit), at(&without.labels, shadow));
+        assert_ne!(
+            at(&with.labels, shadow),
+            at(&with.labels, faint),
+            "with §5.6.2 it stays"
+        );
+        let ari = adjusted_rand_index(&with.labels, &s.truth);
+        // Not higher: the soft lit/shadow edge leaves strips of intermediate modes, which the
+        // EDISON minimum size (20) keeps.
+        assert!(ari >= 0.85, "ARI with the refinement {ari}");
+        assert!(adjusted_rand_index(&without.labels, &s.truth) < 0.6);
+    }
+}
+
+#[test]
+fn adaptive_minimum_size_follows_the_spec_formula() {
+    let a = AdaptiveMinRegion::THESIS;
+    let area = 512 * 512;
+    let field = (area as f32).sqrt() / 4.0;
+    assert_eq!(a.field(area), field);
+    assert!(
+        (a.min_size(area, 0.9, 0.9) - field).abs() < 1e-3,
+        "L = Lmax needs M_field"
+    );
+    assert!(
+        (a.min_size(area, 0.0, 0.9) - area as f32 / 4.0).abs() < 1e-2,
+        "L = 0 needs α·M_field = A/4"
+    );
+    // Half way: M_field·(1 + (α−1)(e^{2.5}−1)/(e^5−1)).
+    let alpha = (area as f32).sqrt();
+    let half = field * (1.0 + (alpha - 1.0) * ((2.5f32).exp() - 1.0) / ((5.0f32).exp() - 1.0));
+    assert!((a.min_size(area, 0.45, 0.9) - half).abs() < 1e-2);
+    // Monotone: less important regions need more pixels.
+    let sizes: Vec<f32> = (0..=10)
+        .map(|k| a.min_size(area, k as f32 / 10.0, 1.0))
+        .collect();
+    assert!(sizes.windows(2).all(|w| w[0] > w[1]), "{sizes:?}");
+}
+
+/// §5.6.3: an 8×8 caustic (0.9, the brightest) and an 8×8 dim spot (0.1) on a 0.4 background.
+/// The adaptive size keeps the caustic (M_field = 32) and removes the spot (M ≈ 2300); no fixed
+/// size can do both.
+#[test]
+fn adaptive_minimum_size_keeps_a_small_important_region_and_drops_an_unimportant_one() {
+    let s = synthetic::importance_scene(128, 8);
+    let (caustic, spot, background) = ((32, 64), (96, 64), (5, 5));
+    let run = |min_region| {
+        segment_mean_shift(
+            &s.image,
+            None,
+            &MeanShiftParams {
+                min_region,
+                ..edison(0.1)
+            },
+        )
+        .labels
+    };
+    let adaptive = run(MinRegion::Adaptive(AdaptiveMinRegion::THESIS));
+    assert_eq!(adaptive.count, 2);
+    assert_ne!(
+        adaptive.at(caustic.0, caustic.1),
+        adaptive.at(background.0, background.1),
+        "the caustic survives"
+    );
+    assert_eq!(
+        adaptive.at(spot.0, spot.1),
+        adaptive.at(background.0, background.1),
+        "the spot is merged"
+    );
+    for m in [20, 64, 65, 200] {
+        let fixed = run(MinRegion::Fixed(m));
+        let kept = |p: (usize, usize)| fixed.at(p.0, p.1) != fixed.at(background.0, background.1);
+        assert_eq!(
+            kept(caustic),
+            kept(spot),
+            "fixed size {m} treats both alike"
+        );
+    }
+}
+
+/// Variable-bandwidth mean shift (§5.6.1) against the fixed bandwidth on thesis-like inputs:
+/// the shadow scene through the thesis pipeline (hr = 0.02, near-zero rule, adaptive size), a
+/// noisier one, and the soft-edged set. Measured (see the report): within ±0.005 of the fixed
+/// bandwidth everywhere — flat regions have a nearly constant pilot density, and along soft
+/// edges, where the density drops, the wider bandwidth neither helps nor hurts at this noise.
+/// The thesis found it worse; we assert it is not better by more than 0.01, that the bandwidths
+/// really vary, and determinism.
+#[test]
+fn variable_bandwidth_is_no_better_than_fixed() {
+    let thesis = |hr: f32| MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+        rounding: None,
+        ..MeanShiftParams::glimpse()
+    };
+    let mut inputs = vec![
+        (
+            synthetic::shadow_scene(96, 0.012, 2, 0.002, 3),
+            thesis(0.02),
+        ),
+        (synthetic::shadow_scene(96, 0.03, 2, 0.01, 4), thesis(0.02)),
+    ];
+    inputs.extend(
+        synthetic_set()
+            .into_iter()
+            .take(3)
+            .map(|s| (s, edison(0.1))),
+    );
+    for (s, fixed_params) in &inputs {
+        let Bandwidth::Fixed { hs, hr } = fixed_params.bandwidth else {
+            unreachable!()
+        };
+        let fixed = segment_mean_shift(&s.image, None, fixed_params);
+        let params = MeanShiftParams {
+            bandwidth: Bandwidth::Variable { hs, hr },
+            ..*fixed_params
+        };
+        let variable = segment_mean_shift(&s.image, None, &params);
+        let (af, av) = (
+            adjusted_rand_index(&fixed.labels, &s.truth),
+            adjusted_rand_index(&variable.labels, &s.truth),
+        );
+        println!("fixed {af:.4} variable {av:.4}");
+        assert!(av <= af + 0.01, "variable {av} vs fixed {af}");
+        let scale = &variable.filtered.scale;
+        assert!(
+            scale.iter().any(|&f| f > 1.05) && scale.iter().any(|&f| f < 0.95),
+            "bandwidths do vary"
+        );
+        assert_eq!(
+            segment_mean_shift(&s.image, None, &params).labels,
+            variable.labels
+        );
+    }
+}
+
+#[test]
+fn silverman_bandwidth_follows_the_rule_of_thumb() {
+    let s = &synthetic_set()[0];
+    let hr = silverman_hr(&s.image);
+    let n = s.image.len() as f64;
+    let values: Vec<f64> = s.image.data.iter().map(|&v| f64::from(v)).collect();
+    let mean = values.iter().sum::<f64>() / n;
+    let sigma = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let expected = 1.06 * sigma * n.powf(-0.2);
+    assert!(
+        (f64::from(hr[0]) - expected).abs() < 0.01 * expected,
+        "{} vs {expected}",
+        hr[0]
+    );
+}
+
+#[test]
+fn connected_regions_fusion_and_pruning_in_isolation() {
+    // Modes 0.10 | 0.12 | 0.50 in three vertical bands; hr = 0.1.
+    let modes = Image::from_fn(30, 10, 1, |x, _, v| v[0] = [0.10, 0.12, 0.50][x / 10]);
+    let filtered = Filtered {
+        modes,
+        scale: Vec::new(),
+        hs: 5.0,
+        hr: vec![0.1],
+        stats: FilterStats::default(),
+    };
+    let tight = MeanShiftParams {
+        connect_radius: 0.1,
+        fuse_radius: 0.5,
+        ..edison(0.1)
+    };
+    let connected = connect_modes(&filtered, &tight);
+    assert_eq!(connected.count, 3, "0.02 apart is more than 0.1 hr");
+    let fused = fuse_regions(&connected, &filtered, &tight);
+    assert_eq!(fused.count, 2, "0.02 < 0.5 hr fuses, 0.38 does not");
+    let loose = MeanShiftParams {
+        connect_radius: 0.5,
+        ..tight
+    };
+    assert_eq!(connect_modes(&filtered, &loose).count, 2);
+    // Pruning: the 100-pixel 0.50 band is below a minimum of 101 and joins its only neighbour.
+    let pruned = prune_regions(
+        &fused,
+        &filtered,
+        &MeanShiftParams {
+            min_region: MinRegion::Fixed(101),
+            ..tight
+        },
+    );
+    assert_eq!(pruned.count, 1);
+    // Ties go to the larger neighbour: a 0.5 band between 0.25 (wide) and 0.75 (narrow).
+    let modes = Image::from_fn(30, 4, 1, |x, _, v| {
+        v[0] = if x < 20 {
+            0.25
+        } else if x < 24 {
+            0.5
+        } else {
+            0.75
+        }
+    });
+    let filtered = Filtered { modes, ..filtered };
+    let l = connect_modes(&filtered, &tight);
+    let pruned = prune_regions(
+        &l,
+        &filtered,
+        &MeanShiftParams {
+            min_region: MinRegion::Fixed(20),
+            ..tight
+        },
+    );
+    assert_eq!(pruned.count, 2);
+    assert_eq!(
+        pruned.at(21, 0),
+        pruned.at(0, 0),
+        "equidistant: joins the larger neighbour"
+    );
+}
