@@ -63,7 +63,9 @@ fn mean_shift_timings_at_512() {
                 };
                 let cpu0 = cpu_seconds();
                 let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &params));
-                let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| format!("{:.0} ms", (b - a) * 200.0));
+                let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
+                    format!("{:.0} ms", (b - a) * 200.0)
+                });
                 let t = seg.timings;
                 println!(
                     "{kernel:?}/{speedup:?}: core {} [cpu/run {cpu}] (filter {} connect {} fuse {} prune {}) | trajectories {} iterations {} | regions {} ARI {:.4}",
