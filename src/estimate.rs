@@ -23,7 +23,7 @@ use crate::{
     bsdf::TransportMode,
     camera::RasterCamera,
     geometry::SurfacePoint,
-    integrator::shading_normals,
+    integrator::{sample_bsdf_world, shading_normals},
     lights::Lights,
     lpt::{LptSet, Symbol},
     photon::{Found, PhotonMap},
@@ -135,16 +135,18 @@ impl EstimateContext<'_> {
             rev = lpt.step_rev(rev, Symbol::surface(bsdf.kind(), sp.object));
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else {
+            let Some((bs, wi, wi_side)) = sample_bsdf_world(
+                &bsdf,
+                &frame,
+                wo_local,
+                ng,
+                wo_side,
+                u_lobe,
+                u,
+                TransportMode::Radiance,
+            ) else {
                 break;
             };
-            let wi = frame.to_world(bs.wi);
-            let wi_side = wi.dot(ng);
-            if (bs.transmission && wi_side * wo_side >= 0.0)
-                || (!bs.transmission && wi_side * wo_side <= 0.0)
-            {
-                break;
-            }
             beta *= bs.weight;
             if beta.max_element() <= 0.0 {
                 break;

@@ -60,6 +60,33 @@ pub fn shading_normals(bsdf: &Bsdf, sp: &SurfacePoint, wo: Vec3) -> (Vec3, Vec3)
     }
 }
 
+/// A BSDF sample in world space: `(sample, wi, wi·ng)`. Kept only if `wi` leaves on the side of
+/// the *geometric* surface its lobe says (the side of `wo` for reflection, the other side for
+/// transmission): shading normals would otherwise leak light through the surface.
+/// `wo_side` is `wo·ng`. Shared by eye paths, photon paths and the estimate's eye rays.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn sample_bsdf_world(
+    bsdf: &Bsdf,
+    frame: &Frame,
+    wo_local: Vec3,
+    ng: Vec3,
+    wo_side: f32,
+    u_lobe: f32,
+    u: glam::Vec2,
+    mode: TransportMode,
+) -> Option<(crate::bsdf::BsdfSample, Vec3, f32)> {
+    let bs = bsdf.sample(wo_local, u_lobe, u, mode)?;
+    let wi = frame.to_world(bs.wi);
+    let wi_side = wi.dot(ng);
+    if (bs.transmission && wi_side * wo_side >= 0.0)
+        || (!bs.transmission && wi_side * wo_side <= 0.0)
+    {
+        return None;
+    }
+    Some((bs, wi, wi_side))
+}
+
 impl RenderContext<'_> {
     /// One radiance sample through pixel `(x, y)`: sample `sample_index` of the pixel's stream.
     /// Returns the radiance estimate (possibly non-finite if something degenerate slipped
@@ -212,18 +239,18 @@ impl RenderContext<'_> {
             // Continue the path by sampling the BSDF.
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Radiance) else {
+            let Some((bs, wi, wi_side)) = sample_bsdf_world(
+                &bsdf,
+                &frame,
+                wo_local,
+                ng,
+                wo_side,
+                u_lobe,
+                u,
+                TransportMode::Radiance,
+            ) else {
                 break;
             };
-            let wi = frame.to_world(bs.wi);
-            let wi_side = wi.dot(ng);
-            // Reject directions on the wrong side of the *geometric* surface (shading normals
-            // would otherwise leak light through it).
-            if (bs.transmission && wi_side * wo_side >= 0.0)
-                || (!bs.transmission && wi_side * wo_side <= 0.0)
-            {
-                break;
-            }
             beta *= bs.weight;
             if bs.transmission
                 && let Bsdf::Dielectric { ior } = bsdf

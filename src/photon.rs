@@ -42,7 +42,7 @@ use crate::{
     accel::{Accel, offset_ray_origin},
     bsdf::TransportMode,
     geometry::SurfacePoint,
-    integrator::shading_normals,
+    integrator::{sample_bsdf_world, shading_normals},
     lights::{LightRef, Lights},
     lpt::{LptSet, LptState, Symbol},
     sampling::{
@@ -314,16 +314,18 @@ impl PhotonContext<'_> {
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
             let u_rr = rng.next_f32();
-            let Some(bs) = bsdf.sample(wo_local, u_lobe, u, TransportMode::Importance) else {
+            let Some((bs, wi, wi_side)) = sample_bsdf_world(
+                &bsdf,
+                &frame,
+                wo_local,
+                ng,
+                wo_side,
+                u_lobe,
+                u,
+                TransportMode::Importance,
+            ) else {
                 break;
             };
-            let wi = frame.to_world(bs.wi);
-            let wi_side = wi.dot(ng);
-            if (bs.transmission && wi_side * wo_side >= 0.0)
-                || (!bs.transmission && wi_side * wo_side <= 0.0)
-            {
-                break;
-            }
             let q = bsdf.reflectance_hint().max_element().min(1.0);
             if u_rr >= q || q.is_nan() {
                 break;
