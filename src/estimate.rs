@@ -19,11 +19,11 @@
 use glam::Vec3;
 
 use crate::{
-    accel::{Accel, offset_ray_origin},
+    accel::Accel,
     bsdf::TransportMode,
     camera::RasterCamera,
     geometry::SurfacePoint,
-    integrator::{sample_bsdf_world, shading_normals},
+    integrator::Shading,
     lights::Lights,
     lpt::{LptSet, Symbol},
     photon::{Found, PhotonMap},
@@ -114,10 +114,13 @@ impl EstimateContext<'_> {
                 }
             }
             let bsdf = material.bsdf;
-            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
-            let frame = Frame::from_normal(ns);
-            let wo_local = frame.to_local(wo);
-            let wo_side = wo.dot(ng);
+            let sh = Shading::new(&bsdf, &sp, wo);
+            let Shading {
+                ng,
+                frame,
+                wo_local,
+                wo_side,
+            } = sh;
             if bsdf.kind() != SurfaceKind::Specular {
                 out.hit = Some(self.gather(
                     &sp,
@@ -135,23 +138,15 @@ impl EstimateContext<'_> {
             rev = lpt.step_rev(rev, Symbol::surface(bsdf.kind(), sp.object));
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some((bs, wi, wi_side)) = sample_bsdf_world(
-                &bsdf,
-                &frame,
-                wo_local,
-                ng,
-                wo_side,
-                u_lobe,
-                u,
-                TransportMode::Radiance,
-            ) else {
+            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
+            else {
                 break;
             };
             beta *= bs.weight;
             if beta.max_element() <= 0.0 {
                 break;
             }
-            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            origin = sh.spawn(sp.p, wi_side);
             dir = wi;
         }
         out

@@ -60,31 +60,61 @@ pub fn shading_normals(bsdf: &Bsdf, sp: &SurfacePoint, wo: Vec3) -> (Vec3, Vec3)
     }
 }
 
-/// A BSDF sample in world space: `(sample, wi, wi·ng)`. Kept only if `wi` leaves on the side of
-/// the *geometric* surface its lobe says (the side of `wo` for reflection, the other side for
-/// transmission): shading normals would otherwise leak light through the surface.
-/// `wo_side` is `wo·ng`. Shared by eye paths, photon paths and the estimate's eye rays.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn sample_bsdf_world(
-    bsdf: &Bsdf,
-    frame: &Frame,
-    wo_local: Vec3,
-    ng: Vec3,
-    wo_side: f32,
-    u_lobe: f32,
-    u: glam::Vec2,
-    mode: TransportMode,
-) -> Option<(crate::bsdf::BsdfSample, Vec3, f32)> {
-    let bs = bsdf.sample(wo_local, u_lobe, u, mode)?;
-    let wi = frame.to_world(bs.wi);
-    let wi_side = wi.dot(ng);
-    if (bs.transmission && wi_side * wo_side >= 0.0)
-        || (!bs.transmission && wi_side * wo_side <= 0.0)
-    {
-        return None;
+/// The local shading frame at a hit, oriented for the BSDF (see [`shading_normals`]), with
+/// the quantities every path step needs. Shared by eye paths, photon paths and the estimate's
+/// eye rays, so the side conventions live in one place.
+#[derive(Clone, Copy, Debug)]
+pub struct Shading {
+    /// Geometric normal, oriented like the shading normal.
+    pub ng: Vec3,
+    /// Frame around the shading normal.
+    pub frame: Frame,
+    /// `wo` in the frame.
+    pub wo_local: Vec3,
+    /// `wo·ng`: which side of the geometric surface the path arrived from.
+    pub wo_side: f32,
+}
+
+impl Shading {
+    #[inline]
+    pub fn new(bsdf: &Bsdf, sp: &SurfacePoint, wo: Vec3) -> Self {
+        let (ng, ns) = shading_normals(bsdf, sp, wo);
+        let frame = Frame::from_normal(ns);
+        Self {
+            ng,
+            frame,
+            wo_local: frame.to_local(wo),
+            wo_side: wo.dot(ng),
+        }
     }
-    Some((bs, wi, wi_side))
+
+    /// A BSDF sample in world space: `(sample, wi, wi·ng)`. Kept only if `wi` leaves on the
+    /// side of the *geometric* surface its lobe says (the side of `wo` for reflection, the other
+    /// side for transmission): shading normals would otherwise leak light through the surface.
+    #[inline]
+    pub fn sample(
+        &self,
+        bsdf: &Bsdf,
+        u_lobe: f32,
+        u: glam::Vec2,
+        mode: TransportMode,
+    ) -> Option<(crate::bsdf::BsdfSample, Vec3, f32)> {
+        let bs = bsdf.sample(self.wo_local, u_lobe, u, mode)?;
+        let wi = self.frame.to_world(bs.wi);
+        let wi_side = wi.dot(self.ng);
+        if (bs.transmission && wi_side * self.wo_side >= 0.0)
+            || (!bs.transmission && wi_side * self.wo_side <= 0.0)
+        {
+            return None;
+        }
+        Some((bs, wi, wi_side))
+    }
+
+    /// Origin for a ray leaving `p` to the side `side` (the sign of `dir·ng`).
+    #[inline]
+    pub fn spawn(&self, p: Vec3, side: f32) -> Vec3 {
+        offset_ray_origin(p, if side > 0.0 { self.ng } else { -self.ng })
+    }
 }
 
 impl RenderContext<'_> {
@@ -198,10 +228,13 @@ impl RenderContext<'_> {
             if let (Some(r), Some(lpt)) = (rev, lpt) {
                 rev = Some(lpt.step_rev(r, Symbol::surface(bsdf.kind(), sp.object)));
             }
-            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
-            let frame = Frame::from_normal(ns);
-            let wo_local = frame.to_local(wo);
-            let wo_side = wo.dot(ng);
+            let sh = Shading::new(&bsdf, &sp, wo);
+            let Shading {
+                ng,
+                frame,
+                wo_local,
+                wo_side,
+            } = sh;
 
             // Next-event estimation: a path of depth + 1 segments ending on a light.
             if !bsdf.is_delta() {
@@ -214,7 +247,7 @@ impl RenderContext<'_> {
                         let f = bsdf.eval(wo_local, wi_local, TransportMode::Radiance)
                             * wi_local.z.abs();
                         if f.max_element() > 0.0 {
-                            let o = offset_ray_origin(sp.p, if wo_side > 0.0 { ng } else { -ng });
+                            let o = sh.spawn(sp.p, wo_side);
                             let to_light = ls.point - o;
                             let dist = to_light.length();
                             if !self.accel.occluded(
@@ -239,16 +272,8 @@ impl RenderContext<'_> {
             // Continue the path by sampling the BSDF.
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some((bs, wi, wi_side)) = sample_bsdf_world(
-                &bsdf,
-                &frame,
-                wo_local,
-                ng,
-                wo_side,
-                u_lobe,
-                u,
-                TransportMode::Radiance,
-            ) else {
+            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
+            else {
                 break;
             };
             beta *= bs.weight;
@@ -261,7 +286,7 @@ impl RenderContext<'_> {
             prev_delta = bs.delta;
             prev_pdf = bs.pdf;
             prev_p = sp.p;
-            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            origin = sh.spawn(sp.p, wi_side);
             dir = wi;
 
             if beta.max_element() <= 0.0 {

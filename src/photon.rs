@@ -42,7 +42,7 @@ use crate::{
     accel::{Accel, offset_ray_origin},
     bsdf::TransportMode,
     geometry::SurfacePoint,
-    integrator::{sample_bsdf_world, shading_normals},
+    integrator::Shading,
     lights::{LightRef, Lights},
     lpt::{LptSet, LptState, Symbol},
     sampling::{
@@ -307,23 +307,12 @@ impl PhotonContext<'_> {
             });
             parent = out.photons.len() as u32 - 1;
 
-            let (ng, ns) = shading_normals(&bsdf, &sp, wo);
-            let frame = Frame::from_normal(ns);
-            let wo_local = frame.to_local(wo);
-            let wo_side = wo.dot(ng);
+            let sh = Shading::new(&bsdf, &sp, wo);
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
             let u_rr = rng.next_f32();
-            let Some((bs, wi, wi_side)) = sample_bsdf_world(
-                &bsdf,
-                &frame,
-                wo_local,
-                ng,
-                wo_side,
-                u_lobe,
-                u,
-                TransportMode::Importance,
-            ) else {
+            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Importance)
+            else {
                 break;
             };
             let q = bsdf.reflectance_hint().max_element().min(1.0);
@@ -334,7 +323,7 @@ impl PhotonContext<'_> {
             if power.max_element() <= 0.0 || !power.is_finite() {
                 break;
             }
-            origin = offset_ray_origin(sp.p, if wi_side > 0.0 { ng } else { -ng });
+            origin = sh.spawn(sp.p, wi_side);
             dir = wi;
         }
         out
