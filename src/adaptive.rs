@@ -135,14 +135,15 @@ struct Rect {
 }
 
 /// Runs the adaptive grid over a `width × height` image, estimating pixels with `estimate`.
-pub fn adaptive_estimate<F>(
+pub fn adaptive_estimate<F, S>(
     width: u32,
     height: u32,
     params: &GridParams,
     estimate: F,
 ) -> GridEstimate
 where
-    F: Fn(u32, u32) -> PixelEstimate + Sync,
+    F: Fn(u32, u32, &mut S) -> PixelEstimate + Sync,
+    S: Default,
 {
     let n = (width * height) as usize;
     let mut done: Vec<Option<PixelEstimate>> = vec![None; n];
@@ -163,7 +164,16 @@ where
             .collect();
         need.sort_unstable_by_key(|&(x, y)| (y, x));
         need.dedup();
-        let got: Vec<PixelEstimate> = need.par_iter().map(|&(x, y)| estimate(x, y)).collect();
+        let got: Vec<PixelEstimate> = need
+            .par_chunks(64)
+            .flat_map_iter(|chunk| {
+                let mut s = S::default();
+                chunk
+                    .iter()
+                    .map(|&(x, y)| estimate(x, y, &mut s))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
         for ((x, y), e) in need.into_iter().zip(got) {
             done[idx(x, y)] = Some(e);
         }
@@ -214,7 +224,7 @@ where
         .into_iter()
         .map(|e| {
             e.unwrap_or_else(|| PixelEstimate {
-                rgb: vec![Vec3::ZERO; types],
+                rgb: smallvec::smallvec![Vec3::ZERO; types],
                 hit: None,
             })
         })
@@ -320,7 +330,7 @@ mod tests {
                 (Vec3::new(px, 0.0, py - crease), Vec3::Y)
             };
             PixelEstimate {
-                rgb: vec![Vec3::ONE],
+                rgb: smallvec::smallvec![Vec3::ONE],
                 hit: Some(GatherPoint {
                     position,
                     normal,
@@ -335,7 +345,7 @@ mod tests {
                 normals,
                 ..GridParams::default()
             };
-            adaptive_estimate(w, h, &params, est)
+            adaptive_estimate(w, h, &params, |x, y, _: &mut ()| est(x, y))
         };
         let (euclid, aware) = (run(false), run(true));
         let near = |y: u32| (33..=41).contains(&y);
@@ -359,7 +369,7 @@ mod tests {
     fn grid_interpolates_smooth_regions_and_refines_detailed_ones() {
         let est = |r: f32| {
             move |x: u32, y: u32| PixelEstimate {
-                rgb: vec![Vec3::new(x as f32, y as f32, 1.0)],
+                rgb: smallvec::smallvec![Vec3::new(x as f32, y as f32, 1.0)],
                 hit: Some(GatherPoint {
                     position: Vec3::new(x as f32, y as f32, 0.0) * 0.01,
                     normal: Vec3::Z,
@@ -370,7 +380,7 @@ mod tests {
             }
         };
         let params = GridParams::default();
-        let coarse = adaptive_estimate(17, 9, &params, est(100.0));
+        let coarse = adaptive_estimate(17, 9, &params, |x, y, _: &mut ()| est(100.0)(x, y));
         assert_eq!(coarse.estimated.iter().filter(|&&e| e).count(), 4);
         // Bilinear interpolation of a bilinear function is exact.
         for (i, p) in coarse.pixels.iter().enumerate() {
@@ -381,7 +391,7 @@ mod tests {
                 p.rgb[0]
             );
         }
-        let fine = adaptive_estimate(17, 9, &params, est(1e-4));
+        let fine = adaptive_estimate(17, 9, &params, |x, y, _: &mut ()| est(1e-4)(x, y));
         assert!(fine.estimated.iter().all(|&e| e));
     }
 }

@@ -214,12 +214,18 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
-    /// Photon shooting (with the kd-tree build) and the full per-pixel estimate.
+    /// Photon shooting (with the kd-tree build) and the per-pixel estimate (full or adaptive).
     Photons {
         #[command(flatten)]
         scene: SceneArgs,
         #[command(flatten)]
         photons: PhotonArgs,
+        /// Which estimate to time.
+        #[arg(long, value_enum, default_value_t = EstimateKind::Full)]
+        estimate: EstimateKind,
+        /// Adaptive grid: the overlap threshold D.
+        #[arg(long, value_name = "D", default_value_t = 0.75)]
+        overlap: f32,
         /// Timed repetitions; the median is reported.
         #[arg(long, default_value_t = 5)]
         repeats: usize,

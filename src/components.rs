@@ -349,6 +349,10 @@ impl LptStats {
     }
 }
 
+/// One value per light path type, stored inline for up to 8 types (the default set has 6), so
+/// computing a per-pixel estimate costs no heap allocation.
+pub type PerType = smallvec::SmallVec<[Vec3; 8]>;
+
 /// The per-pixel light path type estimate (SPEC §4), on the pixel entities.
 #[derive(Component, Clone, Debug, Default, PartialEq)]
 pub struct LptEstimate {

@@ -41,7 +41,7 @@ pub const ESTIMATE_SALT: u64 = 0x6573_7469_6d61_7465; // "estimate"
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PixelEstimate {
     /// Radiance per light path type (index = type of the set).
-    pub rgb: Vec<Vec3>,
+    pub rgb: crate::components::PerType,
     /// The first D/G hit the photons were gathered at, if any.
     pub hit: Option<GatherPoint>,
 }
@@ -57,6 +57,14 @@ pub struct GatherPoint {
     pub radius: f32,
     /// Photons gathered.
     pub photons: u32,
+}
+
+/// Per-thread scratch space of the estimate: the photons found and the search radius the
+/// previous (nearby) query needed, which only speeds the next one up.
+#[derive(Default)]
+pub struct Scratch {
+    pub found: Vec<Found>,
+    pub guess: f32,
 }
 
 /// Everything the estimate reads.
@@ -76,11 +84,27 @@ pub struct EstimateContext<'a> {
 }
 
 impl EstimateContext<'_> {
-    /// The estimate through the centre of pixel `(x, y)`; `found` is scratch space.
-    pub fn estimate_pixel(&self, x: u32, y: u32, found: &mut Vec<Found>) -> PixelEstimate {
+    /// Every pixel's estimate in image order, rows in parallel (each pixel depends only on its
+    /// own position, so the result does not depend on the thread count).
+    pub fn estimate_image(&self) -> Vec<PixelEstimate> {
+        use rayon::prelude::*;
+        let (w, h) = (self.camera.width, self.camera.height);
+        (0..h)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                let mut scratch = Scratch::default();
+                (0..w)
+                    .map(|x| self.estimate_pixel(x, y, &mut scratch))
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    /// The estimate through the centre of pixel `(x, y)`.
+    pub fn estimate_pixel(&self, x: u32, y: u32, scratch: &mut Scratch) -> PixelEstimate {
         let dir = self.camera.ray_direction(x, y, glam::Vec2::splat(0.5));
         let mut rng = SampleRng::new(y * self.camera.width + x, 0, self.seed ^ ESTIMATE_SALT);
-        self.estimate_ray(self.camera.origin, dir, &mut rng, found)
+        self.estimate_ray(self.camera.origin, dir, &mut rng, scratch)
     }
 
     /// The estimate of the radiance arriving at `origin` from `-dir`, by light path type.
@@ -89,12 +113,12 @@ impl EstimateContext<'_> {
         origin: Vec3,
         dir: Vec3,
         rng: &mut SampleRng,
-        found: &mut Vec<Found>,
+        scratch: &mut Scratch,
     ) -> PixelEstimate {
         let lpt = self.lpt;
         let scene = self.scene;
         let mut out = PixelEstimate {
-            rgb: vec![Vec3::ZERO; lpt.len()],
+            rgb: smallvec::smallvec![Vec3::ZERO; lpt.len()],
             hit: None,
         };
         let mut rev = lpt.step_rev(lpt.start_rev(), Symbol::EYE);
@@ -131,7 +155,7 @@ impl EstimateContext<'_> {
                     beta,
                     rev,
                     &mut out.rgb,
-                    found,
+                    scratch,
                 ));
                 break;
             }
@@ -164,11 +188,18 @@ impl EstimateContext<'_> {
         beta: Vec3,
         rev: crate::lpt::LptRevState,
         rgb: &mut [Vec3],
-        found: &mut Vec<Found>,
+        scratch: &mut Scratch,
     ) -> GatherPoint {
         let map = self.map;
         let bsdf = self.scene.materials[sp.material as usize].bsdf;
-        map.nearest(sp.p, self.k, self.radius, found);
+        map.nearest_guided(
+            sp.p,
+            self.k,
+            self.radius,
+            &mut scratch.guess,
+            &mut scratch.found,
+        );
+        let found = &scratch.found;
         let radius = if found.len() >= self.k {
             found.iter().map(|f| f.dist2).fold(0.0f32, f32::max).sqrt()
         } else {
@@ -185,15 +216,24 @@ impl EstimateContext<'_> {
             return point;
         }
         let scale = beta / (std::f32::consts::PI * radius * radius);
+        // The join of the last photon's state, reused while states repeat (they mostly do).
+        let mut last: Option<(crate::lpt::LptState, Option<usize>)> = None;
         for f in found.iter() {
-            let i = f.photon as usize;
-            let wi = map.wi[i];
-            if wi.dot(ng) * wo_side <= 0.0 {
+            let g = &map.gather[f.slot as usize];
+            if g.wi.dot(ng) * wo_side <= 0.0 {
                 continue;
             }
-            let fr = bsdf.eval(wo_local, frame.to_local(wi), TransportMode::Radiance);
-            if let Some(t) = self.lpt.join(map.state[i], rev) {
-                rgb[t] += scale * fr * map.power[i];
+            let t = match last {
+                Some((s, t)) if s == g.state => t,
+                _ => {
+                    let t = self.lpt.join(g.state, rev);
+                    last = Some((g.state, t));
+                    t
+                }
+            };
+            if let Some(t) = t {
+                let fr = bsdf.eval(wo_local, frame.to_local(g.wi), TransportMode::Radiance);
+                rgb[t] += scale * fr * g.power;
             }
         }
         point

@@ -361,8 +361,13 @@ fn run_bench(what: BenchCommand) -> Result<()> {
         BenchCommand::Photons {
             scene: sargs,
             photons,
+            estimate,
+            overlap,
             repeats,
         } => {
+            if !(overlap > 0.0 && overlap <= 1.0) {
+                bail!("--overlap must be in (0, 1] (got {overlap})");
+            }
             let scene = load_scene(&sargs)?;
             let (w, h) = resolution(&sargs, &scene);
             let settings = photons.settings(&scene, 0).map_err(anyhow::Error::msg)?;
@@ -372,6 +377,7 @@ fn run_bench(what: BenchCommand) -> Result<()> {
             let camera = RasterCamera::new(&scene.camera, w, h);
             let (mut shoot, mut est) = (Vec::new(), Vec::new());
             let mut counts = (0, 0, 0);
+            let mut fraction = 1.0;
             pool.install(|| {
                 for _ in 0..repeats.max(1) {
                     let t0 = Instant::now();
@@ -396,19 +402,24 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                         seed: 0,
                     };
                     let t0 = Instant::now();
-                    let pixels: Vec<(u32, u32)> =
-                        (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).collect();
-                    use rayon::prelude::*;
-                    let n: usize = pixels
-                        .par_chunks(64)
-                        .map(|c| {
-                            let mut found = Vec::new();
-                            c.iter()
-                                .map(|&(x, y)| ctx.estimate_pixel(x, y, &mut found).rgb.len())
-                                .sum::<usize>()
-                        })
-                        .sum();
-                    std::hint::black_box(n);
+                    // What the estimate systems run (without storing into the pixels).
+                    match estimate {
+                        glimpse::cli::EstimateKind::Full => {
+                            std::hint::black_box(ctx.estimate_image());
+                        }
+                        glimpse::cli::EstimateKind::Adaptive => {
+                            let params = glimpse::adaptive::GridParams {
+                                threshold: overlap,
+                                ..Default::default()
+                            };
+                            let grid =
+                                glimpse::adaptive::adaptive_estimate(w, h, &params, |x, y, s| {
+                                    ctx.estimate_pixel(x, y, s)
+                                });
+                            fraction = grid.estimated_fraction();
+                            std::hint::black_box(grid);
+                        }
+                    }
                     est.push(t0.elapsed().as_secs_f64());
                 }
             });
@@ -423,10 +434,12 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 pool.current_num_threads()
             );
             println!(
-                "photon shooting + kd-tree  median {:.3} s   estimate {}x{}  median {:.3} s",
+                "photon shooting + kd-tree  median {:.3} s   {:?} estimate {}x{} ({:.1}% of the pixels)  median {:.3} s",
                 bench::median(shoot),
+                estimate,
                 w,
                 h,
+                100.0 * fraction,
                 bench::median(est)
             );
             Ok(())

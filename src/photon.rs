@@ -31,8 +31,6 @@
 //! Shading normals: the adjoint BSDF correction for shading normals (Veach §5.3) is not applied;
 //! the photon power uses the same BSDF weight as eye paths, which is exact for flat shading.
 
-use std::num::NonZero;
-
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 use kiddo::{SquaredEuclidean, immutable::float::kdtree::ImmutableKdTree};
@@ -109,6 +107,10 @@ impl PhotonParams {
 
 /// The photon map: every stored hit as flat arrays (struct of arrays, index = photon id) and a
 /// kd-tree over the searchable (D/G) ones.
+///
+/// The searchable photons are kept in spatial order (along a Morton curve over their bounding
+/// box), with what a gather reads packed per photon in [`PhotonMap::gather`]: the photons of one
+/// query lie close together in memory.
 #[derive(Resource)]
 pub struct PhotonMap {
     pub position: Vec<Vec3>,
@@ -119,8 +121,10 @@ pub struct PhotonMap {
     pub object: Vec<u32>,
     pub parent: Vec<u32>,
     pub state: Vec<LptState>,
-    /// Photon ids of the D/G photons, in photon order; the kd-tree's items index this.
+    /// Photon ids of the D/G photons, in spatial order; the kd-tree's items index this.
     pub searchable: Vec<u32>,
+    /// What a gather reads of `searchable[slot]`, at the same slot.
+    pub gather: Vec<GatherPhoton>,
     tree: Option<ImmutableKdTree<f32, u32, 3, 32>>,
     /// Photon paths shot (the normalisation: every path carries 1/paths of the emitted power).
     pub paths: u64,
@@ -132,11 +136,36 @@ pub struct PhotonMap {
     pub complete: bool,
 }
 
-/// One photon found by a query: its id and squared distance to the query point.
+/// The part of a searchable photon a density estimate reads (28 bytes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GatherPhoton {
+    pub wi: Vec3,
+    pub power: Vec3,
+    pub state: LptState,
+}
+
+/// One photon found by a query: its id, its slot in [`PhotonMap::searchable`] and
+/// [`PhotonMap::gather`], and its squared distance to the query point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Found {
     pub photon: u32,
+    pub slot: u32,
     pub dist2: f32,
+}
+
+/// Spreads the low 10 bits of `v` to every third bit.
+fn spread3(v: u32) -> u32 {
+    let mut x = v & 0x3ff;
+    x = (x | (x << 16)) & 0x0300_00ff;
+    x = (x | (x << 8)) & 0x0300_f00f;
+    x = (x | (x << 4)) & 0x030c_30c3;
+    (x | (x << 2)) & 0x0924_9249
+}
+
+/// 30-bit Morton code of `p` in the box `[lo, lo + 1/inv)`.
+fn morton(p: Vec3, lo: Vec3, inv: Vec3) -> u32 {
+    let q = ((p - lo) * inv * 1023.0).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+    spread3(q.x as u32) | (spread3(q.y as u32) << 1) | (spread3(q.z as u32) << 2)
 }
 
 impl PhotonMap {
@@ -166,59 +195,137 @@ impl PhotonMap {
     /// Builds the map from photons in path order (`parent` indices refer to this order).
     pub fn from_photons(photons: &[Photon]) -> Self {
         let mut map = PhotonMap {
-            position: Vec::with_capacity(photons.len()),
-            wi: Vec::with_capacity(photons.len()),
-            normal: Vec::with_capacity(photons.len()),
-            power: Vec::with_capacity(photons.len()),
-            kind: Vec::with_capacity(photons.len()),
-            object: Vec::with_capacity(photons.len()),
-            parent: Vec::with_capacity(photons.len()),
-            state: Vec::with_capacity(photons.len()),
+            position: photons.iter().map(|p| p.position).collect(),
+            wi: photons.iter().map(|p| p.wi).collect(),
+            normal: photons.iter().map(|p| p.normal).collect(),
+            power: photons.iter().map(|p| p.power).collect(),
+            kind: photons.iter().map(|p| p.kind).collect(),
+            object: photons.iter().map(|p| p.object).collect(),
+            parent: photons.iter().map(|p| p.parent).collect(),
+            state: photons.iter().map(|p| p.state).collect(),
             searchable: Vec::new(),
+            gather: Vec::new(),
             tree: None,
             paths: 0,
             escaped_paths: 0,
             escaped_power: Vec3::ZERO,
             complete: true,
         };
-        for (i, p) in photons.iter().enumerate() {
-            map.position.push(p.position);
-            map.wi.push(p.wi);
-            map.normal.push(p.normal);
-            map.power.push(p.power);
-            map.kind.push(p.kind);
-            map.object.push(p.object);
-            map.parent.push(p.parent);
-            map.state.push(p.state);
-            if p.kind != SurfaceKind::Specular {
-                map.searchable.push(i as u32);
-            }
+        let searchable: Vec<u32> = (0..photons.len() as u32)
+            .filter(|&i| photons[i as usize].kind != SurfaceKind::Specular)
+            .collect();
+        if searchable.is_empty() {
+            return map;
         }
-        if !map.searchable.is_empty() {
-            let points: Vec<[f32; 3]> = map
-                .searchable
-                .iter()
-                .map(|&i| map.position[i as usize].to_array())
-                .collect();
-            map.tree = Some(ImmutableKdTree::new_from_slice(&points));
-        }
+        let (lo, hi) = searchable.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &i| {
+                let p = photons[i as usize].position;
+                (lo.min(p), hi.max(p))
+            },
+        );
+        let inv = (hi - lo).max(Vec3::splat(1e-20)).recip();
+        // (code, id) pairs are unique, so the order is fully determined.
+        let mut keyed: Vec<(u32, u32)> = searchable
+            .iter()
+            .map(|&i| (morton(photons[i as usize].position, lo, inv), i))
+            .collect();
+        keyed.par_sort_unstable();
+        map.searchable = keyed.into_iter().map(|(_, i)| i).collect();
+        map.gather = map
+            .searchable
+            .iter()
+            .map(|&i| {
+                let p = &photons[i as usize];
+                GatherPhoton {
+                    wi: p.wi,
+                    power: p.power,
+                    state: p.state,
+                }
+            })
+            .collect();
+        let points: Vec<[f32; 3]> = map
+            .searchable
+            .iter()
+            .map(|&i| map.position[i as usize].to_array())
+            .collect();
+        map.tree = Some(ImmutableKdTree::new_from_slice(&points));
         map
     }
 
-    /// The (at most) `k` searchable photons nearest to `p` within distance `radius`, in no
-    /// particular order, into `out` (cleared first). Unsorted because the estimate only needs
-    /// the largest distance, and kiddo's sorted collection costs O(k) per insertion.
+    /// The (at most) `k` searchable photons nearest to `p` within distance `radius` (the
+    /// boundary included), in the kd-tree's traversal order, into `out` (cleared first). Among photons
+    /// at equal distance the lower photon id wins, so the set is fully determined.
     pub fn nearest(&self, p: Vec3, k: usize, radius: f32, out: &mut Vec<Found>) {
+        let mut guess = 0.0;
+        self.nearest_guided(p, k, radius, &mut guess, out);
+    }
+
+    /// [`PhotonMap::nearest`] starting from a smaller search radius: `guess` (a squared
+    /// radius; ≤ 0 for none) is what the previous query of a coherent sequence left, and is
+    /// updated for the next one. The answer does not depend on the guess, only the time does:
+    /// every photon within the trial radius is collected (pushes onto a vector, no heap),
+    /// and when at least `k` were found the k nearest of them are the k nearest overall;
+    /// otherwise the radius grows, up to `radius`.
+    pub fn nearest_guided(
+        &self,
+        p: Vec3,
+        k: usize,
+        radius: f32,
+        guess: &mut f32,
+        out: &mut Vec<Found>,
+    ) {
         out.clear();
-        let (Some(tree), Some(k)) = (&self.tree, NonZero::new(k)) else {
+        let Some(tree) = &self.tree else {
             return;
         };
-        let found =
-            tree.nearest_n_within::<SquaredEuclidean>(&p.to_array(), radius * radius, k, false);
-        out.extend(found.into_iter().map(|n| Found {
-            photon: self.searchable[n.item as usize],
-            dist2: n.distance,
-        }));
+        if k == 0 || !(radius >= 0.0) {
+            return;
+        }
+        let max2 = radius * radius;
+        // Without a guess, start small: a cold query at the full radius can collect many
+        // thousands of photons, a few cheap retries cost less.
+        let mut r2 = if *guess > 0.0 {
+            guess.min(max2)
+        } else {
+            max2 / 64.0
+        };
+        loop {
+            out.clear();
+            out.extend(
+                tree.within_unsorted::<SquaredEuclidean>(&p.to_array(), r2)
+                    .into_iter()
+                    .map(|n| Found {
+                        photon: self.searchable[n.item as usize],
+                        slot: n.item,
+                        dist2: n.distance,
+                    }),
+            );
+            if out.len() >= k {
+                if out.len() > k {
+                    // Keep the k smallest (distance, id) keys in the tree's traversal order,
+                    // which for one query point is the same whatever the trial radius: the
+                    // result (and the order sums over it run in) does not depend on `guess`.
+                    // Distances are ≥ 0, so their bits order like the floats.
+                    let key =
+                        |f: &Found| (u64::from(f.dist2.to_bits()) << 32) | u64::from(f.photon);
+                    let mut keys: Vec<u64> = out.iter().map(key).collect();
+                    let (_, &mut kth, _) = keys.select_nth_unstable(k - 1);
+                    out.retain(|f| key(f) <= kth);
+                }
+                let kth = out.iter().map(|f| f.dist2).fold(0.0f32, f32::max);
+                // A little more than this query needed: neighbours mostly succeed at once.
+                *guess = kth * 1.5;
+                return;
+            }
+            if r2 >= max2 {
+                *guess = max2;
+                return;
+            }
+            // Photons on a surface grow with r²: aim for ≈ 1.3 k, at least doubling r².
+            let want = k as f32 / out.len().max(1) as f32 * 1.3;
+            r2 = (r2 * want.max(2.0)).min(max2);
+        }
     }
 
     /// The partial light path of photon `i`, light first: the kinds and objects of its hits

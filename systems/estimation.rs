@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use crate::{
     adaptive::adaptive_estimate,
     components::{EstimateMethod, Film, LptEstimate, LptTypes, PhotonSettings, Pixel, SceneData},
-    estimate::{EstimateContext, rgb_to_luv},
+    estimate::{EstimateContext, PixelEstimate, rgb_to_luv},
     photon::PhotonMap,
     pipeline::PipelineSystems,
 };
@@ -50,75 +50,60 @@ fn context<'a>(
 /// interpolates the rest; [`LptEstimate::estimated`] tells which is which.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn estimate_adaptive(
-    mut commands: Commands,
     data: Res<SceneData>,
     film: Res<Film>,
     lpt: Res<LptTypes>,
     settings: Res<PhotonSettings>,
     map: Res<PhotonMap>,
     method: Res<EstimateMethod>,
-    pixels: Query<(Entity, &Pixel)>,
+    mut pixels: Query<(&Pixel, &mut LptEstimate)>,
 ) {
     let EstimateMethod::Adaptive(params) = *method else {
         return;
     };
     let ctx = context(&data, &film, &lpt, &settings, &map);
-    let grid = adaptive_estimate(film.width, film.height, &params, |x, y| {
-        ctx.estimate_pixel(x, y, &mut Vec::new())
+    let grid = adaptive_estimate(film.width, film.height, &params, |x, y, scratch| {
+        ctx.estimate_pixel(x, y, scratch)
     });
-    let estimates: Vec<(Entity, LptEstimate)> = pixels
-        .iter()
-        .map(|(e, p)| {
-            let i = (p.y * film.width + p.x) as usize;
-            let est = &grid.pixels[i];
-            (
-                e,
-                LptEstimate {
-                    luv: est.rgb.iter().map(|&c| rgb_to_luv(c)).collect(),
-                    rgb: est.rgb.clone(),
-                    hit: est.hit,
-                    estimated: grid.estimated[i],
-                },
-            )
+    store_estimates(&mut pixels, film.width, grid.pixels, &grid.estimated);
+}
+
+/// Writes the estimates (in image order) into the pixels' [`LptEstimate`]s, converting to
+/// L*u*v* in parallel.
+fn store_estimates(
+    pixels: &mut Query<(&Pixel, &mut LptEstimate)>,
+    width: u32,
+    estimates: Vec<PixelEstimate>,
+    estimated: &[bool],
+) {
+    let mut done: Vec<LptEstimate> = estimates
+        .into_par_iter()
+        .zip(estimated.par_iter())
+        .map(|(est, &estimated)| LptEstimate {
+            luv: est.rgb.iter().map(|&c| rgb_to_luv(c)).collect(),
+            rgb: est.rgb.to_vec(),
+            hit: est.hit,
+            estimated,
         })
         .collect();
-    commands.insert_batch(estimates);
+    for (p, mut e) in pixels.iter_mut() {
+        *e = std::mem::take(&mut done[(p.y * width + p.x) as usize]);
+    }
 }
 
 /// Estimates every pixel (in parallel; each pixel depends only on its own position, so the
 /// result does not depend on the thread count) and inserts an [`LptEstimate`] on it.
 pub fn estimate_pixels(
-    mut commands: Commands,
     data: Res<SceneData>,
     film: Res<Film>,
     lpt: Res<LptTypes>,
     settings: Res<PhotonSettings>,
     map: Res<PhotonMap>,
-    pixels: Query<(Entity, &Pixel)>,
+    mut pixels: Query<(&Pixel, &mut LptEstimate)>,
 ) {
     let ctx = context(&data, &film, &lpt, &settings, &map);
-    let items: Vec<(Entity, Pixel)> = pixels.iter().map(|(e, p)| (e, *p)).collect();
-    let estimates: Vec<(Entity, LptEstimate)> = items
-        .par_chunks(64)
-        .flat_map_iter(|chunk| {
-            let mut found = Vec::new();
-            chunk
-                .iter()
-                .map(|(e, p)| {
-                    let est = ctx.estimate_pixel(p.x, p.y, &mut found);
-                    let luv = est.rgb.iter().map(|&c| rgb_to_luv(c)).collect();
-                    (
-                        *e,
-                        LptEstimate {
-                            rgb: est.rgb,
-                            luv,
-                            hit: est.hit,
-                            estimated: true,
-                        },
-                    )
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    commands.insert_batch(estimates);
+    let w = film.width;
+    let estimates = ctx.estimate_image();
+    let estimated = vec![true; estimates.len()];
+    store_estimates(&mut pixels, w, estimates, &estimated);
 }

@@ -2,29 +2,47 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::components::{Film, LptOutput, LptStats, LptTypes, Pixel, SampleStats};
+use crate::components::{
+    Film, LptEstimate, LptOutput, LptStats, LptTypes, PhotonSettings, Pixel, SampleStats,
+};
 
 /// Spawns one entity per pixel with empty sample statistics (and empty per-type statistics
-/// when the path tracer classifies by light path type).
+/// when the path tracer classifies by light path type, and an empty estimate when the job
+/// runs the analysis, so the estimate systems fill it in place rather than moving every
+/// pixel to a new archetype).
 pub fn spawn_pixels(
     mut commands: Commands,
     film: Res<Film>,
     output: Option<Res<LptOutput>>,
     lpt: Option<Res<LptTypes>>,
+    analysis: Option<Res<PhotonSettings>>,
 ) {
     let pixels = (0..film.height).flat_map(|y| (0..film.width).map(move |x| Pixel { x, y }));
-    match (output, lpt) {
-        (Some(_), Some(lpt)) => {
-            let n = lpt.0.len();
-            let batch: Vec<_> = pixels
+    let lpt_stats = output.and(lpt).map(|lpt| lpt.0.len());
+    match (lpt_stats, analysis.is_some()) {
+        (Some(n), true) => commands.spawn_batch(
+            pixels
+                .map(|p| {
+                    let e = LptEstimate::default();
+                    (p, SampleStats::default(), LptStats::new(n), e)
+                })
+                .collect::<Vec<_>>(),
+        ),
+        (Some(n), false) => commands.spawn_batch(
+            pixels
                 .map(|p| (p, SampleStats::default(), LptStats::new(n)))
-                .collect();
-            commands.spawn_batch(batch);
-        }
-        _ => {
-            let batch: Vec<_> = pixels.map(|p| (p, SampleStats::default())).collect();
-            commands.spawn_batch(batch);
-        }
+                .collect::<Vec<_>>(),
+        ),
+        (None, true) => commands.spawn_batch(
+            pixels
+                .map(|p| (p, SampleStats::default(), LptEstimate::default()))
+                .collect::<Vec<_>>(),
+        ),
+        (None, false) => commands.spawn_batch(
+            pixels
+                .map(|p| (p, SampleStats::default()))
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 

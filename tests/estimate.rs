@@ -210,3 +210,31 @@ fn adaptive_grid_refines_the_crease_with_normals() {
         err / mean
     );
 }
+
+/// Full and adaptive estimates are bit-identical with one and with two worker threads (the
+/// photon search's starting radius depends on which pixel a thread did last; the answer must
+/// not).
+#[test]
+fn estimates_do_not_depend_on_the_thread_count() {
+    let s = scene("scenes/cornell-bunny.gltf");
+    let mut photons = PhotonSettings::for_scene(&s, 3);
+    photons.photons = 20_000;
+    photons.k = 40;
+    for method in [
+        EstimateMethod::Full,
+        EstimateMethod::Adaptive(GridParams::default()),
+    ] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| analyse(s.clone(), 48, photons.clone(), method))
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.estimate.len(), 48 * 48);
+        for (a, b) in one.estimate.iter().zip(&two.estimate) {
+            assert_eq!(a, b, "{method:?}");
+        }
+    }
+}

@@ -121,6 +121,7 @@ fn brute_force(map: &PhotonMap, p: Vec3, k: usize, r: f32) -> Vec<Found> {
             let d = map.position[i as usize] - p;
             Found {
                 photon: i,
+                slot: 0,
                 dist2: d.x * d.x + d.y * d.y + d.z * d.z,
             }
         })
@@ -230,4 +231,43 @@ fn shooting_does_not_depend_on_the_thread_count() {
     }
     let c = shoot(&s, &lpt, 30_000, 6);
     assert_ne!(a.position[..100], c.position[..100], "the seed matters");
+}
+
+/// The guided search's answer, order included, is the same whatever radius it starts from
+/// (too small, about right, too large, none), and matches the linear scan's photon set.
+#[test]
+fn guided_search_does_not_depend_on_the_guess() {
+    let lpt = LptSet::thesis_default();
+    let s = scene("scenes/cornell-bunny.gltf");
+    let map = shoot(&s, &lpt, 20_000, 5);
+    let mut rng = SampleRng::new(1, 0, 7);
+    let r = 0.05 * s.diagonal();
+    for q in 0..100 {
+        let i = (rng.next_f32() * map.searchable.len() as f32) as usize;
+        let p = map.position[map.searchable[i] as usize] + Vec3::splat(1e-3 * rng.next_f32());
+        let k = [1, 16, 160][q % 3];
+        let mut reference = Vec::new();
+        map.nearest(p, k, r, &mut reference);
+        for start in [1e-12, 1e-4 * r * r, 0.3 * r * r, 10.0 * r * r, 0.0, -1.0] {
+            let mut guess = start;
+            let mut found = Vec::new();
+            map.nearest_guided(p, k, r, &mut guess, &mut found);
+            assert_eq!(found, reference, "query {q}, guess {start}");
+            assert!(guess > 0.0 && guess.is_finite());
+        }
+        let mut want: Vec<u32> = brute_force(&map, p, k, r)
+            .iter()
+            .map(|f| f.photon)
+            .collect();
+        let mut got: Vec<u32> = reference.iter().map(|f| f.photon).collect();
+        want.sort();
+        got.sort();
+        assert_eq!(
+            got, want,
+            "query {q}: the k nearest, ties broken by photon id"
+        );
+        for f in &reference {
+            assert_eq!(map.searchable[f.slot as usize], f.photon);
+        }
+    }
 }
