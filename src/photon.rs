@@ -279,7 +279,7 @@ impl PhotonMap {
         let Some(tree) = &self.tree else {
             return;
         };
-        if k == 0 || !(radius >= 0.0) {
+        if k == 0 || radius.is_nan() || radius < 0.0 {
             return;
         }
         let max2 = radius * radius;

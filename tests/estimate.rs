@@ -229,7 +229,7 @@ fn estimates_do_not_depend_on_the_thread_count() {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| analyse(s.clone(), 48, photons.clone(), method))
+            pool.install(|| analyse(s.clone(), 48, photons, method))
         };
         let (one, two) = (run(1), run(2));
         assert_eq!(one.estimate.len(), 48 * 48);
