@@ -88,3 +88,96 @@ pub fn trace_batch(accel: &Accel, batch: &RayBatch) -> (f64, usize) {
         .sum();
     (t0.elapsed().as_secs_f64(), hits)
 }
+
+/// Per light path type: the estimate's image-mean radiance against a reference's.
+#[derive(Clone, Debug)]
+pub struct TypeAccuracy {
+    pub name: String,
+    /// Image-mean luminance of the type in the estimate.
+    pub estimate: f64,
+    /// Image-mean luminance of the type in the reference (its `lpt.<name>` layer).
+    pub reference: f64,
+    /// The type's share of the reference image's luminance.
+    pub share: f64,
+}
+
+impl TypeAccuracy {
+    /// Relative error of the estimate's mean (`None` when the reference mean is zero).
+    pub fn error(&self) -> Option<f64> {
+        (self.reference > 0.0).then(|| self.estimate / self.reference - 1.0)
+    }
+}
+
+/// Image-mean luminance of type `t` over the estimates.
+pub fn estimate_mean(estimate: &[crate::components::LptEstimate], t: usize) -> f64 {
+    use crate::components::luminance;
+    let sum: f64 = estimate
+        .iter()
+        .map(|e| e.rgb.get(t).map_or(0.0, |&c| f64::from(luminance(c))))
+        .sum();
+    sum / estimate.len().max(1) as f64
+}
+
+/// Compares the per-type image means of `estimate` (types `names`) with the `lpt.<name>`
+/// layers of `reference`; a type the reference lacks is an error naming it.
+pub fn type_accuracy(
+    names: &[String],
+    estimate: &[crate::components::LptEstimate],
+    reference: &crate::image::ChannelImage,
+) -> anyhow::Result<Vec<TypeAccuracy>> {
+    use crate::components::luminance;
+    let mut means = Vec::with_capacity(names.len());
+    for name in names {
+        let layer = reference.rgb(&format!("lpt.{name}.")).ok_or_else(|| {
+            anyhow::anyhow!(
+                "the reference has no layer lpt.{name}.R/G/B: render it with `glimpse render \
+                 --aov lpt` and the same light path types"
+            )
+        })?;
+        let sum: f64 = layer.iter().map(|&c| f64::from(luminance(c))).sum();
+        means.push(sum / layer.len().max(1) as f64);
+    }
+    let total: f64 = means.iter().sum();
+    Ok(names
+        .iter()
+        .zip(means)
+        .enumerate()
+        .map(|(t, (name, reference))| TypeAccuracy {
+            name: name.clone(),
+            estimate: estimate_mean(estimate, t),
+            reference,
+            share: if total > 0.0 { reference / total } else { 0.0 },
+        })
+        .collect())
+}
+
+/// Relative L1 difference of `approx` against `full` over all pixels, per type and (last)
+/// for the sum of all types: Σ|Y_a − Y_f| / Σ Y_f (luminance).
+pub fn relative_l1(
+    approx: &[crate::components::LptEstimate],
+    full: &[crate::components::LptEstimate],
+    types: usize,
+) -> Vec<f64> {
+    use crate::components::luminance;
+    let y = |e: &crate::components::LptEstimate, t: usize| {
+        e.rgb.get(t).map_or(0.0, |&c| f64::from(luminance(c)))
+    };
+    let mut out = Vec::with_capacity(types + 1);
+    for t in 0..=types {
+        let (mut diff, mut sum) = (0.0, 0.0);
+        for (a, f) in approx.iter().zip(full) {
+            let (ya, yf) = if t < types {
+                (y(a, t), y(f, t))
+            } else {
+                (
+                    (0..types).map(|u| y(a, u)).sum(),
+                    (0..types).map(|u| y(f, u)).sum(),
+                )
+            };
+            diff += (ya - yf).abs();
+            sum += yf;
+        }
+        out.push(if sum > 0.0 { diff / sum } else { 0.0 });
+    }
+    out
+}

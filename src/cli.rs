@@ -92,11 +92,27 @@ pub struct RenderArgs {
     /// Write a Chrome/Perfetto trace of every system run to FILE.
     #[arg(long, value_name = "FILE")]
     pub trace_chrome: Option<PathBuf>,
+    /// Extra layers in the final EXR: `lpt` = one `lpt.<name>.R/G/B` layer per light path
+    /// type, classified by each contribution's full path; they sum to the beauty image
+    /// (implied by `--lpt` and `--lpt-file`).
+    #[arg(long, value_enum, value_name = "AOV")]
+    pub aov: Vec<Aov>,
     #[command(flatten)]
     pub lpt: LptArgs,
-    /// Write only the beauty image: no per-light-path-type layers.
-    #[arg(long, conflicts_with_all = ["lpt", "lpt_file"])]
-    pub no_lpt: bool,
+}
+
+/// `--aov`: optional output layers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Aov {
+    /// Per light path type radiance layers.
+    Lpt,
+}
+
+impl RenderArgs {
+    /// Whether the render classifies contributions by light path type.
+    pub fn lpt_layers(&self) -> bool {
+        self.aov.contains(&Aov::Lpt) || !self.lpt.lpt.is_empty() || self.lpt.lpt_file.is_some()
+    }
 }
 
 /// The light path types of a run (SPEC §2).
@@ -213,6 +229,21 @@ pub enum BenchCommand {
         /// Timed repetitions; the median is reported.
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+    },
+    /// Accuracy of the estimate: per light path type, its image mean against a converged
+    /// reference's `lpt.<name>` layers (from `glimpse render --aov lpt`), and the adaptive
+    /// grid's error against the full estimate for several overlap thresholds.
+    Estimate {
+        #[command(flatten)]
+        scene: SceneArgs,
+        #[command(flatten)]
+        photons: PhotonArgs,
+        /// The reference EXR (same scene and resolution, rendered with `--aov lpt`).
+        #[arg(long)]
+        reference: PathBuf,
+        /// Overlap thresholds D of the adaptive grid to compare with the full estimate.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.85, 0.75, 0.60])]
+        overlaps: Vec<f32>,
     },
     /// Photon shooting (with the kd-tree build) and the per-pixel estimate (full or adaptive).
     Photons {

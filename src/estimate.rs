@@ -14,7 +14,11 @@
 //! estimate is meant to be cheap and noise-free where it matters, not a full specular tree.
 //!
 //! Only photons arriving on the side of the surface the eye looks at count (the sign of
-//! `wi·n_g` must match that of `wo·n_g`), so thin walls do not leak light through.
+//! `wi·n_g` must match that of `wo·n_g`), so thin walls do not leak light through, and only
+//! photons on a surface facing about the same way, `|n_p·n_g| ≥` [`MIN_NORMAL_COS`]: near a
+//! crease the sphere of the k nearest photons also holds photons of the other surface, which
+//! do not lie in the gather disk (counting them overestimated the floor and walls along the
+//! corner of metal-ring by ≈ 10%).
 
 use glam::Vec3;
 
@@ -33,6 +37,10 @@ use crate::{
 
 /// Longest specular chain followed from the eye before giving up (the eye part `S…SE`).
 pub const MAX_SPECULAR_BOUNCES: u32 = 16;
+
+/// Photons on surfaces whose normal is more than ≈ 25° from the gather point's are not in its
+/// disk.
+pub const MIN_NORMAL_COS: f32 = 0.9;
 
 /// Mixed into the seed of the estimate's lobe choices at dielectrics.
 pub const ESTIMATE_SALT: u64 = 0x6573_7469_6d61_7465; // "estimate"
@@ -220,7 +228,7 @@ impl EstimateContext<'_> {
         let mut last: Option<(crate::lpt::LptState, Option<usize>)> = None;
         for f in found.iter() {
             let g = &map.gather[f.slot as usize];
-            if g.wi.dot(ng) * wo_side <= 0.0 {
+            if g.wi.dot(ng) * wo_side <= 0.0 || g.normal.dot(ng).abs() < MIN_NORMAL_COS {
                 continue;
             }
             let t = match last {

@@ -49,6 +49,25 @@ pub struct RenderContext<'a> {
     pub params: PathParams,
 }
 
+/// What [`RenderContext::trace`] books besides the radiance.
+enum Book<'a> {
+    /// Nothing: plain radiance.
+    All,
+    /// Every contribution also into the entry of its light path type.
+    Classify(&'a LptSet, &'a mut [Vec3]),
+    /// Only one type's contributions count (a component's render).
+    Only(Only<'a>),
+}
+
+/// The filter of a component's samples: light path type `ty` of `lpt`, and (for components
+/// whose regions overlap at borders) the object the primary hit must lie on.
+#[derive(Clone, Copy, Debug)]
+pub struct Only<'a> {
+    pub lpt: &'a LptSet,
+    pub ty: usize,
+    pub object: Option<u32>,
+}
+
 /// Orients the normals of a hit for shading: two-sided BSDFs face the side the ray came from;
 /// a dielectric keeps its front (outside) as modelled, because inside and outside differ.
 #[inline]
@@ -145,41 +164,73 @@ impl RenderContext<'_> {
         let pixel = y * self.camera.width + x;
         let mut rng = SampleRng::new(pixel, sample_index, seed);
         let dir = self.camera.ray_direction(x, y, rng.next_2d());
-        self.trace(self.camera.origin, dir, &mut rng, Some((lpt, per_type)))
+        self.trace(
+            self.camera.origin,
+            dir,
+            &mut rng,
+            Book::Classify(lpt, per_type),
+        )
+    }
+
+    /// One sample of a component (SPEC §7): only the contributions whose full path matches
+    /// light path type `ty`, and nothing unless the primary hit lies on `object` (when given),
+    /// so the components sharing a pixel add up to it. A path stops as soon as its eye part
+    /// can no longer complete to `ty`. Sample streams are those of
+    /// [`sample_pixel`](Self::sample_pixel) with the same seed.
+    #[inline]
+    pub fn sample_component(
+        &self,
+        x: u32,
+        y: u32,
+        sample_index: u32,
+        seed: u64,
+        only: Only<'_>,
+    ) -> Vec3 {
+        let pixel = y * self.camera.width + x;
+        let mut rng = SampleRng::new(pixel, sample_index, seed);
+        let dir = self.camera.ray_direction(x, y, rng.next_2d());
+        self.trace(self.camera.origin, dir, &mut rng, Book::Only(only))
     }
 
     /// Radiance arriving at `origin` from direction `-dir`.
     pub fn radiance(&self, origin: Vec3, dir: Vec3, rng: &mut SampleRng) -> Vec3 {
-        self.trace(origin, dir, rng, None)
+        self.trace(origin, dir, rng, Book::All)
     }
 
-    /// The path tracer. With `classify`, each contribution is also added to the entry of its
-    /// light path type: the eye path is read backwards by the reversed automaton (`E`, then
-    /// each vertex's kind and object), and the light vertex (`L` and its id) closes it, for
-    /// emission found by the BSDF-sampled ray and for next-event estimation alike. The
-    /// classification only reads the path, so the radiance does not depend on it.
+    /// The path tracer. With [`Book::Classify`] or [`Book::Only`] the eye path is read
+    /// backwards by the reversed automaton (`E`, then each vertex's kind and object), and the
+    /// light vertex (`L` and its id) closes it, for emission found by the BSDF-sampled ray
+    /// and for next-event estimation alike. Classifying only reads the path, so the radiance
+    /// does not depend on it; [`Book::Only`] keeps one type's contributions and ends the path
+    /// once that type is out of reach.
     #[inline]
-    fn trace(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        rng: &mut SampleRng,
-        classify: Option<(&LptSet, &mut [Vec3])>,
-    ) -> Vec3 {
+    fn trace(&self, origin: Vec3, dir: Vec3, rng: &mut SampleRng, mut book: Book<'_>) -> Vec3 {
         let scene = self.scene;
-        let (lpt, mut per_type) = match classify {
-            Some((lpt, per_type)) => (Some(lpt), Some(per_type)),
-            None => (None, None),
+        let (lpt, only) = match &book {
+            Book::All => (None, None),
+            Book::Classify(lpt, _) => (Some(*lpt), None),
+            Book::Only(only) => (Some(only.lpt), Some(*only)),
         };
-        // The eye path read so far, eye first (only with `classify`).
+        // The eye path read so far, eye first (only when classifying).
         let mut rev: Option<LptRevState> = lpt.map(|l| l.step_rev(l.start_rev(), Symbol::EYE));
-        let mut book = |rev: Option<LptRevState>, light: u32, value: Vec3| {
-            if let (Some(lpt), Some(per_type), Some(rev)) = (lpt, per_type.as_deref_mut(), rev)
-                && let Some(t) = lpt.matched_rev(lpt.step_rev(rev, Symbol::light(light)))
-            {
-                per_type[t] += value;
+        // Books a contribution and returns what it adds to the sample's radiance.
+        let mut book = |rev: Option<LptRevState>, light: u32, value: Vec3| -> Vec3 {
+            let ty = |lpt: &LptSet, rev: LptRevState| {
+                lpt.matched_rev(lpt.step_rev(rev, Symbol::light(light)))
+            };
+            match (&mut book, rev) {
+                (Book::Classify(lpt, per_type), Some(rev)) => {
+                    if let Some(t) = ty(lpt, rev) {
+                        per_type[t] += value;
+                    }
+                    value
+                }
+                (Book::Only(only), Some(rev)) if ty(only.lpt, rev) == Some(only.ty) => value,
+                (Book::Only(_), _) => Vec3::ZERO,
+                _ => value,
             }
         };
+
         let max_depth = if self.params.max_depth < 0 {
             u32::MAX
         } else {
@@ -202,6 +253,14 @@ impl RenderContext<'_> {
                 break;
             };
             let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
+            if depth == 1
+                && let Some(Only {
+                    object: Some(o), ..
+                }) = only
+                && sp.object != o
+            {
+                break; // the primary hit belongs to another component of this pixel
+            }
             let material = &scene.materials[sp.material as usize];
             let wo = -dir;
 
@@ -216,8 +275,7 @@ impl RenderContext<'_> {
                     power_heuristic(prev_pdf, light_pdf)
                 };
                 let value = beta * material.emission * w;
-                radiance += value;
-                book(rev, self.lights.triangle_light_id(sp.triangle), value);
+                radiance += book(rev, self.lights.triangle_light_id(sp.triangle), value);
             }
             if depth >= max_depth {
                 break;
@@ -226,7 +284,13 @@ impl RenderContext<'_> {
             let bsdf = material.bsdf;
             // From here on this hit is a scattering vertex of the path.
             if let (Some(r), Some(lpt)) = (rev, lpt) {
-                rev = Some(lpt.step_rev(r, Symbol::surface(bsdf.kind(), sp.object)));
+                let r = lpt.step_rev(r, Symbol::surface(bsdf.kind(), sp.object));
+                if let Some(only) = only
+                    && !lpt.can_match_rev(r, only.ty)
+                {
+                    break; // no continuation of this eye path is of the component's type
+                }
+                rev = Some(r);
             }
             let sh = Shading::new(&bsdf, &sp, wo);
             let Shading {
@@ -261,8 +325,7 @@ impl RenderContext<'_> {
                                     power_heuristic(ls.pdf, bsdf.pdf(wo_local, wi_local))
                                 };
                                 let value = beta * f * ls.li * (w / ls.pdf);
-                                radiance += value;
-                                book(rev, ls.light, value);
+                                radiance += book(rev, ls.light, value);
                             }
                         }
                     }

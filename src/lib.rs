@@ -18,6 +18,7 @@ pub mod image;
 pub mod integrator;
 pub mod lights;
 pub mod lpt;
+pub mod metrics;
 pub mod photon;
 pub mod pipeline;
 pub mod sampling;

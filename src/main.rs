@@ -161,7 +161,7 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             args.max_depth
         );
     }
-    let lpt = if args.no_lpt {
+    let lpt = if !args.lpt_layers() {
         None
     } else {
         let set = args.lpt.to_set().context("invalid light path types")?;
@@ -265,6 +265,34 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     Ok(())
 }
 
+/// A job that runs the analysis (photons, estimate, segmentation) of `scene`.
+fn analysis_job(
+    scene: &Arc<Scene>,
+    (width, height): (u32, u32),
+    photons: glimpse::components::PhotonSettings,
+    lpt: Arc<glimpse::lpt::LptSet>,
+    method: glimpse::components::EstimateMethod,
+    seed: u64,
+) -> RenderJob {
+    let mut job = RenderJob::new(
+        scene.clone(),
+        width,
+        height,
+        RenderSettings {
+            method: glimpse::components::Method::Pt,
+            spp: 1,
+            time_limit: None,
+            every: None,
+            seed,
+            path: PathParams::default(),
+        },
+    );
+    job.lpt = Some(lpt);
+    job.photons = Some(photons);
+    job.estimate = method;
+    job
+}
+
 fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()> {
     let wall = Instant::now();
     let lpt = args.lpt.to_set().context("invalid light path types")?;
@@ -281,22 +309,15 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    let mut job = RenderJob::new(
-        scene.clone(),
-        width,
-        height,
-        RenderSettings {
-            method: glimpse::components::Method::Pt,
-            spp: 1,
-            time_limit: None,
-            every: None,
-            seed: args.seed,
-            path: PathParams::default(),
-        },
+    let method = args.method().map_err(anyhow::Error::msg)?;
+    let job = analysis_job(
+        &scene,
+        (width, height),
+        photons,
+        Arc::new(lpt),
+        method,
+        args.seed,
     );
-    job.lpt = Some(Arc::new(lpt));
-    job.photons = Some(photons);
-    job.estimate = args.method().map_err(anyhow::Error::msg)?;
     let pool = thread_pool(args.scene.threads)?;
     let analysis = pool.install(|| glimpse::pipeline::analyse(job))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -356,6 +377,104 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 println!("primary rays   {:>9} rays ({} hit)  median {:>7.2} M rays/s  (min {:.2}, max {:.2})", primary.dirs.len(), p_hits, bench::median(p_rates.clone()) * 1e-6, p_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, p_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
                 println!("diffuse bounce {:>9} rays            median {:>7.2} M rays/s  (min {:.2}, max {:.2})", bounce.dirs.len(), bench::median(b_rates.clone()) * 1e-6, b_rates.iter().cloned().fold(f64::INFINITY, f64::min) * 1e-6, b_rates.iter().cloned().fold(0.0, f64::max) * 1e-6);
             });
+            Ok(())
+        }
+        BenchCommand::Estimate {
+            scene: sargs,
+            photons,
+            reference,
+            overlaps,
+        } => {
+            use glimpse::components::EstimateMethod;
+            if let Some(d) = overlaps.iter().find(|d| !(**d > 0.0 && **d <= 1.0)) {
+                bail!("--overlaps: every D must be in (0, 1] (got {d})");
+            }
+            let scene = load_scene(&sargs)?;
+            let (w, h) = resolution(&sargs, &scene);
+            let settings = photons.settings(&scene, 0).map_err(anyhow::Error::msg)?;
+            let reference_image = glimpse::image::read_exr(&reference)
+                .with_context(|| format!("cannot read the reference {}", reference.display()))?;
+            if (reference_image.width, reference_image.height) != (w as usize, h as usize) {
+                bail!(
+                    "{}: the reference is {}×{}, the estimate {w}×{h}: pass --resolution {}x{}",
+                    reference.display(),
+                    reference_image.width,
+                    reference_image.height,
+                    reference_image.width,
+                    reference_image.height
+                );
+            }
+            let lpt = Arc::new(glimpse::lpt::LptSet::thesis_default());
+            let names: Vec<String> = lpt.types().iter().map(|t| t.name.clone()).collect();
+            let pool = thread_pool(sargs.threads)?;
+            let run = |method| {
+                let job = analysis_job(&scene, (w, h), settings, lpt.clone(), method, 0);
+                pool.install(|| glimpse::pipeline::analyse(job))
+            };
+            let full = run(EstimateMethod::Full)?;
+            let acc = bench::type_accuracy(&names, &full.estimate, &reference_image)?;
+            let spp = reference_image
+                .attribute("samplesPerPixel")
+                .map(|a| format!("{a:?}"))
+                .unwrap_or_else(|| "?".into());
+            println!(
+                "scene {}  {w}x{h}  {} D/G photons  k {}  radius {:.4}  reference {} ({spp} spp)",
+                scene.name,
+                full.photon_counts.2,
+                settings.k,
+                settings.radius,
+                reference.display()
+            );
+            println!();
+            println!("| type | share of the image | reference mean | estimate mean | error |");
+            println!("|------|-------------------:|---------------:|--------------:|------:|");
+            for a in &acc {
+                let err = a
+                    .error()
+                    .map_or("—".into(), |e| format!("{:+.1}%", 100.0 * e));
+                let mark = if a.share >= 0.05 { "" } else { " (< 5%)" };
+                println!(
+                    "| {} | {:.1}%{mark} | {:.5} | {:.5} | {err} |",
+                    a.name,
+                    100.0 * a.share,
+                    a.reference,
+                    a.estimate
+                );
+            }
+            println!();
+            println!(
+                "| estimate | pixels estimated | analysis time s | rel. L1 vs full (all types) | worst type |"
+            );
+            println!(
+                "|----------|-----------------:|----------------:|----------------------------:|-----------:|"
+            );
+            println!(
+                "| full | 100.0% | {:.3} | — | — |",
+                full.elapsed.as_secs_f64()
+            );
+            for &d in &overlaps {
+                let a = run(EstimateMethod::Adaptive(glimpse::adaptive::GridParams {
+                    threshold: d,
+                    ..Default::default()
+                }))?;
+                let l1 = bench::relative_l1(&a.estimate, &full.estimate, names.len());
+                let fraction = a.estimate.iter().filter(|e| e.estimated).count() as f64
+                    / a.estimate.len().max(1) as f64;
+                // The worst type among those carrying ≥ 5% of the image.
+                let worst = acc
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, t)| t.share >= 0.05)
+                    .map(|(t, ty)| (l1[t], &ty.name))
+                    .max_by(|a, b| a.0.total_cmp(&b.0));
+                println!(
+                    "| adaptive D = {d:.2} | {:.1}% | {:.3} | {:.2}% | {} |",
+                    100.0 * fraction,
+                    a.elapsed.as_secs_f64(),
+                    100.0 * l1[names.len()],
+                    worst.map_or("—".into(), |(e, n)| format!("{n} {:.2}%", 100.0 * e))
+                );
+            }
             Ok(())
         }
         BenchCommand::Photons {

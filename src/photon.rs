@@ -136,11 +136,13 @@ pub struct PhotonMap {
     pub complete: bool,
 }
 
-/// The part of a searchable photon a density estimate reads (28 bytes).
+/// The part of a searchable photon a density estimate reads (40 bytes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GatherPhoton {
     pub wi: Vec3,
     pub power: Vec3,
+    /// Geometric normal of the surface hit, as modelled.
+    pub normal: Vec3,
     pub state: LptState,
 }
 
@@ -240,6 +242,7 @@ impl PhotonMap {
                 GatherPhoton {
                     wi: p.wi,
                     power: p.power,
+                    normal: p.normal,
                     state: p.state,
                 }
             })

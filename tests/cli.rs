@@ -271,7 +271,7 @@ fn every_seconds_writes_timed_intermediates() {
 }
 
 /// `render` writes one `lpt.<name>.R/G/B` layer per light path type beside R, G, B (the
-/// default set, or the user's with `rest`); `--no-lpt` writes none.
+/// default set with `--aov lpt`, or the user's with `rest`); without either it writes none.
 #[test]
 fn render_writes_light_path_type_layers() {
     let dir = tempfile::tempdir().unwrap();
@@ -288,7 +288,7 @@ fn render_writes_light_path_type_layers() {
     let out = dir.path().join("a.exr");
     let o = glimpse()
         .args(base)
-        .args(["-o", out.to_str().unwrap(), "--quiet"])
+        .args(["-o", out.to_str().unwrap(), "--quiet", "--aov", "lpt"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
@@ -326,7 +326,7 @@ fn render_writes_light_path_type_layers() {
     let out = dir.path().join("c.exr");
     let o = glimpse()
         .args(base)
-        .args(["-o", out.to_str().unwrap(), "--no-lpt"])
+        .args(["-o", out.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
