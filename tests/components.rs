@@ -1,0 +1,194 @@
+//! Components (SPEC §6–§7): their samples add up to the path tracer's, rendering every
+//! component reproduces the image within its noise, and the convergence test is bounded.
+
+use std::path::Path;
+
+use glam::Vec3;
+use glimpse::{
+    camera::RasterCamera,
+    component::ComponentDef,
+    incremental::{ConvergenceParams, render_component},
+    integrator::{Only, PathParams, RenderContext},
+    lpt::LptSet,
+    pipeline::prepare_scene,
+    scene::load::load_scene,
+};
+
+fn data(file: &str) -> glimpse::components::SceneData {
+    let s = load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+    prepare_scene(std::sync::Arc::new(s))
+}
+
+/// Per sample: the contributions of every (type, object) component, each counting only paths
+/// of its type whose primary hit is on its object, add up to the path tracer's sample with the
+/// same random numbers (paths end early once their type is out of reach, which changes no
+/// contribution of that type).
+#[test]
+fn component_samples_add_up_to_the_path_tracers_sample() {
+    for file in ["scenes/cornell-bunny.gltf", "scenes/glass-egg.gltf"] {
+        let d = data(file);
+        let lpt = LptSet::thesis_default();
+        let camera = RasterCamera::new(&d.scene.camera, 12, 12);
+        let ctx = RenderContext {
+            scene: &d.scene,
+            accel: &d.accel,
+            lights: &d.lights,
+            camera: &camera,
+            params: PathParams::default(),
+        };
+        let objects = d.scene.objects.len() as u32;
+        let mut nonzero = 0;
+        for y in 0..12 {
+            for x in 0..12 {
+                for k in 0..8 {
+                    let full = ctx.sample_pixel(x, y, k, 5);
+                    let mut sum = Vec3::ZERO;
+                    for ty in 0..lpt.len() {
+                        for o in 0..objects {
+                            let only = Only {
+                                lpt: &lpt,
+                                ty,
+                                object: Some(o),
+                            };
+                            sum += ctx.sample_component(x, y, k, 5, only);
+                        }
+                    }
+                    let tol = 1e-4 * (1.0 + full.abs().max_element());
+                    assert!(
+                        (sum - full).abs().max_element() <= tol,
+                        "{file} ({x}, {y}) sample {k}: components {sum} vs {full}"
+                    );
+                    nonzero += (full.max_element() > 0.0) as u32;
+                }
+            }
+        }
+        assert!(nonzero > 100, "{file}: the test must see light");
+    }
+}
+
+/// Rendering every component (its own seed, 256 spp) and summing per pixel equals an
+/// independent path-traced image within the noise: per-pixel z-scores are standard normal
+/// (|z| > 4 at most in 0.5% of pixels, mean z near 0).
+#[test]
+fn rendering_every_component_reproduces_the_path_tracer() {
+    let d = data("scenes/cornell-bunny.gltf");
+    let lpt = LptSet::thesis_default();
+    let (w, h) = (10u32, 10u32);
+    let camera = RasterCamera::new(&d.scene.camera, w, h);
+    let ctx = RenderContext {
+        scene: &d.scene,
+        accel: &d.accel,
+        lights: &d.lights,
+        camera: &camera,
+        params: PathParams::default(),
+    };
+    let n = (w * h) as usize;
+    let all: Vec<u32> = (0..n as u32).collect();
+    let params = ConvergenceParams {
+        max_spp: 256,
+        min_spp: 1 << 20, // never test: a fixed sample count
+        ..Default::default()
+    };
+    let zero = vec![0.0f32; n];
+    let mut mean = vec![0.0f64; n];
+    let mut var = vec![0.0f64; n];
+    for ty in 0..lpt.len() {
+        for o in 0..d.scene.objects.len() as u32 {
+            let c = ComponentDef {
+                lpt: ty,
+                object: Some(o),
+                pixels: all.clone(),
+                mean: Vec3::ZERO,
+                energy: 1.0,
+            };
+            let r = render_component(&ctx, &lpt, &c, &zero, &params, 77, &|| false);
+            assert!(r.caps.samples && !r.converged);
+            for (i, s) in r.sums.iter().enumerate() {
+                mean[i] += f64::from(glimpse::components::luminance(s.mean()));
+                var[i] += s.variance_of_mean();
+            }
+        }
+    }
+    let spp = 1024;
+    let mut z = Vec::new();
+    for i in 0..n {
+        let (x, y) = (i as u32 % w, i as u32 / w);
+        let mut s = glimpse::components::SampleStats::default();
+        for k in 0..spp {
+            s.add(ctx.sample_pixel(x, y, k, 1234));
+        }
+        let pt = f64::from(glimpse::components::luminance(s.mean()));
+        let v = var[i] + f64::from(s.variance_of_mean());
+        if v > 0.0 {
+            z.push((mean[i] - pt) / v.sqrt());
+        }
+    }
+    assert!(z.len() > 50);
+    let outliers = z.iter().filter(|z| z.abs() > 4.0).count();
+    let mz = z.iter().sum::<f64>() / z.len() as f64;
+    assert!(
+        outliers as f64 <= 0.005 * z.len() as f64 + 1.0,
+        "{outliers} of {}",
+        z.len()
+    );
+    assert!(
+        mz.abs() < 3.0 / (z.len() as f64).sqrt() + 0.1,
+        "mean z {mz}"
+    );
+}
+
+/// The thesis's runaway component (§7.4.3): a threshold no noise can reach (zero) would keep
+/// it rendering forever; the sample cap ends it, reports the cap, and the time cap bounds a
+/// slow one too.
+#[test]
+fn a_component_that_cannot_converge_is_bounded_and_reported() {
+    let d = data("scenes/cornell-bunny.gltf");
+    let lpt = LptSet::thesis_default();
+    let camera = RasterCamera::new(&d.scene.camera, 16, 16);
+    let ctx = RenderContext {
+        scene: &d.scene,
+        accel: &d.accel,
+        lights: &d.lights,
+        camera: &camera,
+        params: PathParams::default(),
+    };
+    let c = ComponentDef {
+        lpt: lpt.index_of("multi-diffuse").unwrap(),
+        object: None,
+        pixels: (0..256).collect(),
+        mean: Vec3::ZERO,
+        energy: 1.0,
+    };
+    let zero = vec![0.0f32; 256];
+    let params = ConvergenceParams {
+        max_spp: 64,
+        max_seconds: 1e9,
+        ..Default::default()
+    };
+    let r = render_component(&ctx, &lpt, &c, &zero, &params, 1, &|| false);
+    assert!(!r.converged && r.caps.samples && !r.caps.time);
+    assert_eq!(r.spp, 64);
+    let params = ConvergenceParams {
+        max_spp: u32::MAX,
+        max_seconds: 0.0,
+        ..Default::default()
+    };
+    let r = render_component(&ctx, &lpt, &c, &zero, &params, 1, &|| false);
+    assert!(!r.converged && r.caps.time && r.rounds == 1);
+    // A generous threshold converges after the minimum samples and two stable rounds.
+    let loose = vec![1e3f32; 256];
+    let r = render_component(
+        &ctx,
+        &lpt,
+        &c,
+        &loose,
+        &ConvergenceParams::default(),
+        1,
+        &|| false,
+    );
+    assert!(r.converged && !r.caps.any(), "{r:?}");
+    assert_eq!(
+        r.spp, 16,
+        "4 + 4 (first test at 8) + 8 (second stable round)"
+    );
+}
