@@ -37,6 +37,13 @@ pub enum Command {
     /// geometric segmentation; writes estimate.exr (layers estimate.<type>.R/G/B), false-colour
     /// PNGs per type and segments.png.
     Estimate(EstimateArgs),
+    /// Error of an image against a reference: relMSE and HDR-FLIP (means over the image).
+    Compare {
+        /// The image to judge (EXR, RGB).
+        test: PathBuf,
+        /// The reference (EXR, RGB; e.g. a long `--method pt` render).
+        reference: PathBuf,
+    },
     /// Measure ray-tracing or path-tracing throughput.
     Bench {
         #[command(subcommand)]
@@ -61,10 +68,16 @@ pub struct SceneArgs {
 pub struct RenderArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Rendering method.
-    #[arg(long, value_enum, default_value_t = Method::Pt)]
+    /// Rendering method: `pt` (progressive path tracing), or incremental `om` (DD05: geometric
+    /// components), `vb` (geometric components, photon-segment approximation), `vc` (photon
+    /// segment components), each optionally `+ab` (adaptive grid estimate).
+    #[arg(long, default_value_t = Method::DEFAULT, value_name = "METHOD")]
     pub method: Method,
-    /// Stop at this many samples per pixel.
+    #[command(flatten)]
+    pub incremental: IncrementalArgs,
+    #[command(flatten)]
+    pub photons: PhotonArgs,
+    /// `pt`: stop at this many samples per pixel.
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
     /// Stop after this many seconds (checked after every pass), whichever comes first.
@@ -99,6 +112,86 @@ pub struct RenderArgs {
     pub aov: Vec<Aov>,
     #[command(flatten)]
     pub lpt: LptArgs,
+}
+
+/// Settings of the incremental methods (every choice of a preset can be overridden).
+#[derive(Args, Debug, Clone)]
+pub struct IncrementalArgs {
+    /// Priority of components [default: dd05 for om and vb, luminance for vc].
+    #[arg(long, value_enum)]
+    pub priority: Option<crate::systems::components::PriorityKind>,
+    /// A component is converged when this fraction of its pixels is under the threshold map.
+    #[arg(long, default_value_t = 0.95)]
+    pub fraction: f32,
+    /// No convergence test before this many samples per pixel.
+    #[arg(long, default_value_t = 8)]
+    pub min_spp: u32,
+    /// Cap on samples per pixel of one component.
+    #[arg(long, default_value_t = 1024)]
+    pub max_spp: u32,
+    /// Cap on seconds per component.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+    pub max_seconds: f64,
+    /// How approximated pixels are blurred.
+    #[arg(long, value_enum, default_value_t = crate::incremental::BlurMode::Masked)]
+    pub blur: crate::incremental::BlurMode,
+    /// Time-constrained strategy: seconds for all components, split by size × priority.
+    #[arg(long, value_name = "SECONDS")]
+    pub budget: Option<f64>,
+    /// `+ab`: the adaptive grid's overlap threshold D.
+    #[arg(long, value_name = "D", default_value_t = 0.75)]
+    pub overlap: f32,
+}
+
+impl IncrementalArgs {
+    /// The settings of preset `kind` with these overrides; bad values are errors.
+    pub fn settings(
+        &self,
+        kind: crate::components::PresetKind,
+    ) -> Result<crate::systems::components::IncrementalSettings, String> {
+        if !(self.fraction > 0.0 && self.fraction <= 1.0) {
+            return Err(format!(
+                "--fraction must be in (0, 1] (got {})",
+                self.fraction
+            ));
+        }
+        if self.max_spp == 0 || self.min_spp > self.max_spp {
+            return Err(format!(
+                "--max-spp must be at least 1 and at least --min-spp (got {} and {})",
+                self.max_spp, self.min_spp
+            ));
+        }
+        if !(self.max_seconds > 0.0) {
+            return Err(format!(
+                "--max-seconds must be positive (got {})",
+                self.max_seconds
+            ));
+        }
+        if let Some(b) = self.budget
+            && !(b > 0.0 && b.is_finite())
+        {
+            return Err(format!(
+                "--budget must be a positive number of seconds (got {b})"
+            ));
+        }
+        if !(self.overlap > 0.0 && self.overlap <= 1.0) {
+            return Err(format!(
+                "--overlap must be in (0, 1] (got {})",
+                self.overlap
+            ));
+        }
+        let mut s = crate::systems::components::IncrementalSettings::for_preset(kind);
+        if let Some(p) = self.priority {
+            s.priority = p;
+        }
+        s.convergence.fraction = self.fraction;
+        s.convergence.min_spp = self.min_spp;
+        s.convergence.max_spp = self.max_spp;
+        s.convergence.max_seconds = self.max_seconds;
+        s.blur = self.blur;
+        s.budget = self.budget;
+        Ok(s)
+    }
 }
 
 /// `--aov`: optional output layers.

@@ -111,18 +111,91 @@ impl Film {
     }
 }
 
-/// The rendering method (`--method`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+/// The rendering method (`--method`): `pt`, or an incremental preset `om`, `vb`, `vc`, each
+/// optionally `+ab` (the adaptive grid estimate).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
     /// Progressive unidirectional path tracing (the reference).
     Pt,
+    /// Component-by-component incremental rendering (SPEC §6 table).
+    Incremental(Preset),
+}
+
+/// The incremental presets of SPEC §6 (thesis Table 6.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Preset {
+    pub kind: PresetKind,
+    /// `+ab`: the adaptive grid estimate.
+    pub adaptive: bool,
+}
+
+/// Which components, approximation and priorities a preset uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresetKind {
+    /// DD05: geometric components and approximation, priorities against the rectangular pyramid.
+    Om,
+    /// Geometric components, photon-segment approximation, priorities against the photon segments.
+    Vb,
+    /// Photon-segment components and approximation, mean-luminance priorities.
+    Vc,
 }
 
 impl Method {
-    pub fn name(self) -> &'static str {
+    /// The default of `glimpse render`: incremental `vc+ab`.
+    pub const DEFAULT: Method = Method::Incremental(Preset {
+        kind: PresetKind::Vc,
+        adaptive: true,
+    });
+
+    pub fn name(self) -> String {
         match self {
-            Method::Pt => "pt",
+            Method::Pt => "pt".into(),
+            Method::Incremental(p) => {
+                let k = match p.kind {
+                    PresetKind::Om => "om",
+                    PresetKind::Vb => "vb",
+                    PresetKind::Vc => "vc",
+                };
+                if p.adaptive {
+                    format!("{k}+ab")
+                } else {
+                    k.into()
+                }
+            }
         }
+    }
+
+    pub fn is_incremental(self) -> bool {
+        matches!(self, Method::Incremental(_))
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let lower = s.trim().to_ascii_lowercase();
+        let (base, adaptive) = match lower.strip_suffix("+ab") {
+            Some(b) => (b, true),
+            None => (lower.as_str(), false),
+        };
+        let kind = match base {
+            "pt" if !adaptive => return Ok(Method::Pt),
+            "om" => PresetKind::Om,
+            "vb" => PresetKind::Vb,
+            "vc" => PresetKind::Vc,
+            _ => {
+                return Err(format!(
+                    "unknown method '{s}': use pt, om, vb or vc, the last three optionally with +ab (e.g. vc+ab)"
+                ));
+            }
+        };
+        Ok(Method::Incremental(Preset { kind, adaptive }))
     }
 }
 
@@ -146,6 +219,8 @@ pub enum StopReason {
     SampleCount,
     TimeLimit,
     Interrupted,
+    /// Incremental rendering: every component rendered.
+    AllComponents,
 }
 
 impl StopReason {
@@ -154,6 +229,7 @@ impl StopReason {
             StopReason::SampleCount => "reached the sample count",
             StopReason::TimeLimit => "reached the time limit",
             StopReason::Interrupted => "interrupted",
+            StopReason::AllComponents => "rendered every component",
         }
     }
 }
@@ -227,6 +303,8 @@ pub struct LogRow {
     pub spp: u32,
     pub seconds: f64,
     pub file: String,
+    /// Incremental rendering: the component this step rendered (empty for `pt`).
+    pub component: String,
 }
 
 impl OutputPlan {

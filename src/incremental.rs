@@ -361,6 +361,23 @@ impl Composite {
         self.layers[t] = None;
     }
 
+    /// Adds a component whose values are known without noise (rendered from the photon map).
+    pub fn add_values(&mut self, c: &ComponentDef, values: &[Vec3]) {
+        let t = c.lpt;
+        for (&v, &i) in values.iter().zip(&c.pixels) {
+            let i = i as usize;
+            // Shared border pixels: each component brings its share of the pixel's value.
+            self.rendered[t][i] += v / f32::from(self.needed[t][i].max(1));
+            self.covered[t][i] = self.covered[t][i].saturating_add(1);
+        }
+        self.layers[t] = None;
+    }
+
+    /// Number of components (over all types) covering pixel `i`.
+    pub fn components_at(&self, i: usize) -> usize {
+        self.needed.iter().map(|n| usize::from(n[i])).sum()
+    }
+
     /// Whether pixel `i` of type `t` shows rendered values.
     pub fn is_rendered(&self, t: usize, i: usize) -> bool {
         self.needed[t][i] > 0 && self.covered[t][i] >= self.needed[t][i]

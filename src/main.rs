@@ -142,6 +142,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Estimate(args) => run_estimate(args, cli.quiet, &timings),
         Command::Bench { what } => run_bench(what),
+        Command::Compare { test, reference } => run_compare(&test, &reference),
     };
     drop(guard);
     result
@@ -192,13 +193,16 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
     } else {
-        let b = ProgressBar::with_draw_target(Some(args.spp as u64), ProgressDrawTarget::stderr());
-        b.set_style(
-            ProgressStyle::with_template(
+        let (len, template) = if args.method.is_incremental() {
+            (None, "{spinner} [{elapsed_precise}] step {pos}  {msg}")
+        } else {
+            (
+                Some(args.spp as u64),
                 "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} spp  {msg}",
             )
-            .unwrap(),
-        );
+        };
+        let b = ProgressBar::with_draw_target(len, ProgressDrawTarget::stderr());
+        b.set_style(ProgressStyle::with_template(template).unwrap());
         b
     };
     let time_limit = args.time.map(Duration::from_secs_f64);
@@ -229,10 +233,63 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         lpt,
         photons: None,
         estimate: glimpse::components::EstimateMethod::Full,
+        incremental: None,
     };
+    let mut job = job;
+    if let glimpse::components::Method::Incremental(preset) = args.method {
+        job.photons = Some(
+            args.photons
+                .settings(&scene, args.seed)
+                .map_err(anyhow::Error::msg)?,
+        );
+        job.incremental = Some(
+            args.incremental
+                .settings(preset.kind)
+                .map_err(anyhow::Error::msg)?,
+        );
+        if preset.adaptive {
+            job.estimate =
+                glimpse::components::EstimateMethod::Adaptive(glimpse::adaptive::GridParams {
+                    threshold: args.incremental.overlap,
+                    ..Default::default()
+                });
+        }
+        if let Some(b) = args.incremental.budget {
+            job.settings.time_limit = Some(Duration::from_secs_f64(b));
+        }
+    }
     let pool = thread_pool(args.scene.threads)?;
     let outcome = pool.install(|| render(job))?;
     bar.finish_and_clear();
+    if args.method.is_incremental() {
+        if !quiet {
+            let rendered: Vec<_> = outcome.components.iter().filter_map(|c| c.3).collect();
+            let converged = rendered.iter().filter(|r| r.converged).count();
+            let capped = rendered
+                .iter()
+                .filter(|r| r.caps.samples || r.caps.time)
+                .count();
+            eprintln!(
+                "{}: {}×{} {} in {:.2} s: {} components, {} rendered ({} converged, {} stopped by a cap), {}; wrote {} and {} intermediates",
+                scene.name,
+                outcome.width,
+                outcome.height,
+                args.method,
+                outcome.elapsed.as_secs_f64(),
+                outcome.components.len(),
+                rendered.len(),
+                converged,
+                capped,
+                outcome.stop.describe(),
+                output.display(),
+                outcome.intermediates,
+            );
+        }
+        if args.stats {
+            println!("{}", timings.table(&outcome.stages, wall.elapsed()));
+        }
+        return Ok(());
+    }
     let samples_per_s = outcome.counters.samples as f64 / outcome.elapsed.as_secs_f64().max(1e-9);
     if !quiet {
         eprintln!(
@@ -262,6 +319,36 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             outcome.counters.samples, outcome.counters.invalid_samples, samples_per_s
         );
     }
+    Ok(())
+}
+
+fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()> {
+    let read = |p: &std::path::Path| -> Result<(usize, usize, Vec<glam::Vec3>)> {
+        let img =
+            glimpse::image::read_exr(p).with_context(|| format!("cannot read {}", p.display()))?;
+        let rgb = img.rgb("").with_context(|| {
+            format!(
+                "{}: no R, G, B channels (compare needs an RGB image)",
+                p.display()
+            )
+        })?;
+        Ok((img.width, img.height, rgb))
+    };
+    let (w, h, t) = read(test)?;
+    let (rw, rh, r) = read(reference)?;
+    if (w, h) != (rw, rh) {
+        bail!(
+            "{} is {w}×{h} but the reference {} is {rw}×{rh}: compare images of one size",
+            test.display(),
+            reference.display()
+        );
+    }
+    let rel = glimpse::metrics::rel_mse(&t, &r, glimpse::metrics::DEFAULT_REL_MSE_EPS);
+    let flip = glimpse::metrics::hdr_flip(&t, &r, w, h, &Default::default());
+    println!(
+        "relMSE {:.6}  HDR-FLIP {:.4}  ({w}×{h}; invalid pixels: {} / {})",
+        rel.value, flip.mean, rel.invalid, flip.invalid
+    );
     Ok(())
 }
 

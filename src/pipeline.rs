@@ -33,6 +33,11 @@ pub enum PipelineSystems {
     Estimate,
     /// Segmentations of the image (SPEC §5).
     Segment,
+    /// Forms the components and their approximations (SPEC §6).
+    Components,
+    /// Gives every component a [`Priority`](crate::components::Priority); a user's priority
+    /// is one more system in this set.
+    Prioritise,
     /// Adds samples to pixels.
     Render,
     /// Writes images and logs.
@@ -40,11 +45,13 @@ pub enum PipelineSystems {
 }
 
 impl PipelineSystems {
-    pub const ALL: [PipelineSystems; 6] = [
+    pub const ALL: [PipelineSystems; 8] = [
         PipelineSystems::Prepare,
         PipelineSystems::ShootPhotons,
         PipelineSystems::Estimate,
         PipelineSystems::Segment,
+        PipelineSystems::Components,
+        PipelineSystems::Prioritise,
         PipelineSystems::Render,
         PipelineSystems::Output,
     ];
@@ -76,6 +83,8 @@ fn configure_stages(schedule: &mut Schedule) {
             PipelineSystems::ShootPhotons,
             PipelineSystems::Estimate,
             PipelineSystems::Segment,
+            PipelineSystems::Components,
+            PipelineSystems::Prioritise,
             PipelineSystems::Render,
             PipelineSystems::Output,
         )
@@ -93,10 +102,12 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     systems::photon_shooting::add_systems(&mut startup);
     systems::estimation::add_systems(&mut startup);
     systems::segmentation::add_systems(&mut startup);
+    systems::components::add_startup_systems(&mut startup, write_outputs);
 
     let mut pass = Schedule::new(Pass);
     configure_stages(&mut pass);
     systems::path_tracing::add_systems(&mut pass);
+    systems::components::add_pass_systems(&mut pass, write_outputs);
     if write_outputs {
         systems::output::add_systems(&mut pass);
     }
@@ -155,6 +166,9 @@ pub struct RenderJob {
     pub photons: Option<PhotonSettings>,
     /// How the estimate is computed (with `photons`).
     pub estimate: EstimateMethod,
+    /// Settings of an incremental method (`settings.method` is one); `None` takes the
+    /// preset's defaults.
+    pub incremental: Option<crate::systems::components::IncrementalSettings>,
 }
 
 impl RenderJob {
@@ -172,6 +186,7 @@ impl RenderJob {
             lpt: None,
             photons: None,
             estimate: EstimateMethod::Full,
+            incremental: None,
         }
     }
 
@@ -224,6 +239,8 @@ pub struct RenderOutcome {
     pub estimate: Option<Vec<LptEstimate>>,
     /// Photon map statistics when the job shot photons: (paths, stored, D/G stored).
     pub photon_counts: Option<(u64, usize, usize)>,
+    /// Incremental methods: every component as (id, type, pixels, how it was rendered).
+    pub components: Vec<(u32, usize, usize, Option<systems::components::Rendered>)>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -261,12 +278,36 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(LptTypes(lpt.clone()));
         world.insert_resource(LptOutput);
     }
-    if let Some(photons) = job.photons {
+    let mut photons = job.photons;
+    if let Method::Incremental(preset) = job.settings.method {
+        // The method needs the analysis: photons with the scene's defaults unless given, and
+        // the adaptive grid for `+ab`.
+        let p = *photons
+            .get_or_insert_with(|| PhotonSettings::for_scene(&job.scene, job.settings.seed));
+        let estimate = if preset.adaptive {
+            match job.estimate {
+                EstimateMethod::Adaptive(g) => EstimateMethod::Adaptive(g),
+                EstimateMethod::Full => EstimateMethod::Adaptive(Default::default()),
+            }
+        } else {
+            EstimateMethod::Full
+        };
+        world.insert_resource(p);
+        world.insert_resource(estimate);
+        world.insert_resource(job.incremental.clone().unwrap_or_else(|| {
+            crate::systems::components::IncrementalSettings::for_preset(preset.kind)
+        }));
+        // Incremental rendering shows approximations, not the path tracer's per-type sums.
+        world.remove_resource::<LptOutput>();
+    }
+    if let Some(photons) = photons {
         if job.lpt.is_none() {
             world.insert_resource(LptTypes(Arc::new(LptSet::thesis_default())));
         }
-        world.insert_resource(photons);
-        world.insert_resource(job.estimate);
+        if !world.contains_resource::<PhotonSettings>() {
+            world.insert_resource(photons);
+            world.insert_resource(job.estimate);
+        }
     }
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
@@ -355,14 +396,26 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let mut world = build_world(&job);
     let write = job.output.is_some();
     let mut schedules = build_schedules(write);
+    // The clock starts once the scene is ready: render time excludes loading and BVH build;
+    // for the incremental methods it includes the analysis (their cumulative time).
+    if job.settings.method.is_incremental() {
+        world.insert_resource(Progress::new());
+    }
     schedules.startup.run(&mut world);
-    // The clock starts once the scene is ready: render time excludes loading and BVH build.
-    world.insert_resource(Progress::new());
+    if !job.settings.method.is_incremental() {
+        world.insert_resource(Progress::new());
+    }
     loop {
         schedules.pass.run(&mut world);
         check_output_errors(&mut world)?;
         let p = world.resource::<Progress>();
-        let (spp, elapsed, stop) = (p.spp_done, p.elapsed(), p.stop);
+        // Progress counts samples per pixel for `pt`, steps for the incremental methods.
+        let count = if job.settings.method.is_incremental() {
+            p.pass
+        } else {
+            p.spp_done
+        };
+        let (spp, elapsed, stop) = (count, p.elapsed(), p.stop);
         if let Some(cb) = job.on_pass.as_mut() {
             cb(spp, job.settings.spp, elapsed);
         }
@@ -403,12 +456,35 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let photon_counts = world
         .get_resource::<crate::photon::PhotonMap>()
         .map(|m| (m.paths, m.len(), m.searchable.len()));
+    let (image, variance) = match world.get_resource_mut::<systems::components::CompositeImage>() {
+        Some(mut c) => {
+            let (rgb, var) = c.0.image();
+            (rgb, var)
+        }
+        None => (
+            stats.iter().map(SampleStats::mean).collect(),
+            stats.iter().map(SampleStats::variance_of_mean).collect(),
+        ),
+    };
+    let components = {
+        let mut q = world.query::<(
+            &systems::components::LightComponent,
+            Option<&systems::components::Rendered>,
+        )>();
+        let mut v: Vec<_> = q
+            .iter(&world)
+            .map(|(c, r)| (c.id, c.def.lpt, c.def.pixels.len(), r.copied()))
+            .collect();
+        v.sort_by_key(|c| c.0);
+        v
+    };
     let progress = world.resource::<Progress>();
     Ok(RenderOutcome {
         width: film.width,
         height: film.height,
-        image: stats.iter().map(SampleStats::mean).collect(),
-        variance: stats.iter().map(SampleStats::variance_of_mean).collect(),
+        image,
+        variance,
+        components,
         spp: progress.spp_done,
         passes: progress.pass,
         elapsed: progress.elapsed(),

@@ -17,7 +17,11 @@ use crate::{
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
-    schedule.add_systems(write_intermediate.in_set(PipelineSystems::Output));
+    schedule.add_systems(
+        write_intermediate
+            .run_if(crate::systems::path_tracing::method_is_pt)
+            .in_set(PipelineSystems::Output),
+    );
 }
 
 /// The pixels as the output systems read them.
@@ -128,6 +132,7 @@ pub fn write_intermediate(
             .file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default(),
+        component: String::new(),
     };
     plan.log.push(row);
     match (plan.next_time, settings.every) {
@@ -154,17 +159,27 @@ pub fn write_final(
     mut errors: ResMut<OutputErrors>,
     lpt: Option<Res<LptTypes>>,
     pixels: OutputPixels,
+    composite: Option<ResMut<crate::systems::components::CompositeImage>>,
 ) {
-    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels);
+    let (img, rgb) = match composite {
+        Some(mut c) => crate::systems::components::composite_image(
+            &film,
+            &settings,
+            progress.elapsed().as_secs_f64(),
+            progress.pass,
+            &mut c.0,
+        ),
+        None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels),
+    };
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
         return;
     }
-    let mut csv = String::from("step,pass,spp,seconds,file\n");
+    let mut csv = String::from("step,pass,spp,seconds,file,component\n");
     for r in &plan.log {
         csv += &format!(
-            "{},{},{},{:.6},{}\n",
-            r.step, r.pass, r.spp, r.seconds, r.file
+            "{},{},{},{:.6},{},{}\n",
+            r.step, r.pass, r.spp, r.seconds, r.file, r.component
         );
     }
     let name = plan
@@ -173,7 +188,7 @@ pub fn write_final(
         .map(|f| f.to_string_lossy().into_owned())
         .unwrap_or_default();
     csv += &format!(
-        "final,{},{},{:.6},{}\n",
+        "final,{},{},{:.6},{},\n",
         progress.pass,
         progress.spp_done,
         progress.elapsed().as_secs_f64(),

@@ -20,8 +20,14 @@ pub fn add_systems(schedule: &mut Schedule) {
     schedule.add_systems(
         (plan_pass, trace_pass, advance_progress)
             .chain()
+            .run_if(method_is_pt)
             .in_set(PipelineSystems::Render),
     );
+}
+
+/// Run condition: the job renders progressively (`--method pt`).
+pub fn method_is_pt(settings: Res<RenderSettings>) -> bool {
+    settings.method == crate::components::Method::Pt
 }
 
 /// Chooses how many samples per pixel this pass adds: never past the requested count, and never

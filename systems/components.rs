@@ -1,0 +1,572 @@
+//! Incremental rendering (SPEC §6–§7): component entities, their priorities, rendering them one
+//! by one in priority order, and the intermediate image after each.
+//!
+//! Startup (after the analysis): [`form_components`] spawns one [`LightComponent`] entity per
+//! (region, light path type) with energy and the [`Composite`] image; the priority systems of
+//! [`PipelineSystems::Prioritise`] give each a [`Priority`]; step 0 (the full approximation)
+//! is written. Every pass then renders the unrendered component of highest priority
+//! ([`render_next_component`]) and writes the intermediate image with its step number.
+
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::{
+    component::{
+        ComponentDef, CostModel, cell_components, geometric_components, object_labels,
+        priority_dd05, priority_mean_luminance, uniform_approximation,
+    },
+    components::{
+        Film, Interrupt, LogRow, LptEstimate, LptTypes, Method, OutputPlan, Pixel, PresetKind,
+        PrimaryObject, Progress, RenderSettings, SceneData, Segment, StopReason, luminance,
+    },
+    incremental::{BlurMode, CapHits, Composite, ConvergenceParams, render_component},
+    integrator::RenderContext,
+    perception::ThresholdParams,
+    pipeline::{OutputErrors, PipelineSystems},
+    segment::{Image, Labels, MeanShiftParams, PyramidParams, pyramid_segment, segment_mean_shift},
+};
+
+/// How priorities are computed (`--priority`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PriorityKind {
+    /// DD05 (§3.6.2): variance of the component's mean against a finer segmentation.
+    Dd05,
+    /// Mean luminance of the approximation (§6.4.1).
+    Luminance,
+    /// Energy per predicted second, the cost learned from the components rendered (§8.2.3).
+    PerSecond,
+}
+
+/// The settings of an incremental render.
+#[derive(Resource, Clone, Debug)]
+pub struct IncrementalSettings {
+    pub kind: PresetKind,
+    pub priority: PriorityKind,
+    pub convergence: ConvergenceParams,
+    pub threshold: ThresholdParams,
+    pub blur: BlurMode,
+    pub blur_passes: usize,
+    /// Time-constrained strategy: total seconds for all components (SPEC §7).
+    pub budget: Option<f64>,
+}
+
+impl IncrementalSettings {
+    /// The preset's defaults (SPEC §6 table).
+    pub fn for_preset(kind: PresetKind) -> Self {
+        Self {
+            kind,
+            priority: match kind {
+                PresetKind::Om | PresetKind::Vb => PriorityKind::Dd05,
+                PresetKind::Vc => PriorityKind::Luminance,
+            },
+            convergence: ConvergenceParams::default(),
+            threshold: ThresholdParams::default(),
+            blur: BlurMode::Masked,
+            blur_passes: crate::blur::DEFAULT_PASSES,
+            budget: None,
+        }
+    }
+}
+
+/// A component entity: (region, light path type).
+#[derive(Component, Clone, Debug)]
+pub struct LightComponent {
+    /// Creation order; ties in priority go to the lower id.
+    pub id: u32,
+    pub def: ComponentDef,
+}
+
+/// Render order: higher first.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Priority(pub f32);
+
+/// A component that has been rendered.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct Rendered {
+    pub step: u32,
+    pub spp: u32,
+    pub seconds: f64,
+    pub converged: bool,
+    pub fraction_converged: f32,
+    pub caps: CapHits,
+}
+
+/// Per type, the finer segmentation DD05's priority compares against.
+#[derive(Resource, Clone, Debug)]
+pub struct FinerLabels(pub Vec<Vec<u32>>);
+
+/// The run's cost model (learns from every rendered component).
+#[derive(Resource, Clone, Debug)]
+pub struct Costs(pub CostModel);
+
+/// What the last step rendered, for the log.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct LastStep(pub Option<String>);
+
+/// Per type, the per-pixel estimate (what photon-only components are rendered from).
+#[derive(Resource, Clone, Debug)]
+pub struct EstimateLayers(pub Vec<Vec<Vec3>>);
+
+/// Per type: whether no path of it can be sampled from the eye. With point lights, paths
+/// whose first hit after the light is specular (`L S…`) are out of the path tracer's reach
+/// (next-event estimation cannot connect through a delta vertex and rays never hit a point);
+/// a type made only of such paths is rendered from the photon map instead.
+#[derive(Resource, Clone, Debug)]
+pub struct PhotonOnly(pub Vec<bool>);
+
+/// [`PhotonOnly`] for `scene`'s lights: a type is reachable by the path tracer when an area
+/// light can start it, or a point light followed by a D or G hit on some object.
+pub fn photon_only_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
+    use crate::{lights::LightRef, lpt::Symbol, scene::SurfaceKind};
+    let lights = &data.lights;
+    let objects = data.scene.objects.len() as u32;
+    (0..lpt.len())
+        .map(|ty| {
+            let reachable = lights.entries().iter().enumerate().any(|(i, l)| {
+                let s = lpt.step(lpt.start(), Symbol::light(lights.light_id(i)));
+                match l {
+                    LightRef::Triangle(_) => lpt.can_match(s, ty),
+                    LightRef::Point(_) => (0..objects).any(|o| {
+                        [SurfaceKind::Diffuse, SurfaceKind::Glossy]
+                            .iter()
+                            .any(|&k| lpt.can_match(lpt.step(s, Symbol::surface(k, o)), ty))
+                    }),
+                }
+            });
+            !reachable
+        })
+        .collect()
+}
+
+/// The composite image of an incremental render.
+#[derive(Resource, Clone, Debug)]
+pub struct CompositeImage(pub Composite);
+
+fn incremental(settings: Res<RenderSettings>) -> bool {
+    settings.method.is_incremental()
+}
+
+fn priority_is(kind: PriorityKind) -> impl Fn(Option<Res<IncrementalSettings>>) -> bool + Clone {
+    move |s: Option<Res<IncrementalSettings>>| s.is_some_and(|s| s.priority == kind)
+}
+
+pub fn add_startup_systems(schedule: &mut Schedule, write: bool) {
+    schedule.add_systems(
+        form_components
+            .run_if(incremental)
+            .in_set(PipelineSystems::Components),
+    );
+    schedule.add_systems(
+        (
+            prioritise_dd05.run_if(priority_is(PriorityKind::Dd05)),
+            prioritise_luminance.run_if(priority_is(PriorityKind::Luminance)),
+            prioritise_per_second.run_if(priority_is(PriorityKind::PerSecond)),
+        )
+            .run_if(incremental)
+            .in_set(PipelineSystems::Prioritise),
+    );
+    if write {
+        schedule.add_systems(
+            write_step
+                .run_if(incremental)
+                .in_set(PipelineSystems::Output),
+        );
+    }
+}
+
+pub fn add_pass_systems(schedule: &mut Schedule, write: bool) {
+    schedule.add_systems(
+        prioritise_per_second
+            .run_if(incremental)
+            .run_if(priority_is(PriorityKind::PerSecond))
+            .in_set(PipelineSystems::Prioritise),
+    );
+    schedule.add_systems(
+        render_next_component
+            .run_if(incremental)
+            .in_set(PipelineSystems::Render),
+    );
+    if write {
+        schedule.add_systems(
+            write_step
+                .run_if(incremental)
+                .in_set(PipelineSystems::Output),
+        );
+    }
+}
+
+/// Per type, the photon segmentation of the type's relative contribution Y_t / ΣY (SPEC §5),
+/// refined by the geometric segmentation; types in parallel.
+pub fn photon_labels(
+    width: usize,
+    height: usize,
+    layers: &[Vec<Vec3>],
+    objects: &[Option<u32>],
+) -> Vec<Vec<u32>> {
+    let n = width * height;
+    let total: Vec<f32> = (0..n)
+        .map(|i| layers.iter().map(|l| luminance(l[i])).sum())
+        .collect();
+    let geometry = Labels::new(width, height, object_labels(objects));
+    let params = MeanShiftParams::glimpse();
+    layers
+        .par_iter()
+        .map(|layer| {
+            let rel: Vec<f32> = (0..n)
+                .map(|i| {
+                    if total[i] > 0.0 {
+                        luminance(layer[i]) / total[i]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let img = Image::from_channel(width, height, rel);
+            segment_mean_shift(&img, Some(&geometry), &params)
+                .labels
+                .labels
+        })
+        .collect()
+}
+
+/// Forms the components of the preset (SPEC §6) from the estimate and the segmentations,
+/// spawns them, and builds the composite image from their approximations.
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
+pub fn form_components(
+    mut commands: Commands,
+    data: Res<SceneData>,
+    film: Res<Film>,
+    lpt: Res<LptTypes>,
+    settings: Res<IncrementalSettings>,
+    pixels: Query<(&Pixel, &LptEstimate, &PrimaryObject)>,
+    segments: Query<&Segment>,
+) {
+    let (w, h) = (film.width as usize, film.height as usize);
+    let n = w * h;
+    let types = lpt.0.len();
+    let mut layers = vec![vec![Vec3::ZERO; n]; types];
+    let mut objects = vec![None; n];
+    for (p, e, o) in pixels.iter() {
+        let i = (p.y * film.width + p.x) as usize;
+        objects[i] = o.0;
+        for (t, layer) in layers.iter_mut().enumerate() {
+            layer[i] = e.rgb.get(t).copied().unwrap_or_default();
+        }
+    }
+    let geometric = object_labels(&objects);
+    let photon = match settings.kind {
+        PresetKind::Om => None,
+        PresetKind::Vb | PresetKind::Vc => Some(photon_labels(w, h, &layers, &objects)),
+    };
+    let cells: Vec<Vec<u32>> = match &photon {
+        Some(p) => p.clone(),
+        None => vec![geometric.clone(); types],
+    };
+    let defs = match settings.kind {
+        PresetKind::Om | PresetKind::Vb => {
+            let mut segs: Vec<(Option<u32>, Vec<u32>)> = segments
+                .iter()
+                .map(|s| (s.object, s.pixels.clone()))
+                .collect();
+            segs.sort_by_key(|s| s.0);
+            geometric_components(&segs, &layers, &objects)
+        }
+        PresetKind::Vc => cell_components(cells.as_slice(), &layers),
+    };
+    let approx: Vec<Vec<Vec3>> = layers
+        .iter()
+        .zip(&cells)
+        .map(|(l, c)| uniform_approximation(l, c))
+        .collect();
+    let finer = match settings.kind {
+        PresetKind::Om => layers
+            .par_iter()
+            .map(|l| {
+                let img = Image::from_channel(w, h, l.iter().map(|&c| luminance(c)).collect());
+                pyramid_segment(&img, &PyramidParams::default())
+                    .labels
+                    .labels
+            })
+            .collect(),
+        _ => cells.clone(),
+    };
+    let composite = Composite::new(
+        w,
+        h,
+        approx,
+        cells,
+        &defs,
+        settings.blur,
+        settings.blur_passes,
+    );
+    commands.insert_resource(CompositeImage(composite));
+    commands.insert_resource(PhotonOnly(photon_only_types(&data, &lpt.0)));
+    commands.insert_resource(EstimateLayers(layers));
+    commands.insert_resource(FinerLabels(finer));
+    commands.insert_resource(Costs(CostModel::new(types)));
+    commands.insert_resource(LastStep(Some("approximation".into())));
+    commands.spawn_batch(
+        defs.into_iter()
+            .enumerate()
+            .map(|(id, def)| (LightComponent { id: id as u32, def }, Priority(0.0)))
+            .collect::<Vec<_>>(),
+    );
+}
+
+/// DD05's priority against the finer segmentation (§3.6.2).
+pub fn prioritise_dd05(
+    film: Res<Film>,
+    finer: Res<FinerLabels>,
+    pixels: Query<(&Pixel, &LptEstimate)>,
+    mut components: Query<(&LightComponent, &mut Priority)>,
+) {
+    let n = film.pixel_count();
+    let types = finer.0.len();
+    let mut layers = vec![vec![Vec3::ZERO; n]; types];
+    for (p, e) in pixels.iter() {
+        let i = (p.y * film.width + p.x) as usize;
+        for (t, layer) in layers.iter_mut().enumerate() {
+            layer[i] = e.rgb.get(t).copied().unwrap_or_default();
+        }
+    }
+    for (c, mut p) in components.iter_mut() {
+        p.0 = priority_dd05(&c.def, &layers[c.def.lpt], &finer.0[c.def.lpt]);
+    }
+}
+
+/// Mean luminance of the approximation (§6.4.1).
+pub fn prioritise_luminance(mut components: Query<(&LightComponent, &mut Priority)>) {
+    for (c, mut p) in components.iter_mut() {
+        p.0 = priority_mean_luminance(&c.def);
+    }
+}
+
+/// Energy per predicted second (§8.2.3), re-run before every step as the model learns.
+pub fn prioritise_per_second(
+    costs: Res<Costs>,
+    settings: Res<IncrementalSettings>,
+    mut components: Query<(&LightComponent, &mut Priority), Without<Rendered>>,
+) {
+    let spp = f64::from(settings.convergence.min_spp.max(16));
+    for (c, mut p) in components.iter_mut() {
+        p.0 = costs.0.priority(&c.def, spp);
+    }
+}
+
+/// Renders the unrendered component of highest priority (ties: lower id) to convergence or a
+/// cap, adds it to the composite, and stops the run when none is left (or on Ctrl-C, or at
+/// `--time`). With a budget, the component's time cap is its share of what is left,
+/// proportional to size × priority, and a component out of time is blended with its
+/// approximation.
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
+pub fn render_next_component(
+    mut commands: Commands,
+    data: Res<SceneData>,
+    film: Res<Film>,
+    lpt: Res<LptTypes>,
+    run: Res<RenderSettings>,
+    settings: Res<IncrementalSettings>,
+    interrupt: Res<Interrupt>,
+    mut progress: ResMut<Progress>,
+    mut composite: ResMut<CompositeImage>,
+    mut costs: ResMut<Costs>,
+    mut last: ResMut<LastStep>,
+    (photon_only, estimate): (Res<PhotonOnly>, Res<EstimateLayers>),
+    components: Query<(Entity, &LightComponent, &Priority), Without<Rendered>>,
+) {
+    let next = components
+        .iter()
+        .max_by(|a, b| a.2.0.total_cmp(&b.2.0).then(b.1.id.cmp(&a.1.id)));
+    let Some((entity, c, _)) = next else {
+        progress.stop = Some(StopReason::AllComponents);
+        last.0 = None;
+        return;
+    };
+    let ctx = RenderContext {
+        scene: &data.scene,
+        accel: &data.accel,
+        lights: &data.lights,
+        camera: &film.camera,
+        params: run.path,
+    };
+    if photon_only.0[c.def.lpt] {
+        // Out of the path tracer's reach: the photon map's per-pixel estimate.
+        let values: Vec<Vec3> = c
+            .def
+            .pixels
+            .iter()
+            .map(|&i| estimate.0[c.def.lpt][i as usize])
+            .collect();
+        composite.0.add_values(&c.def, &values);
+        progress.pass += 1;
+        let ty = &lpt.0.types()[c.def.lpt].name;
+        last.0 = Some(format!(
+            "{} {ty} {} px photon map",
+            c.id,
+            c.def.pixels.len()
+        ));
+        commands.entity(entity).insert(Rendered {
+            step: progress.pass,
+            spp: 0,
+            seconds: 0.0,
+            converged: true,
+            fraction_converged: 1.0,
+            caps: CapHits::default(),
+        });
+        return;
+    }
+    let (image, _) = composite.0.image();
+    let lum: Vec<f32> = image.iter().map(|&c| luminance(c)).collect();
+    // A pixel's error is the sum of its components' independent errors: each gets the
+    // threshold divided by √(components covering the pixel).
+    let threshold: Vec<f32> = crate::perception::threshold_map(
+        &lum,
+        film.width as usize,
+        film.height as usize,
+        &settings.threshold,
+    )
+    .into_iter()
+    .enumerate()
+    .map(|(i, t)| t / (composite.0.components_at(i).max(1) as f32).sqrt())
+    .collect();
+    let mut params = settings.convergence;
+    let mut budgeted = false;
+    if let Some(budget) = settings.budget {
+        let left = (budget - progress.elapsed().as_secs_f64()).max(0.0);
+        let weight =
+            |c: &LightComponent, p: f32| c.def.pixels.len() as f64 * f64::from(p.max(1e-12));
+        let total: f64 = components.iter().map(|(_, c, p)| weight(c, p.0)).sum();
+        let share = if total > 0.0 {
+            left * weight(c, components.get(entity).map_or(0.0, |x| x.2.0)) / total
+        } else {
+            left
+        };
+        params.max_seconds = params.max_seconds.min(share);
+        budgeted = true;
+    }
+    let stop = || interrupt.is_set();
+    let r = render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop);
+    let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
+    composite.0.add(&c.def, &r, blend);
+    costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
+    progress.pass += 1;
+    progress.spp_done = progress.spp_done.max(r.spp);
+    let ty = &lpt.0.types()[c.def.lpt].name;
+    let caps = [
+        (r.caps.samples, "sample cap"),
+        (r.caps.time, if budgeted { "budget" } else { "time cap" }),
+        (r.caps.interrupted, "interrupted"),
+    ]
+    .iter()
+    .filter(|(hit, _)| *hit)
+    .map(|(_, s)| *s)
+    .collect::<Vec<_>>()
+    .join("+");
+    let state = if r.converged {
+        "converged".to_string()
+    } else {
+        format!("stopped: {caps}")
+    };
+    if !r.converged && !r.caps.interrupted {
+        tracing::warn!(
+            "component {} ({ty}, {} px) {state} at {} spp with {:.0}% of its pixels under threshold",
+            c.id,
+            c.def.pixels.len(),
+            r.spp,
+            100.0 * r.fraction_converged
+        );
+    }
+    last.0 = Some(format!(
+        "{} {ty} {} px {} spp {:.3} s {state}",
+        c.id,
+        c.def.pixels.len(),
+        r.spp,
+        r.seconds
+    ));
+    commands.entity(entity).insert(Rendered {
+        step: progress.pass,
+        spp: r.spp,
+        seconds: r.seconds,
+        converged: r.converged,
+        fraction_converged: r.fraction_converged,
+        caps: r.caps,
+    });
+    if interrupt.is_set() {
+        progress.stop = Some(StopReason::Interrupted);
+    } else if run.time_limit.is_some_and(|t| progress.elapsed() >= t) {
+        progress.stop = Some(StopReason::TimeLimit);
+    }
+}
+
+/// Writes the composite after every step as `<stem>.<step:04>.exr/.png` (step 0: the
+/// approximation) and books a log row naming the component just rendered.
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
+pub fn write_step(
+    film: Res<Film>,
+    run: Res<RenderSettings>,
+    progress: Option<Res<Progress>>,
+    mut plan: ResMut<OutputPlan>,
+    mut errors: ResMut<OutputErrors>,
+    mut composite: ResMut<CompositeImage>,
+    last: Res<LastStep>,
+) {
+    let Some(what) = last.0.clone() else {
+        return; // nothing rendered this pass (the run is ending)
+    };
+    if !plan.intermediates {
+        return;
+    }
+    let step = progress.as_ref().map_or(0, |p| p.pass);
+    let seconds = progress.as_ref().map_or(0.0, |p| p.elapsed().as_secs_f64());
+    let path = plan.step_path(step, "exr");
+    let (img, rgb) = composite_image(&film, &run, seconds, step, &mut composite.0);
+    if let Err(e) = crate::systems::output::write_image_pair(&path, &img, &rgb) {
+        errors.0.push(format!("{e:#}"));
+    }
+    plan.step = plan.step.max(step);
+    let row = LogRow {
+        step,
+        pass: step,
+        spp: progress.as_ref().map_or(0, |p| p.spp_done),
+        seconds,
+        file: path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        component: what,
+    };
+    plan.log.push(row);
+}
+
+/// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.
+pub fn composite_image(
+    film: &Film,
+    run: &RenderSettings,
+    seconds: f64,
+    step: u32,
+    composite: &mut Composite,
+) -> (crate::image::ChannelImage, Vec<Vec3>) {
+    use crate::image::{Attribute, ChannelImage};
+    let (rgb, variance) = composite.image();
+    let mut img = ChannelImage::new(film.width as usize, film.height as usize);
+    img.push_rgb("", &rgb);
+    img.push_channel("variance", variance);
+    img.attributes = vec![
+        ("renderTimeSeconds".into(), Attribute::F32(seconds as f32)),
+        ("step".into(), Attribute::I32(step as i32)),
+        ("seed".into(), Attribute::Text(run.seed.to_string())),
+        ("method".into(), Attribute::Text(run.method.name())),
+        ("maxDepth".into(), Attribute::I32(run.path.max_depth)),
+        (
+            "renderedFraction".into(),
+            Attribute::F32(composite.rendered_fraction() as f32),
+        ),
+    ];
+    (img, rgb)
+}
+
+/// Whether the run renders incrementally (for other modules' run conditions).
+pub fn is_incremental(method: Method) -> bool {
+    method.is_incremental()
+}
