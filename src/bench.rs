@@ -88,3 +88,115 @@ pub fn trace_batch(accel: &Accel, batch: &RayBatch) -> (f64, usize) {
         .sum();
     (t0.elapsed().as_secs_f64(), hits)
 }
+
+/// One set of synthetic segmentation images scored with one range bandwidth.
+pub struct SyntheticSet {
+    /// Short name (file-name safe).
+    pub name: &'static str,
+    /// Range bandwidth the set is scored with.
+    pub hr: f32,
+    /// The images, seeds 1 … n.
+    pub images: Vec<crate::segment::synthetic::Synthetic>,
+}
+
+/// The synthetic sets of the segmentation quality table (tests/segment_bench.rs) with `n`
+/// images each, plus one 512² image for timing: what `bench synthetic` exports.
+pub fn synthetic_sets(n: u64) -> Vec<SyntheticSet> {
+    use crate::segment::synthetic::{self, MondrianSpec, ShapesSpec};
+    let seeds = || 1..=n;
+    vec![
+        SyntheticSet {
+            name: "shapes-one-step",
+            hr: 0.1,
+            images: seeds()
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        one_step_edges: true,
+                        shapes: 12,
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+        },
+        SyntheticSet {
+            name: "blobs",
+            hr: 0.1,
+            images: seeds()
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        one_step_edges: true,
+                        separation: Some(3),
+                        shapes: 12,
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+        },
+        SyntheticSet {
+            name: "shapes-any-step",
+            hr: 0.1,
+            images: seeds()
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+        },
+        SyntheticSet {
+            name: "mondrian",
+            hr: 0.1,
+            images: seeds()
+                .map(|seed| {
+                    synthetic::mondrian(&MondrianSpec {
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect(),
+        },
+        SyntheticSet {
+            name: "shadows",
+            hr: 0.02,
+            images: seeds()
+                .map(|seed| {
+                    synthetic::shadow_scene(128, 0.004 * seed as f32 + 0.004, 2, 0.002, seed)
+                })
+                .collect(),
+        },
+        SyntheticSet {
+            name: "shapes-512",
+            hr: 0.1,
+            images: vec![synthetic::shapes(&ShapesSpec {
+                width: 512,
+                height: 512,
+                shapes: 60,
+                one_step_edges: true,
+                noise_sigma: 0.02,
+                ..Default::default()
+            })],
+        },
+    ]
+}
+
+/// A NumPy `.npy` file (format 1.0, C order) of `shape` little-endian values of `dtype`
+/// (`<f4`, `<u4`), `data` their bytes.
+pub fn npy_bytes(dtype: &str, shape: (usize, usize), data: &[u8]) -> Vec<u8> {
+    let mut header = format!(
+        "{{'descr': '{dtype}', 'fortran_order': False, 'shape': ({}, {}), }}",
+        shape.0, shape.1
+    );
+    // Magic (6) + version (2) + length (2) + header + '\n' is a multiple of 64.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend((header.len() as u16).to_le_bytes());
+    out.extend(header.as_bytes());
+    out.extend(data);
+    out
+}

@@ -33,10 +33,13 @@ pub enum Command {
         /// A glTF file, or the name of a bundled scene (e.g. glass-egg).
         scene: String,
     },
-    /// Run the analysis alone: photons, the per-pixel light path type estimate and the
-    /// geometric segmentation; writes estimate.exr (layers estimate.<type>.R/G/B), false-colour
-    /// PNGs per type and segments.png.
+    /// Run the analysis alone: photons, the per-pixel light path type estimate, the geometric
+    /// and the per-type photon segmentations; writes estimate.exr (layers estimate.<type>.R/G/B),
+    /// false-colour PNGs per type, segments.png and segments.<type>.png.
     Estimate(EstimateArgs),
+    /// Segment an EXR image (any channels) with mean shift, the rectangular pyramid or edge
+    /// detection; prints the region count and timings, writes a false-colour PNG and the labels.
+    Segment(SegmentCommandArgs),
     /// Measure ray-tracing or path-tracing throughput.
     Bench {
         #[command(subcommand)]
@@ -160,6 +163,8 @@ pub struct EstimateArgs {
     /// Print wall time per system and per stage at exit.
     #[arg(long)]
     pub stats: bool,
+    #[command(flatten)]
+    pub segment: SegmentArgs,
 }
 
 /// `--estimate`.
@@ -230,6 +235,17 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 5)]
         repeats: usize,
     },
+    /// Write the synthetic test images of the segmentation benchmarks: per image `<name>.exr`
+    /// (channel `Y`), `<name>.truth.exr` (channel `label`), the same as NumPy `.npy` files, and
+    /// `index.json` (names, sizes, the range bandwidth each set is scored with).
+    Synthetic {
+        /// Output directory.
+        #[arg(short, long, value_name = "DIR")]
+        output: PathBuf,
+        /// Images per set (seeds 1 … N).
+        #[arg(long, default_value_t = 4)]
+        per_set: u64,
+    },
 }
 
 /// Photon map parameters (SPEC §3).
@@ -293,4 +309,195 @@ pub fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
         ));
     }
     Ok((w, h))
+}
+
+/// `--segment`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SegmentKind {
+    /// Mean shift (Comaniciu & Meer) with the thesis's refinements.
+    Meanshift,
+    /// DD05's rectangular pyramid (quadtree).
+    Pyramid,
+    /// Laplacian zero crossings and a flood fill (the thesis's abandoned §5.4).
+    Edges,
+}
+
+/// `--preset`: the mean-shift parameter sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MeanShiftPreset {
+    /// Every refinement, EDISON's merge radii, order-independent rounding.
+    Glimpse,
+    /// The thesis as SPEC §5 states it (merge within hr, sequential rounding).
+    Thesis,
+    /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
+    Edison,
+}
+
+/// The segmenter and its parameters (SPEC §5), shared by `estimate` and `segment`.
+#[derive(Args, Debug, Clone)]
+pub struct SegmentArgs {
+    /// Segmentation method.
+    #[arg(long = "segment", value_name = "METHOD", value_enum, default_value_t = SegmentKind::Meanshift)]
+    pub method: SegmentKind,
+    /// Shorthand for `--segment edges`.
+    #[arg(long, conflicts_with = "method")]
+    pub edges: bool,
+    /// Mean shift: parameter preset the other flags modify.
+    #[arg(long, value_enum, default_value_t = MeanShiftPreset::Glimpse)]
+    pub preset: MeanShiftPreset,
+    /// Mean shift: spatial bandwidth in pixels.
+    #[arg(
+        long,
+        value_name = "PIXELS",
+        default_value_t = 5.0,
+        allow_hyphen_values = true
+    )]
+    pub hs: f32,
+    /// Mean shift: range bandwidth (relative contributions lie in [0, 1]).
+    #[arg(
+        long,
+        value_name = "RANGE",
+        default_value_t = 0.02,
+        allow_hyphen_values = true
+    )]
+    pub hr: f32,
+    /// Mean shift: let near-zero modes fuse with others (switches off §5.6.2).
+    #[arg(long)]
+    pub no_near_zero: bool,
+    /// Mean shift: prune below EDISON's fixed 20 pixels instead of the adaptive minimum region
+    /// size (switches off §5.6.3).
+    #[arg(long)]
+    pub no_adaptive_size: bool,
+    /// Mean shift: no rounding of region borders (switches off §5.7).
+    #[arg(long)]
+    pub no_rounding: bool,
+    /// Mean shift: rounding radius n in pixels.
+    #[arg(long, value_name = "PIXELS", allow_hyphen_values = true)]
+    pub rounding_radius: Option<f32>,
+    /// Mean shift: do not split regions at the borders of the geometric segmentation.
+    #[arg(long)]
+    pub no_geometry: bool,
+    /// Pyramid: accept a rectangle when the relative standard error of its mean is at most T.
+    #[arg(
+        long,
+        value_name = "T",
+        default_value_t = 0.01,
+        allow_hyphen_values = true
+    )]
+    pub threshold: f64,
+    /// Edges: zero-crossing sensitivity (a step must exceed about 0.8 × this).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.1,
+        allow_hyphen_values = true
+    )]
+    pub sensitivity: f32,
+}
+
+impl SegmentArgs {
+    /// The segmenter these arguments select; bad values are errors naming the flag.
+    pub fn segmenter(&self) -> Result<crate::segment::Segmenter, String> {
+        use crate::segment::{
+            Bandwidth, EdgeParams, MeanShiftParams, MinRegion, PyramidParams, Segmenter,
+        };
+        let positive = |name: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("--{name} must be a positive number (got {v})"))
+            }
+        };
+        let method = if self.edges {
+            SegmentKind::Edges
+        } else {
+            self.method
+        };
+        Ok(match method {
+            SegmentKind::Meanshift => {
+                positive("hs", f64::from(self.hs))?;
+                positive("hr", f64::from(self.hr))?;
+                if self.hs > 100.0 {
+                    return Err(format!(
+                        "--hs must be at most 100 pixels (got {}); the window is (2·hs + 1)² pixels",
+                        self.hs
+                    ));
+                }
+                let mut p = match self.preset {
+                    MeanShiftPreset::Glimpse => MeanShiftParams::glimpse(),
+                    MeanShiftPreset::Thesis => MeanShiftParams::thesis(),
+                    MeanShiftPreset::Edison => MeanShiftParams::edison(),
+                };
+                p.bandwidth = Bandwidth::Fixed {
+                    hs: self.hs,
+                    hr: self.hr,
+                };
+                if self.no_near_zero {
+                    p.near_zero = None;
+                }
+                if self.no_adaptive_size && matches!(p.min_region, MinRegion::Adaptive(_)) {
+                    p.min_region = MinRegion::Fixed(20);
+                }
+                if let Some(r) = self.rounding_radius {
+                    if !(r >= 0.0 && r.is_finite() && r <= 1000.0) {
+                        return Err(format!(
+                            "--rounding-radius must be between 0 and 1000 pixels (got {r})"
+                        ));
+                    }
+                    if let Some(rounding) = p.rounding.as_mut() {
+                        rounding.radius = r;
+                    }
+                }
+                if self.no_rounding {
+                    p.rounding = None;
+                }
+                if self.no_geometry {
+                    p.refine_with_geometry = false;
+                }
+                Segmenter::MeanShift(p)
+            }
+            SegmentKind::Pyramid => {
+                positive("threshold", self.threshold)?;
+                Segmenter::Pyramid(PyramidParams {
+                    threshold: self.threshold,
+                    ..PyramidParams::default()
+                })
+            }
+            SegmentKind::Edges => {
+                positive("sensitivity", f64::from(self.sensitivity))?;
+                Segmenter::Edges(EdgeParams {
+                    sensitivity: self.sensitivity,
+                    ..EdgeParams::default()
+                })
+            }
+        })
+    }
+}
+
+/// `glimpse segment`.
+#[derive(Args, Debug, Clone)]
+pub struct SegmentCommandArgs {
+    /// The EXR image to segment.
+    pub image: PathBuf,
+    /// Channels forming each pixel's range vector, comma-separated [default: all, in the
+    /// file's (alphabetical) order].
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub channels: Vec<String>,
+    /// A channel of object ids (e.g. `object` of estimate.exr): rounding holds its borders and
+    /// mean shift splits regions at them. It is not part of the range vector.
+    #[arg(long, value_name = "NAME")]
+    pub geometry: Option<String>,
+    /// Ground-truth labels: an EXR with a `label` channel (e.g. from `bench synthetic`);
+    /// prints the adjusted Rand index.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    #[command(flatten)]
+    pub segment: SegmentArgs,
+    /// Write the regions as a false-colour PNG, and the labels losslessly beside it as
+    /// `<stem>.labels.exr` (one 32-bit float channel `label`, exact ids 0 … count − 1).
+    #[arg(short, long, value_name = "OUT.png")]
+    pub output: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
 }

@@ -390,3 +390,24 @@ pub struct Segment {
 /// The object of a pixel's primary hit through its centre (`None`: background).
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct PrimaryObject(pub Option<u32>);
+
+/// The photon segmentation's method and parameters (`--segment`, `--hs`, `--hr`, …). Absent:
+/// [`Segmenter::default`](crate::segment::Segmenter::default), mean shift with the `glimpse()`
+/// preset.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Default)]
+pub struct SegmentSettings(pub crate::segment::Segmenter);
+
+/// A photon segment (SPEC §5, thesis §5.3–§5.7, §6.1): one region of the segmentation of light
+/// path type `lpt`'s relative contribution Y_lpt / ΣY. The segments of one type partition the
+/// image; a type whose estimate is zero at every pixel has no segments.
+#[derive(Component, Clone, Debug, PartialEq)]
+pub struct LptSegment {
+    /// Index of the light path type in [`LptTypes`].
+    pub lpt: usize,
+    /// Row-major pixel indices, ascending.
+    pub pixels: Vec<u32>,
+    /// Pixel count (`pixels.len()`).
+    pub area: usize,
+    /// Mean radiance (RGB) of the type over the segment's pixels.
+    pub mean: Vec3,
+}

@@ -287,8 +287,10 @@ pub fn false_colour(t: f32) -> [u8; 3] {
 /// `estimate.<type>.R/G/B` and an `object` channel, −1 for background), per type a false-colour
 /// picture of its luminance (`estimate.<type>.png`: log scale over four decades below the
 /// brightest pixel of any type, black where zero) and of its share of the pixel's luminance
-/// (`relative.<type>.png`, Y_type / ΣY, 0 blue … 1 red), and `segments.png` (one colour per
-/// object of the primary hit) and `grid.png` (white: pixels estimated from the photon map).
+/// (`relative.<type>.png`, Y_type / ΣY, 0 blue … 1 red), `segments.png` (one colour per
+/// object of the primary hit), per type its photon segmentation (`segments.<type>.png`, one
+/// colour per region, black when the type has no energy) and `grid.png` (white: pixels
+/// estimated from the photon map).
 /// Returns the number of files written.
 pub fn write_estimate_images(
     dir: &std::path::Path,
@@ -360,6 +362,19 @@ pub fn write_estimate_images(
         });
     }
     write_png_rgb8(&dir.join("segments.png"), w, h, &seg)?;
+    // The photon segmentation of each type: one colour per region, black where the type has
+    // no segments (no energy anywhere).
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let mut bytes = vec![0u8; w * h * 3];
+        for (k, s) in a.lpt_segments.iter().filter(|s| s.lpt == t).enumerate() {
+            let colour = crate::segment::region_colour(k as u32);
+            for &p in &s.pixels {
+                bytes[p as usize * 3..p as usize * 3 + 3].copy_from_slice(&colour);
+            }
+        }
+        write_png_rgb8(&dir.join(format!("segments.{}.png", ty.name)), w, h, &bytes)?;
+        files += 1;
+    }
     // The pixels estimated from the photon map (white; the adaptive grid's samples).
     let grid: Vec<u8> = a
         .estimate

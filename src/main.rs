@@ -14,7 +14,7 @@ use glimpse::{
     accel::Accel,
     bench,
     camera::RasterCamera,
-    cli::{BenchCommand, Cli, Command, EstimateArgs, RenderArgs, SceneArgs},
+    cli::{BenchCommand, Cli, Command, EstimateArgs, RenderArgs, SceneArgs, SegmentCommandArgs},
     components::{Interrupt, RenderSettings},
     integrator::PathParams,
     pipeline::{RenderJob, render},
@@ -141,6 +141,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Estimate(args) => run_estimate(args, cli.quiet, &timings),
+        Command::Segment(args) => run_segment(args, cli.quiet),
         Command::Bench { what } => run_bench(what),
     };
     drop(guard);
@@ -229,6 +230,7 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         lpt,
         photons: None,
         estimate: glimpse::components::EstimateMethod::Full,
+        segmenter: Default::default(),
     };
     let pool = thread_pool(args.scene.threads)?;
     let outcome = pool.install(|| render(job))?;
@@ -297,14 +299,16 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
     job.lpt = Some(Arc::new(lpt));
     job.photons = Some(photons);
     job.estimate = args.method().map_err(anyhow::Error::msg)?;
+    job.segmenter = args.segment.segmenter().map_err(anyhow::Error::msg)?;
     let pool = thread_pool(args.scene.threads)?;
+    let job_segmenter = job.segmenter.name();
     let analysis = pool.install(|| glimpse::pipeline::analyse(job))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let files = glimpse::estimate::write_estimate_images(&dir, &analysis)?;
     if !quiet {
         let (paths, stored, dg) = analysis.photon_counts;
         eprintln!(
-            "{}: {}×{} estimate ({:.1}% of the pixels estimated) from {} photons ({} D/G, {} paths), k {}, radius {:.4}, {} segments in {:.2} s; wrote {} files to {}",
+            "{}: {}×{} estimate ({:.1}% of the pixels estimated) from {} photons ({} D/G, {} paths), k {}, radius {:.4}, {} segments, {} photon segments ({}: {}) in {:.2} s; wrote {} files to {}",
             scene.name,
             width,
             height,
@@ -316,6 +320,20 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
             photons.k,
             photons.radius,
             analysis.segments.len(),
+            analysis.lpt_segments.len(),
+            job_segmenter,
+            analysis
+                .lpt
+                .types()
+                .iter()
+                .enumerate()
+                .map(|(t, ty)| format!(
+                    "{} {}",
+                    ty.name,
+                    analysis.lpt_segments.iter().filter(|s| s.lpt == t).count()
+                ))
+                .collect::<Vec<_>>()
+                .join(", "),
             analysis.elapsed.as_secs_f64(),
             files,
             dir.display()
@@ -327,8 +345,236 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
     Ok(())
 }
 
+/// `glimpse segment`: reads the channels, segments, reports, writes the outputs.
+fn run_segment(args: SegmentCommandArgs, quiet: bool) -> Result<()> {
+    use glimpse::{
+        image::{ChannelImage, read_exr, write_exr, write_png_rgb8},
+        segment::{Image, Labels, adjusted_rand_index, label_colours},
+    };
+    let segmenter = args.segment.segmenter().map_err(anyhow::Error::msg)?;
+    if let Some(out) = &args.output
+        && out.extension().and_then(|e| e.to_str()) != Some("png")
+    {
+        bail!(
+            "{}: the output must be a .png path (the labels go beside it as <stem>.labels.exr)",
+            out.display()
+        );
+    }
+    let path = &args.image;
+    if !path.is_file() {
+        bail!(
+            "{}: no such file; give the path of an EXR image",
+            path.display()
+        );
+    }
+    let input = read_exr(path)?;
+    let (w, h) = (input.width, input.height);
+    if w == 0 || h == 0 {
+        bail!("{}: the image is empty ({w}×{h})", path.display());
+    }
+    let available = || {
+        input
+            .channels
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let find = |name: &str| -> Result<&[f32]> {
+        input.channel(name).with_context(|| {
+            format!(
+                "{}: no channel '{name}' (it has: {}); choose with --channels",
+                path.display(),
+                available()
+            )
+        })
+    };
+    let names: Vec<String> = if args.channels.is_empty() {
+        input
+            .channels
+            .iter()
+            .map(|(n, _)| n.clone())
+            .filter(|n| Some(n) != args.geometry.as_ref())
+            .collect()
+    } else {
+        args.channels.clone()
+    };
+    if names.is_empty() || names.iter().any(|n| n.is_empty()) {
+        bail!(
+            "{}: no channels to segment (it has: {}); name them with --channels",
+            path.display(),
+            if input.channels.is_empty() {
+                "none".to_string()
+            } else {
+                available()
+            }
+        );
+    }
+    let planes = names.iter().map(|n| find(n)).collect::<Result<Vec<_>>>()?;
+    let mut image = Image::new(w, h, planes.len());
+    let mut invalid = 0usize;
+    for (k, plane) in planes.iter().enumerate() {
+        for (i, &v) in plane.iter().enumerate() {
+            image.data[i * planes.len() + k] = if v.is_finite() {
+                v
+            } else {
+                invalid += 1;
+                0.0
+            };
+        }
+    }
+    if invalid > 0 {
+        tracing::warn!(
+            "{}: {invalid} NaN/infinite values were read as 0",
+            path.display()
+        );
+    }
+    let geometry = match &args.geometry {
+        None => None,
+        Some(name) => {
+            let ids: Vec<Option<u32>> = find(name)
+                .with_context(|| "the --geometry channel must exist")?
+                .iter()
+                .map(|&v| (v.is_finite() && v >= 0.0).then(|| v.round() as u32))
+                .collect();
+            Some(glimpse::systems::segmentation::object_labels(w, h, &ids))
+        }
+    };
+    let truth = match &args.truth {
+        None => None,
+        Some(t) => {
+            if !t.is_file() {
+                bail!("{}: no such file (--truth)", t.display());
+            }
+            let img = read_exr(t)?;
+            if (img.width, img.height) != (w, h) {
+                bail!(
+                    "{}: the ground truth is {}×{}, the image {w}×{h}",
+                    t.display(),
+                    img.width,
+                    img.height
+                );
+            }
+            let labels = img.channel("label").with_context(|| {
+                format!("{}: the ground truth needs a 'label' channel", t.display())
+            })?;
+            Some(Labels::new(
+                w,
+                h,
+                labels.iter().map(|&v| v.max(0.0).round() as u32).collect(),
+            ))
+        }
+    };
+    let pool = thread_pool(args.threads)?;
+    let result = pool.install(|| segmenter.segment(&image, geometry.as_ref()));
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    let total = result.timings.last().map_or(0.0, |(_, d)| ms(*d));
+    let stages = result
+        .timings
+        .iter()
+        .filter(|(n, _)| *n != "total")
+        .map(|(n, d)| format!("{n} {:.1} ms", ms(*d)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    println!(
+        "{}: {w}×{h}, {} channel(s) [{}], {}: {} regions in {total:.1} ms ({stages})",
+        path.display(),
+        names.len(),
+        names.join(", "),
+        segmenter.name(),
+        result.labels.count
+    );
+    if let Some(truth) = &truth {
+        println!(
+            "adjusted Rand index against {}: {:.4}",
+            args.truth.as_ref().unwrap().display(),
+            adjusted_rand_index(&result.labels, truth)
+        );
+    }
+    if let Some(out) = &args.output {
+        write_png_rgb8(out, w, h, &label_colours(&result.labels))?;
+        let labels_path = out.with_extension("labels.exr");
+        let mut img = ChannelImage::new(w, h);
+        img.push_channel(
+            "label",
+            result.labels.labels.iter().map(|&l| l as f32).collect(),
+        );
+        write_exr(&labels_path, &img)?;
+        if !quiet {
+            eprintln!("wrote {} and {}", out.display(), labels_path.display());
+        }
+    }
+    Ok(())
+}
+
+/// `bench synthetic`: the segmentation test images with their ground truth.
+fn write_synthetic(dir: &std::path::Path, per_set: u64) -> Result<()> {
+    use glimpse::image::{ChannelImage, write_atomically, write_exr};
+    if per_set == 0 {
+        bail!("--per-set must be at least 1");
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut index = Vec::new();
+    for set in glimpse::bench::synthetic_sets(per_set) {
+        for (k, s) in set.images.iter().enumerate() {
+            let name = format!("{}-{}", set.name, k + 1);
+            let (w, h) = (s.image.width, s.image.height);
+            let mut img = ChannelImage::new(w, h);
+            img.push_channel("Y", s.image.channel(0));
+            write_exr(&dir.join(format!("{name}.exr")), &img)?;
+            let mut truth = ChannelImage::new(w, h);
+            truth.push_channel("label", s.truth.labels.iter().map(|&l| l as f32).collect());
+            write_exr(&dir.join(format!("{name}.truth.exr")), &truth)?;
+            let values: Vec<u8> = s
+                .image
+                .channel(0)
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect();
+            let labels: Vec<u8> = s
+                .truth
+                .labels
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect();
+            for (file, bytes) in [
+                (
+                    format!("{name}.npy"),
+                    glimpse::bench::npy_bytes("<f4", (h, w), &values),
+                ),
+                (
+                    format!("{name}.truth.npy"),
+                    glimpse::bench::npy_bytes("<u4", (h, w), &labels),
+                ),
+            ] {
+                let path = dir.join(file);
+                write_atomically(&path, |tmp| {
+                    std::fs::write(tmp, &bytes)
+                        .with_context(|| format!("cannot write {}", path.display()))
+                })?;
+            }
+            index.push(serde_json::json!({
+                "name": name, "set": set.name, "width": w, "height": h,
+                "hr": set.hr, "regions": s.truth.count,
+            }));
+        }
+    }
+    let path = dir.join("index.json");
+    let text = serde_json::to_string_pretty(&index)?;
+    write_atomically(&path, |tmp| {
+        std::fs::write(tmp, &text).with_context(|| format!("cannot write {}", path.display()))
+    })?;
+    println!(
+        "wrote {} synthetic images to {}",
+        index.len(),
+        dir.display()
+    );
+    Ok(())
+}
+
 fn run_bench(what: BenchCommand) -> Result<()> {
     match what {
+        BenchCommand::Synthetic { output, per_set } => write_synthetic(&output, per_set),
         BenchCommand::Rays {
             scene: sargs,
             repeats,

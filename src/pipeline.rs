@@ -155,6 +155,8 @@ pub struct RenderJob {
     pub photons: Option<PhotonSettings>,
     /// How the estimate is computed (with `photons`).
     pub estimate: EstimateMethod,
+    /// How each light path type's photon segmentation is computed (with `photons`).
+    pub segmenter: crate::segment::Segmenter,
 }
 
 impl RenderJob {
@@ -172,6 +174,7 @@ impl RenderJob {
             lpt: None,
             photons: None,
             estimate: EstimateMethod::Full,
+            segmenter: Default::default(),
         }
     }
 
@@ -267,6 +270,7 @@ fn build_world(job: &RenderJob) -> World {
         }
         world.insert_resource(photons);
         world.insert_resource(job.estimate);
+        world.insert_resource(SegmentSettings(job.segmenter));
     }
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
@@ -290,6 +294,8 @@ pub struct Analysis {
     pub objects: Vec<Option<u32>>,
     /// Geometric segments.
     pub segments: Vec<Segment>,
+    /// Photon segments of every light path type, by type, then by first pixel.
+    pub lpt_segments: Vec<LptSegment>,
     /// (photon paths, stored photons, stored D/G photons).
     pub photon_counts: (u64, usize, usize),
     /// `(system, stage)` pairs of the startup schedule, for the timing table.
@@ -298,7 +304,7 @@ pub struct Analysis {
 }
 
 /// Runs only the analysis stages of `job` (which must have `photons`): photon shooting, the
-/// per-pixel estimate and the geometric segmentation.
+/// per-pixel estimate, the geometric segmentation and the photon segmentation of each type.
 pub fn analyse(job: RenderJob) -> Result<Analysis> {
     if job.width == 0 || job.height == 0 {
         bail!(
@@ -326,6 +332,9 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     let mut q = world.query::<&Segment>();
     let mut segments: Vec<Segment> = q.iter(&world).cloned().collect();
     segments.sort_by_key(|s| s.object);
+    let mut q = world.query::<&LptSegment>();
+    let mut lpt_segments: Vec<LptSegment> = q.iter(&world).cloned().collect();
+    lpt_segments.sort_by_key(|s| (s.lpt, s.pixels.first().copied()));
     let map = world.resource::<crate::photon::PhotonMap>();
     Ok(Analysis {
         width: film.width,
@@ -334,6 +343,7 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
         estimate,
         objects,
         segments,
+        lpt_segments,
         photon_counts: (map.paths, map.len(), map.searchable.len()),
         stages: stage_map(&schedules.startup),
         elapsed: t0.elapsed(),

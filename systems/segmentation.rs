@@ -1,21 +1,176 @@
-//! Segmentations of the image (SPEC §5). So far the geometric one (thesis §3.3.2).
+//! Segmentations of the image (SPEC §5): the geometric one (thesis §3.3.2), then per light
+//! path type the photon segmentation of its relative contribution (§5.3–§5.7, §6.1).
 
 use std::collections::BTreeMap;
 
 use bevy_ecs::prelude::*;
+use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    components::{Film, PhotonSettings, Pixel, PrimaryObject, SceneData, Segment},
+    components::{
+        Film, LptEstimate, LptSegment, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData,
+        Segment, SegmentSettings, luminance,
+    },
     pipeline::PipelineSystems,
+    segment::{Image, Labels, Segmenter, relabel_contiguous},
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
+    // Chained: the photon segmentation reads the `PrimaryObject`s the geometric one inserts.
     schedule.add_systems(
-        segment_by_object
+        (segment_by_object, segment_by_light_path_type)
+            .chain()
             .run_if(resource_exists::<PhotonSettings>)
             .in_set(PipelineSystems::Segment),
     );
+}
+
+/// Segments every light path type's relative contribution Y_type / ΣY (SPEC §5) with the
+/// [`SegmentSettings`] method, refined by the geometric segmentation ([`PrimaryObject`]), and
+/// spawns one [`LptSegment`] per region. The per-pixel components are gathered into one flat
+/// buffer; the types run in parallel (rayon) and are spawned in type order.
+pub fn segment_by_light_path_type(
+    mut commands: Commands,
+    film: Res<Film>,
+    lpt: Res<LptTypes>,
+    settings: Option<Res<SegmentSettings>>,
+    pixels: Query<(&Pixel, &LptEstimate, &PrimaryObject)>,
+) {
+    let types = lpt.0.len();
+    let (w, h) = (film.width as usize, film.height as usize);
+    let mut rgb = vec![Vec3::ZERO; w * h * types];
+    let mut objects = vec![None; w * h];
+    for (p, e, o) in &pixels {
+        let i = p.y as usize * w + p.x as usize;
+        for (t, c) in e.rgb.iter().take(types).enumerate() {
+            rgb[i * types + t] = *c;
+        }
+        objects[i] = o.0;
+    }
+    let segmenter = settings.map(|s| s.0).unwrap_or_default();
+    let segments = segment_light_path_types(w, h, types, &rgb, &objects, &segmenter);
+    tracing::debug!(
+        "{} photon segments over {} types ({})",
+        segments.len(),
+        types,
+        segmenter.name()
+    );
+    commands.spawn_batch(segments);
+}
+
+/// The relative contribution Y_t / ΣY of type `t` per pixel (`rgb` holds `types` values per
+/// pixel, row-major); 0 where the pixel receives nothing (ΣY = 0) or a value is not finite.
+pub fn relative_contribution(
+    width: usize,
+    height: usize,
+    types: usize,
+    rgb: &[Vec3],
+    t: usize,
+) -> Image {
+    assert_eq!(
+        rgb.len(),
+        width * height * types,
+        "one value per pixel and type"
+    );
+    let data = rgb
+        .chunks_exact(types)
+        .map(|px| {
+            let total: f32 = px.iter().map(|&c| luminance(c).max(0.0)).sum();
+            let y = luminance(px[t]).max(0.0);
+            let r = y / total;
+            if total > 0.0 && r.is_finite() {
+                r.min(1.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    Image::from_channel(width, height, data)
+}
+
+/// The geometric label map of a per-pixel object-id image: the background (`None`) and each
+/// object its own id, numbered contiguously.
+pub fn object_labels(width: usize, height: usize, objects: &[Option<u32>]) -> Labels {
+    let mut labels = Labels::new(
+        width,
+        height,
+        objects.iter().map(|o| o.map_or(0, |o| o + 1)).collect(),
+    );
+    relabel_contiguous(&mut labels);
+    labels
+}
+
+/// The photon segments of every type (the work of [`segment_by_light_path_type`], without the
+/// ECS): per type with energy somewhere, the regions of `segmenter` on its relative contribution,
+/// geometry from `objects`; in type order, then region id order. Types run in parallel; each
+/// segmentation is deterministic, so the result does not depend on the thread count.
+pub fn segment_light_path_types(
+    width: usize,
+    height: usize,
+    types: usize,
+    rgb: &[Vec3],
+    objects: &[Option<u32>],
+    segmenter: &Segmenter,
+) -> Vec<LptSegment> {
+    assert_eq!(objects.len(), width * height, "one object per pixel");
+    let geometry = object_labels(width, height, objects);
+    let per_type: Vec<Vec<LptSegment>> = (0..types)
+        .into_par_iter()
+        .map(|t| {
+            let lit = rgb
+                .iter()
+                .skip(t)
+                .step_by(types.max(1))
+                .any(|&c| luminance(c) > 0.0);
+            if !lit {
+                return Vec::new();
+            }
+            let image = relative_contribution(width, height, types, rgb, t);
+            let seg = segmenter.segment(&image, Some(&geometry));
+            tracing::debug!(
+                "type {t}: {} regions; {}",
+                seg.labels.count,
+                seg.timings
+                    .iter()
+                    .map(|(n, d)| format!("{n} {:.1} ms", d.as_secs_f64() * 1e3))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            segments_of(&seg.labels, |i| rgb[i * types + t], t)
+        })
+        .collect();
+    per_type.into_iter().flatten().collect()
+}
+
+/// One [`LptSegment`] per region of `labels` (contiguous ids), `value(i)` the type's radiance
+/// at pixel `i`.
+fn segments_of(labels: &Labels, value: impl Fn(usize) -> Vec3, lpt: usize) -> Vec<LptSegment> {
+    let mut pixels: Vec<Vec<u32>> = vec![Vec::new(); labels.count];
+    let mut sums = vec![[0.0f64; 3]; labels.count];
+    for (i, &l) in labels.labels.iter().enumerate() {
+        pixels[l as usize].push(i as u32);
+        let v = value(i);
+        for c in 0..3 {
+            if v[c].is_finite() {
+                sums[l as usize][c] += f64::from(v[c]);
+            }
+        }
+    }
+    pixels
+        .into_iter()
+        .zip(sums)
+        .filter(|(p, _)| !p.is_empty())
+        .map(|(pixels, s)| {
+            let n = pixels.len() as f64;
+            LptSegment {
+                lpt,
+                area: pixels.len(),
+                mean: Vec3::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32),
+                pixels,
+            }
+        })
+        .collect()
 }
 
 /// Traces the primary ray through every pixel centre, stores the object hit on the pixel
@@ -87,6 +242,141 @@ pub fn geometric_segments(width: u32, height: u32, objects: &[Option<u32>]) -> V
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::segment::{MeanShiftParams, synthetic};
+
+    /// `types` values per pixel from `f(x, y, type)`.
+    fn per_type(
+        w: usize,
+        h: usize,
+        types: usize,
+        f: impl Fn(usize, usize, usize) -> f32,
+    ) -> Vec<Vec3> {
+        (0..w * h)
+            .flat_map(|i| (0..types).map(move |t| (i, t)))
+            .map(|(i, t)| Vec3::splat(f(i % w, i / w, t)))
+            .collect()
+    }
+
+    /// Every pixel in exactly one segment of each type that has any; ascending pixel lists.
+    fn assert_partitions(segs: &[LptSegment], pixels: usize, lit: &[usize]) {
+        for &t in lit {
+            let mut seen = vec![0u32; pixels];
+            for s in segs.iter().filter(|s| s.lpt == t) {
+                assert_eq!(s.area, s.pixels.len());
+                assert!(s.pixels.windows(2).all(|p| p[0] < p[1]));
+                for &p in &s.pixels {
+                    seen[p as usize] += 1;
+                }
+            }
+            assert!(
+                seen.iter().all(|&n| n == 1),
+                "type {t} does not partition the image"
+            );
+        }
+    }
+
+    /// Type 0 lights the left half only, type 1 the right half plus a little everywhere, type 2
+    /// nothing: two segments each for 0 and 1 split at the middle, with the type's mean
+    /// radiance; none for 2.
+    #[test]
+    fn each_type_is_segmented_on_its_relative_contribution() {
+        let (w, h) = (40, 30);
+        let rgb = per_type(w, h, 3, |x, _, t| match t {
+            0 => {
+                if x < 20 {
+                    0.5
+                } else {
+                    0.0
+                }
+            }
+            1 => {
+                if x < 20 {
+                    0.1
+                } else {
+                    0.6
+                }
+            }
+            _ => 0.0,
+        });
+        let segs =
+            segment_light_path_types(w, h, 3, &rgb, &vec![Some(0); w * h], &Segmenter::default());
+        assert_partitions(&segs, w * h, &[0, 1]);
+        assert!(
+            segs.iter().all(|s| s.lpt != 2),
+            "a dark type has no segments"
+        );
+        for (t, left, right) in [(0, 0.5, 0.0), (1, 0.1, 0.6)] {
+            let mut of_type: Vec<&LptSegment> = segs.iter().filter(|s| s.lpt == t).collect();
+            of_type.sort_by_key(|s| s.pixels[0]);
+            assert_eq!(of_type.len(), 2, "type {t}");
+            let (a, b) = (of_type[0], of_type[1]);
+            assert_eq!((a.area, b.area), (600, 600));
+            assert!(a.pixels.iter().all(|&p| (p as usize % w) < 20));
+            assert!(
+                (a.mean - Vec3::splat(left)).abs().max_element() < 1e-6,
+                "{}",
+                a.mean
+            );
+            assert!(
+                (b.mean - Vec3::splat(right)).abs().max_element() < 1e-6,
+                "{}",
+                b.mean
+            );
+        }
+    }
+
+    /// A uniform type over two objects: one segment without the geometric refinement (and
+    /// without rounding, which also reads the geometry), two split at the object border with it.
+    #[test]
+    fn geometry_splits_segments_at_object_borders() {
+        let (w, h) = (32, 24);
+        let rgb = per_type(w, h, 1, |_, _, _| 0.3);
+        let objects: Vec<Option<u32>> = (0..w * h).map(|i| Some(u32::from(i / w >= 10))).collect();
+        let plain = MeanShiftParams {
+            refine_with_geometry: false,
+            rounding: None,
+            ..MeanShiftParams::glimpse()
+        };
+        let one = segment_light_path_types(w, h, 1, &rgb, &objects, &Segmenter::MeanShift(plain));
+        assert_eq!(one.len(), 1);
+        let two = segment_light_path_types(w, h, 1, &rgb, &objects, &Segmenter::default());
+        assert_eq!(two.len(), 2);
+        assert_eq!(two.iter().map(|s| s.area).min(), Some(10 * w));
+        assert_partitions(&two, w * h, &[0]);
+    }
+
+    /// The same segments with one worker thread as with three.
+    #[test]
+    fn segments_do_not_depend_on_the_thread_count() {
+        let (w, h) = (96, 80);
+        let a = synthetic::shapes(&synthetic::ShapesSpec {
+            width: w,
+            height: h,
+            ..Default::default()
+        });
+        let b = synthetic::mondrian(&synthetic::MondrianSpec {
+            width: w,
+            height: h,
+            ..Default::default()
+        });
+        let rgb = per_type(w, h, 2, |x, y, t| {
+            let img = if t == 0 { &a.image } else { &b.image };
+            img.at(x, y)[0]
+        });
+        let objects: Vec<Option<u32>> = (0..w * h).map(|i| Some((i % w / 40) as u32)).collect();
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    segment_light_path_types(w, h, 2, &rgb, &objects, &Segmenter::default())
+                })
+        };
+        let one = run(1);
+        assert!(one.len() > 4);
+        assert_eq!(one, run(3));
+    }
 
     /// Against the definition, on a random-ish id image: every pixel is in the segment of its
     /// own object and of each 4-neighbour's, and in no other.

@@ -9,6 +9,8 @@
 //!   and the order-independent [`round_symmetric`]) and [`refine_with_geometry`].
 //! - [`pyramid_segment`] — DD05's rectangular quadtree (§3.6.1).
 //! - [`edge_segment`] — Laplacian zero crossings and a flood fill (§5.4), kept to show its leak.
+//! - [`Segmenter`] — the one place a method choice maps to its kernel; [`label_colours`] for
+//!   false-colour pictures of label maps.
 //! - [`synthetic`] — test images with ground truth; [`adjusted_rand_index`] to score against it.
 //!
 //! Conventions: 8-connectivity by default (EDISON's fill; [`Connectivity::Four`] selectable),
@@ -27,6 +29,7 @@ mod params;
 mod pyramid;
 mod regions;
 mod rounding;
+mod segmenter;
 pub mod synthetic;
 
 pub use ari::adjusted_rand_index;
@@ -45,3 +48,4 @@ pub use params::{
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};
 pub use rounding::{refine_with_geometry, round_sequential, round_symmetric};
+pub use segmenter::{Segmentation, Segmenter, label_colours, region_colour};
