@@ -390,15 +390,26 @@ fn estimate_writes_its_images() {
         "estimate.direct.png",
         "relative.direct.png",
         "segments.png",
+        "segments.direct.png",
+        "segments.emitter.png",
         "grid.png",
     ] {
         assert!(dir.path().join(f).exists(), "{f}");
     }
+    // The summary names the photon segments per type.
+    assert!(
+        stderr(&o).contains("photon segments (meanshift: emitter"),
+        "{}",
+        stderr(&o)
+    );
     for bad in [
         ["--photons", "0"],
         ["--k", "0"],
         ["--radius", "-1"],
         ["--overlap", "1.5"],
+        ["--hr", "0"],
+        ["--hs", "-2"],
+        ["--segment", "watershed"],
     ] {
         let o = run(&[
             "estimate",
@@ -413,4 +424,221 @@ fn estimate_writes_its_images() {
         assert!(!o.status.success(), "{bad:?}");
         assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     }
+}
+
+/// A 40×24 image of two channels: `a` steps from 0.2 to 0.8 at x = 20, `b` is constant; an
+/// `object` channel splits it at y = 12.
+fn step_exr(path: &Path) {
+    let (w, h) = (40, 24);
+    let mut img = glimpse::image::ChannelImage::new(w, h);
+    img.push_channel(
+        "a",
+        (0..w * h)
+            .map(|i| if i % w < 20 { 0.2 } else { 0.8 })
+            .collect(),
+    );
+    img.push_channel("b", vec![0.5; w * h]);
+    img.push_channel(
+        "object",
+        (0..w * h)
+            .map(|i| if i / w < 12 { 0.0 } else { 1.0 })
+            .collect(),
+    );
+    glimpse::image::write_exr(path, &img).unwrap();
+}
+
+fn labels_of(path: &Path) -> Vec<u32> {
+    let img = glimpse::image::read_exr(path).unwrap();
+    img.channel("label")
+        .expect("label channel")
+        .iter()
+        .map(|&v| v as u32)
+        .collect()
+}
+
+/// `glimpse segment` finds the two halves of a step, writes the false-colour PNG and the exact
+/// labels beside it (atomically: no temporary files left), and splits at `--geometry` borders.
+#[test]
+fn segment_writes_labels_and_picture() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("step.exr");
+    step_exr(&input);
+    let out = dir.path().join("o/seg.png");
+    let o = run(&[
+        "segment",
+        input.to_str().unwrap(),
+        "--channels",
+        "a,b",
+        "--hr",
+        "0.1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(stdout.contains("2 regions"), "{stdout}");
+    assert!(
+        stdout.contains("filter") && stdout.contains(" ms"),
+        "{stdout}"
+    );
+    assert!(out.exists());
+    let labels = labels_of(&dir.path().join("o/seg.labels.exr"));
+    let (left, right) = (labels[0], labels[39]);
+    assert_ne!(left, right);
+    for (i, &l) in labels.iter().enumerate() {
+        assert_eq!(l, if i % 40 < 20 { left } else { right }, "pixel {i}");
+    }
+    let leftovers = std::fs::read_dir(dir.path().join("o"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .count();
+    assert_eq!(leftovers, 0);
+    // With the object channel as geometry: four quadrants. Without --channels the geometry
+    // channel is left out of the range vector.
+    let o = run(&[
+        "segment",
+        input.to_str().unwrap(),
+        "--geometry",
+        "object",
+        "--hr",
+        "0.1",
+        "--no-rounding",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        stdout.contains("[a, b]") && stdout.contains("4 regions"),
+        "{stdout}"
+    );
+    let mut seen = labels_of(&dir.path().join("o/seg.labels.exr"));
+    seen.sort_unstable();
+    seen.dedup();
+    assert_eq!(seen, [0, 1, 2, 3]);
+}
+
+/// The other segmenters run through the same command; `--truth` scores against ground truth.
+#[test]
+fn segment_methods_and_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("step.exr");
+    step_exr(&input);
+    let mut truth = glimpse::image::ChannelImage::new(40, 24);
+    truth.push_channel(
+        "label",
+        (0..40 * 24)
+            .map(|i| if i % 40 < 20 { 0.0 } else { 1.0 })
+            .collect(),
+    );
+    let truth_path = dir.path().join("truth.exr");
+    glimpse::image::write_exr(&truth_path, &truth).unwrap();
+    for method in [
+        &["--segment", "meanshift", "--hr", "0.1"][..],
+        &["--segment", "pyramid"],
+        &["--edges"],
+    ] {
+        let mut args = vec![
+            "segment",
+            input.to_str().unwrap(),
+            "--channels",
+            "a",
+            "--truth",
+            truth_path.to_str().unwrap(),
+        ];
+        args.extend(method);
+        let o = run(&args);
+        assert!(o.status.success(), "{method:?}: {}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(stdout.contains("adjusted Rand index"), "{stdout}");
+        if method[0] == "--segment" && method[1] == "meanshift" {
+            assert!(stdout.contains(": 1.0000"), "{stdout}");
+        }
+    }
+}
+
+/// Bad input is a clear error naming what is wrong, never a panic, and writes nothing.
+#[test]
+fn segment_rejects_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("step.exr");
+    step_exr(&input);
+    let not_exr = dir.path().join("junk.exr");
+    std::fs::write(&not_exr, b"not an image").unwrap();
+    let out = dir.path().join("never.png");
+    let i = input.to_str().unwrap();
+    let o_ = out.to_str().unwrap();
+    let missing = dir.path().join("missing.exr");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec![missing.to_str().unwrap()], "missing.exr: no such file"),
+        (vec![not_exr.to_str().unwrap()], "junk.exr"),
+        (vec![i, "--channels", "a,zz"], "no channel 'zz'"),
+        (vec![i, "--channels", ""], "no channels to segment"),
+        (vec![i, "--geometry", "objects"], "no channel 'objects'"),
+        (vec![i, "--hr", "0"], "--hr must be a positive number"),
+        (vec![i, "--hs", "nan"], "--hs must be a positive number"),
+        (vec![i, "--rounding-radius", "-3"], "--rounding-radius"),
+        (
+            vec![i, "--segment", "pyramid", "--threshold", "0"],
+            "--threshold",
+        ),
+        (vec![i, "--edges", "--sensitivity", "-1"], "--sensitivity"),
+        (
+            vec![i, "--truth", missing.to_str().unwrap()],
+            "missing.exr: no such file",
+        ),
+    ];
+    for (mut args, expect) in cases {
+        args.insert(0, "segment");
+        args.extend(["-o", o_]);
+        let o = run(&args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.exists(), "{args:?} wrote an output");
+    }
+    let o = run(&[
+        "segment",
+        i,
+        "-o",
+        dir.path().join("x.jpg").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("must be a .png"), "{}", stderr(&o));
+}
+
+/// `bench synthetic` writes each image with its ground truth, as EXR and NumPy files.
+#[test]
+fn bench_synthetic_exports_images_and_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "bench",
+        "synthetic",
+        "-o",
+        dir.path().to_str().unwrap(),
+        "--per-set",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("index.json")).unwrap())
+            .unwrap();
+    let first = &index[0];
+    let name = first["name"].as_str().unwrap();
+    let img = glimpse::image::read_exr(&dir.path().join(format!("{name}.exr"))).unwrap();
+    assert_eq!(img.width as u64, first["width"].as_u64().unwrap());
+    let truth = labels_of(&dir.path().join(format!("{name}.truth.exr")));
+    let regions = truth.iter().max().unwrap() + 1;
+    assert_eq!(u64::from(regions), first["regions"].as_u64().unwrap());
+    let npy = std::fs::read(dir.path().join(format!("{name}.truth.npy"))).unwrap();
+    assert_eq!(&npy[..6], b"\x93NUMPY");
+    let header = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!((10 + header) % 64, 0);
+    let tail: Vec<u32> = npy[10 + header..]
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    assert_eq!(tail, truth);
 }
