@@ -72,3 +72,76 @@ fn tiny_render_statistics() {
     }
     snap!("tiny_renders", report);
 }
+
+/// `x` to two significant digits.
+fn two_digits(x: usize) -> usize {
+    if x < 100 {
+        return x;
+    }
+    let scale = 10usize.pow((x as f64).log10().floor() as u32 - 1);
+    (x + scale / 2) / scale * scale
+}
+
+/// Region counts and the five largest sizes (two significant digits) of each type's photon
+/// segmentation of the four scenes, at 48×48 with 4,000 photons (the default mean shift,
+/// `glimpse()` preset). Deterministic: any change is a change of the segmenter or its input.
+#[test]
+fn photon_segment_sizes() {
+    use glimpse::{
+        components::{Method, PhotonSettings, RenderSettings},
+        integrator::PathParams,
+        pipeline::{RenderJob, analyse},
+    };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut report = String::new();
+    for name in ["cornell-bunny", "metal-ring", "two-rooms", "glass-egg"] {
+        let scene =
+            glimpse::scene::load::load_scene(&root.join(format!("scenes/{name}.gltf"))).unwrap();
+        let mut photons = PhotonSettings::for_scene(&scene, 0);
+        photons.photons = 4_000;
+        photons.k = 40;
+        let mut job = RenderJob::new(
+            std::sync::Arc::new(scene),
+            48,
+            48,
+            RenderSettings {
+                method: Method::Pt,
+                spp: 1,
+                time_limit: None,
+                every: None,
+                seed: 0,
+                path: PathParams::default(),
+            },
+        );
+        job.photons = Some(photons);
+        let a = analyse(job).unwrap();
+        report += &format!("{name}\n");
+        for (t, ty) in a.lpt.types().iter().enumerate() {
+            let mut sizes: Vec<usize> = a
+                .lpt_segments
+                .iter()
+                .filter(|s| s.lpt == t)
+                .map(|s| s.area)
+                .collect();
+            let total: usize = sizes.iter().sum();
+            assert!(
+                total == 0 || total == 48 * 48,
+                "{name}/{}: a partition",
+                ty.name
+            );
+            sizes.sort_unstable_by(|a, b| b.cmp(a));
+            let top: Vec<String> = sizes
+                .iter()
+                .take(5)
+                .map(|&s| two_digits(s).to_string())
+                .collect();
+            report += &format!(
+                "  {:<16} {:>3} regions  largest {}\n",
+                ty.name,
+                sizes.len(),
+                top.join(" ")
+            );
+        }
+    }
+    snap!("photon_segments", report);
+}
