@@ -281,22 +281,9 @@ mod tests {
     #[test]
     fn each_type_is_segmented_on_its_relative_contribution() {
         let (w, h) = (40, 30);
-        let rgb = per_type(w, h, 3, |x, _, t| match t {
-            0 => {
-                if x < 20 {
-                    0.5
-                } else {
-                    0.0
-                }
-            }
-            1 => {
-                if x < 20 {
-                    0.1
-                } else {
-                    0.6
-                }
-            }
-            _ => 0.0,
+        let rgb = per_type(w, h, 3, |x, _, t| {
+            let left = x < 20;
+            [[0.5, 0.0], [0.1, 0.6], [0.0, 0.0]][t][usize::from(!left)]
         });
         let segs =
             segment_light_path_types(w, h, 3, &rgb, &vec![Some(0); w * h], &Segmenter::default());
