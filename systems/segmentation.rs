@@ -332,6 +332,76 @@ mod tests {
         assert_partitions(&two, w * h, &[0]);
     }
 
+    /// The system on spawned pixel entities: one [`LptSegment`] entity per region, carrying
+    /// its type; with the pyramid selected through [`SegmentSettings`] the regions are its
+    /// rectangles.
+    #[test]
+    fn the_system_spawns_segment_entities() {
+        use bevy_ecs::system::RunSystemOnce;
+        let (w, h) = (16u32, 8u32);
+        let camera = crate::scene::Camera {
+            name: "test".into(),
+            world_from_camera: glam::Mat4::IDENTITY,
+            yfov: 1.0,
+            aspect_ratio: None,
+        };
+        let types = crate::lpt::LptSet::thesis_default();
+        let n = types.len();
+        let run = |settings: Option<SegmentSettings>| {
+            let mut world = World::new();
+            world.insert_resource(Film {
+                width: w,
+                height: h,
+                camera: crate::camera::RasterCamera::new(&camera, w, h),
+            });
+            world.insert_resource(LptTypes(std::sync::Arc::new(types.clone())));
+            if let Some(s) = settings {
+                world.insert_resource(s);
+            }
+            for y in 0..h {
+                for x in 0..w {
+                    let mut rgb = vec![Vec3::ZERO; n];
+                    // Type 1 lights the left half, type 3 everything a little.
+                    rgb[1] = Vec3::splat(if x < 8 { 1.0 } else { 0.0 });
+                    rgb[3] = Vec3::splat(0.25);
+                    world.spawn((
+                        Pixel { x, y },
+                        LptEstimate {
+                            rgb,
+                            ..Default::default()
+                        },
+                        PrimaryObject(Some(0)),
+                    ));
+                }
+            }
+            world.run_system_once(segment_by_light_path_type).unwrap();
+            let mut q = world.query::<&LptSegment>();
+            let mut segs: Vec<LptSegment> = q.iter(&world).cloned().collect();
+            segs.sort_by_key(|s| (s.lpt, s.pixels[0]));
+            segs
+        };
+        let segs = run(None);
+        assert_partitions(&segs, (w * h) as usize, &[1, 3]);
+        let of = |t: usize| segs.iter().filter(|s| s.lpt == t).count();
+        assert_eq!((of(0), of(1), of(2), of(3)), (0, 2, 0, 2));
+        assert!((segs[0].mean - Vec3::ONE).abs().max_element() < 1e-6);
+        let pyramid = run(Some(SegmentSettings(Segmenter::Pyramid(
+            crate::segment::PyramidParams::default(),
+        ))));
+        assert_partitions(&pyramid, (w * h) as usize, &[1, 3]);
+        // Both relative contributions step at x = 8 (type 3's is 0.2 left, 1 right): the
+        // quadtree splits each once into its four uniform 8×4 quarters.
+        let areas = |t: usize| -> Vec<usize> {
+            pyramid
+                .iter()
+                .filter(|s| s.lpt == t)
+                .map(|s| s.area)
+                .collect()
+        };
+        assert_eq!(areas(1), [32; 4]);
+        assert_eq!(areas(3), [32; 4]);
+    }
+
     /// The same segments with one worker thread as with three.
     #[test]
     fn segments_do_not_depend_on_the_thread_count() {
