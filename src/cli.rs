@@ -501,3 +501,76 @@ pub struct SegmentCommandArgs {
     #[arg(long)]
     pub threads: Option<usize>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::{MeanShiftParams, MinRegion, RoundingMode, Segmenter};
+
+    fn segmenter(args: &[&str]) -> Result<Segmenter, String> {
+        let mut argv = vec!["glimpse", "segment", "in.exr"];
+        argv.extend(args);
+        match Cli::try_parse_from(argv)
+            .map_err(|e| e.to_string())?
+            .command
+        {
+            Command::Segment(a) => a.segment.segmenter(),
+            _ => unreachable!(),
+        }
+    }
+
+    /// Defaults are the `glimpse()` preset; each switch turns off exactly its refinement.
+    #[test]
+    fn segment_flags_select_the_refinements() {
+        assert_eq!(segmenter(&[]), Ok(Segmenter::default()));
+        let ms = |args: &[&str]| match segmenter(args).unwrap() {
+            Segmenter::MeanShift(p) => p,
+            other => panic!("{other:?}"),
+        };
+        let base = MeanShiftParams::glimpse();
+        assert_eq!(
+            ms(&["--no-near-zero"]),
+            MeanShiftParams {
+                near_zero: None,
+                ..base
+            }
+        );
+        assert_eq!(
+            ms(&["--no-adaptive-size"]),
+            MeanShiftParams {
+                min_region: MinRegion::Fixed(20),
+                ..base
+            }
+        );
+        assert_eq!(
+            ms(&["--no-rounding"]),
+            MeanShiftParams {
+                rounding: None,
+                ..base
+            }
+        );
+        assert_eq!(
+            ms(&["--no-geometry"]),
+            MeanShiftParams {
+                refine_with_geometry: false,
+                ..base
+            }
+        );
+        let p = ms(&["--hs", "7", "--hr", "0.05", "--rounding-radius", "4"]);
+        assert_eq!(p.bandwidth.hs(), 7.0);
+        assert_eq!(p.rounding.unwrap().radius, 4.0);
+        assert_eq!(
+            ms(&["--preset", "thesis"]).rounding.unwrap().mode,
+            RoundingMode::Sequential
+        );
+        assert_eq!(ms(&["--preset", "edison"]).rounding, None);
+        assert!(matches!(
+            segmenter(&["--segment", "pyramid"]),
+            Ok(Segmenter::Pyramid(_))
+        ));
+        assert!(matches!(segmenter(&["--edges"]), Ok(Segmenter::Edges(_))));
+        assert!(segmenter(&["--edges", "--segment", "pyramid"]).is_err());
+        assert!(segmenter(&["--hr", "-1"]).unwrap_err().contains("--hr"));
+        assert!(segmenter(&["--hs", "1000"]).unwrap_err().contains("--hs"));
+    }
+}
