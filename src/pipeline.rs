@@ -169,6 +169,8 @@ pub struct RenderJob {
     /// Settings of an incremental method (`settings.method` is one); `None` takes the
     /// preset's defaults.
     pub incremental: Option<crate::systems::components::IncrementalSettings>,
+    /// How each light path type's photon segmentation is computed (with `photons`).
+    pub segmenter: crate::segment::Segmenter,
 }
 
 impl RenderJob {
@@ -187,6 +189,7 @@ impl RenderJob {
             photons: None,
             estimate: EstimateMethod::Full,
             incremental: None,
+            segmenter: Default::default(),
         }
     }
 
@@ -308,6 +311,7 @@ fn build_world(job: &RenderJob) -> World {
             world.insert_resource(photons);
             world.insert_resource(job.estimate);
         }
+        world.insert_resource(SegmentSettings(job.segmenter));
     }
     world.insert_resource(OutputErrors::default());
     let write = job.output.is_some();
@@ -331,6 +335,8 @@ pub struct Analysis {
     pub objects: Vec<Option<u32>>,
     /// Geometric segments.
     pub segments: Vec<Segment>,
+    /// Photon segments of every light path type, by type, then by first pixel.
+    pub lpt_segments: Vec<LptSegment>,
     /// (photon paths, stored photons, stored D/G photons).
     pub photon_counts: (u64, usize, usize),
     /// `(system, stage)` pairs of the startup schedule, for the timing table.
@@ -339,7 +345,7 @@ pub struct Analysis {
 }
 
 /// Runs only the analysis stages of `job` (which must have `photons`): photon shooting, the
-/// per-pixel estimate and the geometric segmentation.
+/// per-pixel estimate, the geometric segmentation and the photon segmentation of each type.
 pub fn analyse(job: RenderJob) -> Result<Analysis> {
     if job.width == 0 || job.height == 0 {
         bail!(
@@ -367,6 +373,9 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     let mut q = world.query::<&Segment>();
     let mut segments: Vec<Segment> = q.iter(&world).cloned().collect();
     segments.sort_by_key(|s| s.object);
+    let mut q = world.query::<&LptSegment>();
+    let mut lpt_segments: Vec<LptSegment> = q.iter(&world).cloned().collect();
+    lpt_segments.sort_by_key(|s| (s.lpt, s.pixels.first().copied()));
     let map = world.resource::<crate::photon::PhotonMap>();
     Ok(Analysis {
         width: film.width,
@@ -375,6 +384,7 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
         estimate,
         objects,
         segments,
+        lpt_segments,
         photon_counts: (map.paths, map.len(), map.searchable.len()),
         stages: stage_map(&schedules.startup),
         elapsed: t0.elapsed(),

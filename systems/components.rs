@@ -17,14 +17,14 @@ use crate::{
         priority_dd05, priority_mean_luminance, uniform_approximation,
     },
     components::{
-        Film, Interrupt, LogRow, LptEstimate, LptTypes, Method, OutputPlan, Pixel, PresetKind,
+        Film, Interrupt, LogRow, LptEstimate, LptSegment, LptTypes, OutputPlan, Pixel, PresetKind,
         PrimaryObject, Progress, RenderSettings, SceneData, Segment, StopReason, luminance,
     },
     incremental::{BlurMode, CapHits, Composite, ConvergenceParams, render_component},
     integrator::RenderContext,
     perception::ThresholdParams,
     pipeline::{OutputErrors, PipelineSystems},
-    segment::{Image, Labels, MeanShiftParams, PyramidParams, pyramid_segment, segment_mean_shift},
+    segment::{Image, PyramidParams, pyramid_segment},
 };
 
 /// How priorities are computed (`--priority`).
@@ -196,36 +196,28 @@ pub fn add_pass_systems(schedule: &mut Schedule, write: bool) {
     }
 }
 
-/// Per type, the photon segmentation of the type's relative contribution Y_t / ΣY (SPEC §5),
-/// refined by the geometric segmentation; types in parallel.
-pub fn photon_labels(
-    width: usize,
-    height: usize,
-    layers: &[Vec<Vec3>],
-    objects: &[Option<u32>],
-) -> Vec<Vec<u32>> {
-    let n = width * height;
-    let total: Vec<f32> = (0..n)
-        .map(|i| layers.iter().map(|l| luminance(l[i])).sum())
-        .collect();
-    let geometry = Labels::new(width, height, object_labels(objects));
-    let params = MeanShiftParams::glimpse();
-    layers
-        .par_iter()
-        .map(|layer| {
-            let rel: Vec<f32> = (0..n)
-                .map(|i| {
-                    if total[i] > 0.0 {
-                        luminance(layer[i]) / total[i]
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            let img = Image::from_channel(width, height, rel);
-            segment_mean_shift(&img, Some(&geometry), &params)
-                .labels
-                .labels
+/// Per type, the photon segmentation (the [`LptSegment`] entities of
+/// `segmentation::segment_by_light_path_type`) as a label image; pixels of a type without
+/// segments (no energy) form one cell.
+pub fn photon_labels(n: usize, types: usize, segments: &Query<&LptSegment>) -> Vec<Vec<u32>> {
+    let mut per_type: Vec<Vec<&LptSegment>> = vec![Vec::new(); types];
+    for s in segments.iter() {
+        if s.lpt < types {
+            per_type[s.lpt].push(s);
+        }
+    }
+    per_type
+        .into_iter()
+        .map(|mut segs| {
+            // Entity order is not stable: order by first pixel.
+            segs.sort_by_key(|s| s.pixels.first().copied().unwrap_or(u32::MAX));
+            let mut labels = vec![segs.len() as u32; n];
+            for (l, s) in segs.iter().enumerate() {
+                for &i in &s.pixels {
+                    labels[i as usize] = l as u32;
+                }
+            }
+            labels
         })
         .collect()
 }
@@ -241,6 +233,7 @@ pub fn form_components(
     settings: Res<IncrementalSettings>,
     pixels: Query<(&Pixel, &LptEstimate, &PrimaryObject)>,
     segments: Query<&Segment>,
+    photon_segments: Query<&LptSegment>,
 ) {
     let (w, h) = (film.width as usize, film.height as usize);
     let n = w * h;
@@ -257,7 +250,7 @@ pub fn form_components(
     let geometric = object_labels(&objects);
     let photon = match settings.kind {
         PresetKind::Om => None,
-        PresetKind::Vb | PresetKind::Vc => Some(photon_labels(w, h, &layers, &objects)),
+        PresetKind::Vb | PresetKind::Vc => Some(photon_labels(n, types, &photon_segments)),
     };
     let cells: Vec<Vec<u32>> = match &photon {
         Some(p) => p.clone(),
@@ -564,9 +557,4 @@ pub fn composite_image(
         ),
     ];
     (img, rgb)
-}
-
-/// Whether the run renders incrementally (for other modules' run conditions).
-pub fn is_incremental(method: Method) -> bool {
-    method.is_incremental()
 }

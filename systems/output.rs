@@ -151,6 +151,7 @@ pub fn write_intermediate(
 
 /// Writes the final EXR + PNG and the CSV log (`step,pass,spp,seconds,file`; the final image is
 /// the last row, with step `final`).
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn write_final(
     film: Res<Film>,
     settings: Res<RenderSettings>,
