@@ -46,7 +46,7 @@ def mitsuba(scene: str, spp: int, args, out: str, seed: int = 0) -> float:
 
 
 def glimpse(scene: str, spp: int, args, out: str) -> float:
-    run([GLIMPSE, "render", scene, "--spp", str(spp), "--max-depth", str(args.max_depth),
+    run([GLIMPSE, "render", scene, "--method", "pt", "--aov", "lpt", "--spp", str(spp), "--max-depth", str(args.max_depth),
          "--resolution", args.resolution, "--threads", str(args.threads), "--no-intermediates",
          "--quiet", "-o", out])
     # renderTimeSeconds from the EXR header (excludes loading and the BVH build).
