@@ -655,14 +655,9 @@ pub fn seam_step(
 mod tests {
     use super::*;
 
+    /// Deterministic hash noise in [0, 1) (the sampler's hash).
     fn hash01(i: u32) -> f32 {
-        let mut x = i.wrapping_mul(0x9E37_79B9) ^ 0x85EB_CA6B;
-        x ^= x >> 16;
-        x = x.wrapping_mul(0x7FEB_352D);
-        x ^= x >> 15;
-        x = x.wrapping_mul(0x846C_A68B);
-        x ^= x >> 16;
-        (x >> 8) as f32 / (1u32 << 24) as f32
+        crate::sampling::unit_f32(crate::sampling::hash4(i, 0, 0, 0x006e_6f69_7365))
     }
 
     fn noise_image(w: usize, h: usize) -> Vec<Vec3> {

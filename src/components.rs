@@ -213,6 +213,21 @@ pub struct RenderSettings {
     pub path: PathParams,
 }
 
+impl RenderSettings {
+    /// `method` to `spp` samples per pixel (for `pt`) with `seed`: no time limit, intermediates
+    /// at doubling sample counts, default path depth.
+    pub fn new(method: Method, spp: u32, seed: u64) -> Self {
+        Self {
+            method,
+            spp,
+            time_limit: None,
+            every: None,
+            seed,
+            path: PathParams::default(),
+        }
+    }
+}
+
 /// Why rendering stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StopReason {

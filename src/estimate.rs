@@ -357,17 +357,7 @@ pub fn write_estimate_images(
     }
     let mut seg = Vec::with_capacity(w * h * 3);
     for o in &a.objects {
-        seg.extend(match o {
-            None => [0, 0, 0],
-            Some(o) => {
-                let hsh = (o.wrapping_add(1)).wrapping_mul(0x9E37_79B1);
-                [
-                    (hsh >> 24) as u8 | 0x40,
-                    (hsh >> 16) as u8 | 0x40,
-                    (hsh >> 8) as u8 | 0x40,
-                ]
-            }
-        });
+        seg.extend(o.map_or([0, 0, 0], crate::segment::region_colour));
     }
     write_png_rgb8(&dir.join("segments.png"), w, h, &seg)?;
     // The photon segmentation of each type: one colour per region, black where the type has

@@ -24,9 +24,10 @@ use rayon::prelude::*;
 
 use crate::{
     component::ComponentDef,
-    components::luminance,
+    components::{SampleStats, luminance},
     integrator::{Only, RenderContext},
     lpt::LptSet,
+    sampling::hash4,
 };
 
 /// Convergence test and caps of one component's render.
@@ -56,68 +57,49 @@ impl Default for ConvergenceParams {
     }
 }
 
-/// Per-pixel sums of one component's samples: RGB mean and the luminance moments the
-/// convergence test needs.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Per-pixel sums of one component's samples: the path tracer's [`SampleStats`] plus the third
+/// and fourth luminance moments the variance-of-variance guard needs.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct PixelSums {
-    pub rgb: [f64; 3],
-    /// Σ y, Σ y², Σ y³, Σ y⁴ of the luminance y.
-    pub y: [f64; 4],
-    pub count: u32,
-    pub invalid: u32,
+    pub stats: SampleStats,
+    /// Σ y³ and Σ y⁴ of the valid samples' luminance y.
+    pub y3: f64,
+    pub y4: f64,
 }
 
 impl PixelSums {
     #[inline]
     pub fn add(&mut self, v: Vec3) {
-        if !v.is_finite() {
-            self.invalid += 1;
-            return;
+        self.stats.add(v);
+        if v.is_finite() {
+            let y = f64::from(luminance(v));
+            let y3 = y * y * y;
+            self.y3 += y3;
+            self.y4 += y3 * y;
         }
-        for c in 0..3 {
-            self.rgb[c] += f64::from(v[c]);
-        }
-        let y = f64::from(luminance(v));
-        let y2 = y * y;
-        self.y[0] += y;
-        self.y[1] += y2;
-        self.y[2] += y2 * y;
-        self.y[3] += y2 * y2;
-        self.count += 1;
     }
 
     pub fn mean(&self) -> Vec3 {
-        let n = f64::from(self.count.max(1));
-        Vec3::new(
-            (self.rgb[0] / n) as f32,
-            (self.rgb[1] / n) as f32,
-            (self.rgb[2] / n) as f32,
-        )
+        self.stats.mean()
     }
 
-    /// Variance of the mean luminance (unbiased sample variance / n).
+    /// Variance of the mean luminance (unbiased sample variance / n; ∞ below 2 samples).
     pub fn variance_of_mean(&self) -> f64 {
-        let n = f64::from(self.count);
-        if n < 2.0 {
-            return f64::INFINITY;
-        }
-        let m = self.y[0] / n;
-        let var = ((self.y[1] / n - m * m) * n / (n - 1.0)).max(0.0);
-        var / n
+        f64::from(self.stats.variance_of_mean())
     }
 
     /// Upper bound of the variance of the mean: the sample variance plus two standard
     /// deviations of its own estimate, `Var(s²) ≈ (μ₄ − σ⁴·(n−3)/(n−1)) / n`, divided by n.
     pub fn guarded_variance_of_mean(&self) -> f64 {
-        let n = f64::from(self.count);
+        let s = &self.stats;
+        let n = f64::from(s.count);
         if n < 4.0 {
             return f64::INFINITY;
         }
-        let m = self.y[0] / n;
-        let var = ((self.y[1] / n - m * m) * n / (n - 1.0)).max(0.0);
+        let (e1, e2, e3, e4) = (s.sum_y / n, s.sum_y_sq / n, self.y3 / n, self.y4 / n);
+        let var = ((e2 - e1 * e1) * n / (n - 1.0)).max(0.0);
         // Fourth central moment from the raw moments.
-        let (e2, e3, e4) = (self.y[1] / n, self.y[2] / n, self.y[3] / n);
-        let mu4 = (e4 - 4.0 * m * e3 + 6.0 * m * m * e2 - 3.0 * m.powi(4)).max(0.0);
+        let mu4 = (e4 - 4.0 * e1 * e3 + 6.0 * e1 * e1 * e2 - 3.0 * e1.powi(4)).max(0.0);
         let var_of_var = ((mu4 - var * var * (n - 3.0) / (n - 1.0)) / n).max(0.0);
         (var + 2.0 * var_of_var.sqrt()) / n
     }
@@ -155,27 +137,20 @@ impl ComponentRender {
     pub fn pixel_samples(&self) -> u64 {
         self.sums
             .iter()
-            .map(|s| u64::from(s.count + s.invalid))
+            .map(|s| u64::from(s.stats.count + s.stats.invalid))
             .sum()
     }
     pub fn invalid(&self) -> u64 {
-        self.sums.iter().map(|s| u64::from(s.invalid)).sum()
+        self.sums.iter().map(|s| u64::from(s.stats.invalid)).sum()
     }
 }
 
-/// The seed of a component's sample streams: the run's seed mixed with the component's type
-/// and object, so each component is deterministic on its own.
+/// The seed of a component's sample streams: the run's seed hashed with the component's type,
+/// object and first pixel ([`hash4`]), so each component is deterministic on its own.
 pub fn component_seed(seed: u64, c: &ComponentDef) -> u64 {
-    let mut h = seed ^ 0x636f_6d70_6f6e_656e; // "componen"
-    for v in [
-        c.lpt as u64,
-        c.object.map_or(u64::MAX, u64::from),
-        c.pixels.first().copied().unwrap_or(0) as u64,
-    ] {
-        h = (h ^ v).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        h ^= h >> 29;
-    }
-    h
+    let (t, o) = (c.lpt as u32, c.object.unwrap_or(u32::MAX));
+    let first = c.pixels.first().copied().unwrap_or(0);
+    (u64::from(hash4(t, o, first, seed)) << 32) | u64::from(hash4(t, o, first, !seed))
 }
 
 /// Renders component `c` until converged against `threshold` (per image pixel, luminance

@@ -219,7 +219,7 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         },
     };
     let bar2 = bar.clone();
-    let job = RenderJob {
+    let mut job = RenderJob {
         scene: scene.clone(),
         width,
         height,
@@ -237,7 +237,6 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         incremental: None,
         segmenter: Default::default(),
     };
-    let mut job = job;
     if let glimpse::components::Method::Incremental(preset) = args.method {
         job.photons = Some(
             args.photons
@@ -367,14 +366,7 @@ fn analysis_job(
         scene.clone(),
         width,
         height,
-        RenderSettings {
-            method: glimpse::components::Method::Pt,
-            spp: 1,
-            time_limit: None,
-            every: None,
-            seed,
-            path: PathParams::default(),
-        },
+        RenderSettings::new(glimpse::components::Method::Pt, 1, seed),
     );
     job.lpt = Some(lpt);
     job.photons = Some(photons);
@@ -399,7 +391,7 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     let method = args.method().map_err(anyhow::Error::msg)?;
-    let job = analysis_job(
+    let mut job = analysis_job(
         &scene,
         (width, height),
         photons,
@@ -407,7 +399,6 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
         method,
         args.seed,
     );
-    let mut job = job;
     job.segmenter = args.segment.segmenter().map_err(anyhow::Error::msg)?;
     let pool = thread_pool(args.scene.threads)?;
     let job_segmenter = job.segmenter.name();

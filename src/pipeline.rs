@@ -207,15 +207,11 @@ impl RenderJob {
             width,
             height,
             RenderSettings {
-                method: Method::Pt,
-                spp,
-                time_limit: None,
-                every: None,
-                seed,
                 path: crate::integrator::PathParams {
                     max_depth,
                     ..Default::default()
                 },
+                ..RenderSettings::new(Method::Pt, spp, seed)
             },
         )
     }
@@ -281,36 +277,33 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(LptTypes(lpt.clone()));
         world.insert_resource(LptOutput);
     }
-    let mut photons = job.photons;
-    if let Method::Incremental(preset) = job.settings.method {
-        // The method needs the analysis: photons with the scene's defaults unless given, and
-        // the adaptive grid for `+ab`.
-        let p = *photons
-            .get_or_insert_with(|| PhotonSettings::for_scene(&job.scene, job.settings.seed));
-        let estimate = if preset.adaptive {
-            match job.estimate {
-                EstimateMethod::Adaptive(g) => EstimateMethod::Adaptive(g),
-                EstimateMethod::Full => EstimateMethod::Adaptive(Default::default()),
-            }
-        } else {
-            EstimateMethod::Full
-        };
-        world.insert_resource(p);
-        world.insert_resource(estimate);
-        world.insert_resource(job.incremental.clone().unwrap_or_else(|| {
-            crate::systems::components::IncrementalSettings::for_preset(preset.kind)
-        }));
-        // Incremental rendering shows approximations, not the path tracer's per-type sums.
-        world.remove_resource::<LptOutput>();
-    }
+    // The incremental methods need the analysis: photons with the scene's defaults unless
+    // given, and the adaptive grid exactly for `+ab`.
+    let (photons, estimate) = match job.settings.method {
+        Method::Pt => (job.photons, job.estimate),
+        Method::Incremental(preset) => {
+            let photons = job
+                .photons
+                .unwrap_or_else(|| PhotonSettings::for_scene(&job.scene, job.settings.seed));
+            let estimate = match (preset.adaptive, job.estimate) {
+                (false, _) => EstimateMethod::Full,
+                (true, EstimateMethod::Adaptive(g)) => EstimateMethod::Adaptive(g),
+                (true, EstimateMethod::Full) => EstimateMethod::Adaptive(Default::default()),
+            };
+            world.insert_resource(job.incremental.clone().unwrap_or_else(|| {
+                crate::systems::components::IncrementalSettings::for_preset(preset.kind)
+            }));
+            // Incremental rendering shows approximations, not the path tracer's per-type sums.
+            world.remove_resource::<LptOutput>();
+            (Some(photons), estimate)
+        }
+    };
     if let Some(photons) = photons {
         if job.lpt.is_none() {
             world.insert_resource(LptTypes(Arc::new(LptSet::thesis_default())));
         }
-        if !world.contains_resource::<PhotonSettings>() {
-            world.insert_resource(photons);
-            world.insert_resource(job.estimate);
-        }
+        world.insert_resource(photons);
+        world.insert_resource(estimate);
         world.insert_resource(SegmentSettings(job.segmenter));
     }
     world.insert_resource(OutputErrors::default());

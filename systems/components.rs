@@ -151,6 +151,17 @@ fn priority_is(kind: PriorityKind) -> impl Fn(Option<Res<IncrementalSettings>>) 
     move |s: Option<Res<IncrementalSettings>>| s.is_some_and(|s| s.priority == kind)
 }
 
+/// `write_step` in the output stage (startup: step 0, the approximation; passes: each step).
+fn add_write_step(schedule: &mut Schedule, write: bool) {
+    if write {
+        schedule.add_systems(
+            write_step
+                .run_if(incremental)
+                .in_set(PipelineSystems::Output),
+        );
+    }
+}
+
 pub fn add_startup_systems(schedule: &mut Schedule, write: bool) {
     schedule.add_systems(
         form_components
@@ -166,13 +177,7 @@ pub fn add_startup_systems(schedule: &mut Schedule, write: bool) {
             .run_if(incremental)
             .in_set(PipelineSystems::Prioritise),
     );
-    if write {
-        schedule.add_systems(
-            write_step
-                .run_if(incremental)
-                .in_set(PipelineSystems::Output),
-        );
-    }
+    add_write_step(schedule, write);
 }
 
 pub fn add_pass_systems(schedule: &mut Schedule, write: bool) {
@@ -187,13 +192,7 @@ pub fn add_pass_systems(schedule: &mut Schedule, write: bool) {
             .run_if(incremental)
             .in_set(PipelineSystems::Render),
     );
-    if write {
-        schedule.add_systems(
-            write_step
-                .run_if(incremental)
-                .in_set(PipelineSystems::Output),
-        );
-    }
+    add_write_step(schedule, write);
 }
 
 /// Per type, the photon segmentation (the [`LptSegment`] entities of
@@ -309,22 +308,12 @@ pub fn form_components(
 
 /// DD05's priority against the finer segmentation (§3.6.2).
 pub fn prioritise_dd05(
-    film: Res<Film>,
     finer: Res<FinerLabels>,
-    pixels: Query<(&Pixel, &LptEstimate)>,
+    layers: Res<EstimateLayers>,
     mut components: Query<(&LightComponent, &mut Priority)>,
 ) {
-    let n = film.pixel_count();
-    let types = finer.0.len();
-    let mut layers = vec![vec![Vec3::ZERO; n]; types];
-    for (p, e) in pixels.iter() {
-        let i = (p.y * film.width + p.x) as usize;
-        for (t, layer) in layers.iter_mut().enumerate() {
-            layer[i] = e.rgb.get(t).copied().unwrap_or_default();
-        }
-    }
     for (c, mut p) in components.iter_mut() {
-        p.0 = priority_dd05(&c.def, &layers[c.def.lpt], &finer.0[c.def.lpt]);
+        p.0 = priority_dd05(&c.def, &layers.0[c.def.lpt], &finer.0[c.def.lpt]);
     }
 }
 
@@ -371,120 +360,115 @@ pub fn render_next_component(
     let next = components
         .iter()
         .max_by(|a, b| a.2.0.total_cmp(&b.2.0).then(b.1.id.cmp(&a.1.id)));
-    let Some((entity, c, _)) = next else {
+    let Some((entity, c, &Priority(priority))) = next else {
         progress.stop = Some(StopReason::AllComponents);
         last.0 = None;
         return;
     };
-    let ctx = RenderContext {
-        scene: &data.scene,
-        accel: &data.accel,
-        lights: &data.lights,
-        camera: &film.camera,
-        params: run.path,
-    };
-    if photon_only.0[c.def.lpt] {
+    let ty = &lpt.0.types()[c.def.lpt].name;
+    progress.pass += 1;
+    let rendered = if photon_only.0[c.def.lpt] {
         // Out of the path tracer's reach: the photon map's per-pixel estimate.
-        let values: Vec<Vec3> = c
-            .def
-            .pixels
-            .iter()
-            .map(|&i| estimate.0[c.def.lpt][i as usize])
-            .collect();
+        let layer = &estimate.0[c.def.lpt];
+        let values: Vec<Vec3> = c.def.pixels.iter().map(|&i| layer[i as usize]).collect();
         composite.0.add_values(&c.def, &values);
-        progress.pass += 1;
-        let ty = &lpt.0.types()[c.def.lpt].name;
         last.0 = Some(format!(
             "{} {ty} {} px photon map",
             c.id,
             c.def.pixels.len()
         ));
-        commands.entity(entity).insert(Rendered {
+        Rendered {
             step: progress.pass,
             spp: 0,
             seconds: 0.0,
             converged: true,
             fraction_converged: 1.0,
             caps: CapHits::default(),
-        });
-        return;
-    }
-    let (image, _) = composite.0.image();
-    let lum: Vec<f32> = image.iter().map(|&c| luminance(c)).collect();
-    // A pixel's error is the sum of its components' independent errors: each gets the
-    // threshold divided by √(components covering the pixel).
-    let threshold: Vec<f32> = crate::perception::threshold_map(
-        &lum,
-        film.width as usize,
-        film.height as usize,
-        &settings.threshold,
-    )
-    .into_iter()
-    .enumerate()
-    .map(|(i, t)| t / (composite.0.components_at(i).max(1) as f32).sqrt())
-    .collect();
-    let mut params = settings.convergence;
-    let mut budgeted = false;
-    if let Some(budget) = settings.budget {
-        let left = (budget - progress.elapsed().as_secs_f64()).max(0.0);
-        let weight =
-            |c: &LightComponent, p: f32| c.def.pixels.len() as f64 * f64::from(p.max(1e-12));
-        let total: f64 = components.iter().map(|(_, c, p)| weight(c, p.0)).sum();
-        let share = if total > 0.0 {
-            left * weight(c, components.get(entity).map_or(0.0, |x| x.2.0)) / total
-        } else {
-            left
-        };
-        params.max_seconds = params.max_seconds.min(share);
-        budgeted = true;
-    }
-    let stop = || interrupt.is_set();
-    let r = render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop);
-    let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
-    composite.0.add(&c.def, &r, blend);
-    costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
-    progress.pass += 1;
-    progress.spp_done = progress.spp_done.max(r.spp);
-    let ty = &lpt.0.types()[c.def.lpt].name;
-    let caps = [
-        (r.caps.samples, "sample cap"),
-        (r.caps.time, if budgeted { "budget" } else { "time cap" }),
-        (r.caps.interrupted, "interrupted"),
-    ]
-    .iter()
-    .filter(|(hit, _)| *hit)
-    .map(|(_, s)| *s)
-    .collect::<Vec<_>>()
-    .join("+");
-    let state = if r.converged {
-        "converged".to_string()
+        }
     } else {
-        format!("stopped: {caps}")
-    };
-    if !r.converged && !r.caps.interrupted {
-        tracing::warn!(
-            "component {} ({ty}, {} px) {state} at {} spp with {:.0}% of its pixels under threshold",
+        let ctx = RenderContext {
+            scene: &data.scene,
+            accel: &data.accel,
+            lights: &data.lights,
+            camera: &film.camera,
+            params: run.path,
+        };
+        // A pixel's error is the sum of its components' independent errors: each gets the
+        // threshold divided by √(components covering the pixel).
+        let (image, _) = composite.0.image();
+        let lum: Vec<f32> = image.iter().map(|&c| luminance(c)).collect();
+        let threshold: Vec<f32> = crate::perception::threshold_map(
+            &lum,
+            film.width as usize,
+            film.height as usize,
+            &settings.threshold,
+        )
+        .into_iter()
+        .enumerate()
+        .map(|(i, t)| t / (composite.0.components_at(i).max(1) as f32).sqrt())
+        .collect();
+        let mut params = settings.convergence;
+        let budgeted = settings.budget.is_some();
+        if let Some(budget) = settings.budget {
+            // This component's share of what is left, by size × priority.
+            let left = (budget - progress.elapsed().as_secs_f64()).max(0.0);
+            let weight =
+                |c: &LightComponent, p: f32| c.def.pixels.len() as f64 * f64::from(p.max(1e-12));
+            let total: f64 = components.iter().map(|(_, c, p)| weight(c, p.0)).sum();
+            let share = if total > 0.0 {
+                left * weight(c, priority) / total
+            } else {
+                left
+            };
+            params.max_seconds = params.max_seconds.min(share);
+        }
+        let stop = || interrupt.is_set();
+        let r = render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop);
+        let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
+        composite.0.add(&c.def, &r, blend);
+        costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
+        progress.spp_done = progress.spp_done.max(r.spp);
+        let caps = [
+            (r.caps.samples, "sample cap"),
+            (r.caps.time, if budgeted { "budget" } else { "time cap" }),
+            (r.caps.interrupted, "interrupted"),
+        ]
+        .iter()
+        .filter(|(hit, _)| *hit)
+        .map(|(_, s)| *s)
+        .collect::<Vec<_>>()
+        .join("+");
+        let state = if r.converged {
+            "converged".to_string()
+        } else {
+            format!("stopped: {caps}")
+        };
+        if !r.converged && !r.caps.interrupted {
+            tracing::warn!(
+                "component {} ({ty}, {} px) {state} at {} spp with {:.0}% of its pixels under threshold",
+                c.id,
+                c.def.pixels.len(),
+                r.spp,
+                100.0 * r.fraction_converged
+            );
+        }
+        last.0 = Some(format!(
+            "{} {ty} {} px {} spp {:.3} s {state}",
             c.id,
             c.def.pixels.len(),
             r.spp,
-            100.0 * r.fraction_converged
-        );
-    }
-    last.0 = Some(format!(
-        "{} {ty} {} px {} spp {:.3} s {state}",
-        c.id,
-        c.def.pixels.len(),
-        r.spp,
-        r.seconds
-    ));
-    commands.entity(entity).insert(Rendered {
-        step: progress.pass,
-        spp: r.spp,
-        seconds: r.seconds,
-        converged: r.converged,
-        fraction_converged: r.fraction_converged,
-        caps: r.caps,
-    });
+            r.seconds
+        ));
+        Rendered {
+            step: progress.pass,
+            spp: r.spp,
+            seconds: r.seconds,
+            converged: r.converged,
+            fraction_converged: r.fraction_converged,
+            caps: r.caps,
+        }
+    };
+    commands.entity(entity).insert(rendered);
     if interrupt.is_set() {
         progress.stop = Some(StopReason::Interrupted);
     } else if run.time_limit.is_some_and(|t| progress.elapsed() >= t) {

@@ -130,7 +130,7 @@ mod tests {
     use bevy_ecs::system::RunSystemOnce;
 
     use super::*;
-    use crate::{components::Method, integrator::PathParams};
+    use crate::components::Method;
 
     fn world(w: u32, h: u32, spp: u32, intermediates: bool) -> World {
         let mut world = World::new();
@@ -149,14 +149,7 @@ mod tests {
             height: h,
             camera,
         });
-        world.insert_resource(RenderSettings {
-            method: Method::Pt,
-            spp,
-            time_limit: None,
-            every: None,
-            seed: 0,
-            path: PathParams::default(),
-        });
+        world.insert_resource(RenderSettings::new(Method::Pt, spp, 0));
         world.insert_resource(OutputPlan::new(PathBuf::from("x.exr"), None, intermediates));
         world.insert_resource(Progress::new());
         world.insert_resource(Interrupt::default());

@@ -19,11 +19,22 @@ use crate::{
 pub fn add_systems(schedule: &mut Schedule) {
     // Chained: the photon segmentation reads the `PrimaryObject`s the geometric one inserts.
     schedule.add_systems(
-        (segment_by_object, segment_by_light_path_type)
+        (
+            segment_by_object,
+            segment_by_light_path_type.run_if(photon_segments_wanted),
+        )
             .chain()
             .run_if(resource_exists::<PhotonSettings>)
             .in_set(PipelineSystems::Segment),
     );
+}
+
+/// The photon segmentation is needed by the analysis and by every incremental preset except
+/// OM (DD05), whose components and approximation are geometric.
+fn photon_segments_wanted(
+    settings: Option<Res<crate::systems::components::IncrementalSettings>>,
+) -> bool {
+    settings.is_none_or(|s| s.kind != crate::components::PresetKind::Om)
 }
 
 /// Segments every light path type's relative contribution Y_type / ΣY (SPEC §5) with the

@@ -21,6 +21,13 @@ fn run(args: &[&str]) -> Output {
     glimpse().args(args).output().expect("run glimpse")
 }
 
+/// Runs glimpse, asserts it succeeded (showing its stderr otherwise) and returns its stdout.
+fn run_ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -478,7 +485,7 @@ fn segment_writes_labels_and_picture() {
     let input = dir.path().join("step.exr");
     step_exr(&input);
     let out = dir.path().join("o/seg.png");
-    let o = run(&[
+    let stdout = run_ok(&[
         "segment",
         input.to_str().unwrap(),
         "--channels",
@@ -488,8 +495,6 @@ fn segment_writes_labels_and_picture() {
         "-o",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(stdout.contains("2 regions"), "{stdout}");
     assert!(
         stdout.contains("filter") && stdout.contains(" ms"),
@@ -510,7 +515,7 @@ fn segment_writes_labels_and_picture() {
     assert_eq!(leftovers, 0);
     // With the object channel as geometry: four quadrants. Without --channels the geometry
     // channel is left out of the range vector.
-    let o = run(&[
+    let stdout = run_ok(&[
         "segment",
         input.to_str().unwrap(),
         "--geometry",
@@ -521,8 +526,6 @@ fn segment_writes_labels_and_picture() {
         "-o",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
         stdout.contains("[a, b]") && stdout.contains("4 regions"),
         "{stdout}"

@@ -19,6 +19,20 @@ fn data(file: &str) -> glimpse::components::SceneData {
     prepare_scene(std::sync::Arc::new(s))
 }
 
+/// The path tracer over `d` seen through `camera`, default depth.
+fn context<'a>(
+    d: &'a glimpse::components::SceneData,
+    camera: &'a RasterCamera,
+) -> RenderContext<'a> {
+    RenderContext {
+        scene: &d.scene,
+        accel: &d.accel,
+        lights: &d.lights,
+        camera,
+        params: PathParams::default(),
+    }
+}
+
 /// Per sample: the contributions of every (type, object) component, each counting only paths
 /// of its type whose primary hit is on its object, add up to the path tracer's sample with the
 /// same random numbers (paths end early once their type is out of reach, which changes no
@@ -29,13 +43,7 @@ fn component_samples_add_up_to_the_path_tracers_sample() {
         let d = data(file);
         let lpt = LptSet::thesis_default();
         let camera = RasterCamera::new(&d.scene.camera, 12, 12);
-        let ctx = RenderContext {
-            scene: &d.scene,
-            accel: &d.accel,
-            lights: &d.lights,
-            camera: &camera,
-            params: PathParams::default(),
-        };
+        let ctx = context(&d, &camera);
         let objects = d.scene.objects.len() as u32;
         let mut nonzero = 0;
         for y in 0..12 {
@@ -75,13 +83,7 @@ fn rendering_every_component_reproduces_the_path_tracer() {
     let lpt = LptSet::thesis_default();
     let (w, h) = (10u32, 10u32);
     let camera = RasterCamera::new(&d.scene.camera, w, h);
-    let ctx = RenderContext {
-        scene: &d.scene,
-        accel: &d.accel,
-        lights: &d.lights,
-        camera: &camera,
-        params: PathParams::default(),
-    };
+    let ctx = context(&d, &camera);
     let n = (w * h) as usize;
     let all: Vec<u32> = (0..n as u32).collect();
     let params = ConvergenceParams {
@@ -145,13 +147,7 @@ fn a_component_that_cannot_converge_is_bounded_and_reported() {
     let d = data("scenes/cornell-bunny.gltf");
     let lpt = LptSet::thesis_default();
     let camera = RasterCamera::new(&d.scene.camera, 16, 16);
-    let ctx = RenderContext {
-        scene: &d.scene,
-        accel: &d.accel,
-        lights: &d.lights,
-        camera: &camera,
-        params: PathParams::default(),
-    };
+    let ctx = context(&d, &camera);
     let c = ComponentDef {
         lpt: lpt.index_of("multi-diffuse").unwrap(),
         object: None,

@@ -5,7 +5,6 @@ use std::{path::Path, sync::Arc};
 use glimpse::{
     adaptive::GridParams,
     components::{EstimateMethod, Method, PhotonSettings, RenderSettings},
-    integrator::PathParams,
     pipeline::{RenderJob, RenderOutcome, render},
     scene::{Scene, load::load_scene},
 };
@@ -16,24 +15,28 @@ fn scene(file: &str) -> Scene {
     load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap()
 }
 
-/// Runs the pipeline with photons: the estimate is computed at startup; one pass of path
-/// tracing follows.
-fn estimate(scene: Scene, size: u32, photons: PhotonSettings) -> RenderOutcome {
+/// A one-spp path-tracing job of `scene` with photons and the estimate `method`.
+fn photon_job(
+    scene: Scene,
+    size: u32,
+    photons: PhotonSettings,
+    method: EstimateMethod,
+) -> RenderJob {
     let mut job = RenderJob::new(
         Arc::new(scene),
         size,
         size,
-        RenderSettings {
-            method: Method::Pt,
-            spp: 1,
-            time_limit: None,
-            every: None,
-            seed: 0,
-            path: PathParams::default(),
-        },
+        RenderSettings::new(Method::Pt, 1, 0),
     );
     job.photons = Some(photons);
-    render(job).unwrap()
+    job.estimate = method;
+    job
+}
+
+/// Runs the pipeline with photons: the estimate is computed at startup; one pass of path
+/// tracing follows.
+fn estimate(scene: Scene, size: u32, photons: PhotonSettings) -> RenderOutcome {
+    render(photon_job(scene, size, photons, EstimateMethod::Full)).unwrap()
 }
 
 /// lit-quad: point light I = 1 at height 1 over a Lambertian quad of albedo ½, camera at
@@ -118,22 +121,7 @@ fn analyse(
     photons: PhotonSettings,
     method: EstimateMethod,
 ) -> glimpse::pipeline::Analysis {
-    let mut job = RenderJob::new(
-        Arc::new(scene),
-        size,
-        size,
-        RenderSettings {
-            method: Method::Pt,
-            spp: 1,
-            time_limit: None,
-            every: None,
-            seed: 0,
-            path: PathParams::default(),
-        },
-    );
-    job.photons = Some(photons);
-    job.estimate = method;
-    glimpse::pipeline::analyse(job).unwrap()
+    glimpse::pipeline::analyse(photon_job(scene, size, photons, method)).unwrap()
 }
 
 /// The adaptive grid estimates a fraction of the pixels, never more than the full estimate,

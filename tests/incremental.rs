@@ -5,7 +5,6 @@ use std::{path::Path, sync::Arc};
 
 use glimpse::{
     components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
-    integrator::PathParams,
     pipeline::{RenderJob, RenderOutcome, render},
     scene::load::load_scene,
     systems::components::IncrementalSettings,
@@ -22,17 +21,14 @@ fn run(kind: PresetKind, threads: usize) -> RenderOutcome {
         Arc::new(scene),
         24,
         24,
-        RenderSettings {
-            method: Method::Incremental(Preset {
+        RenderSettings::new(
+            Method::Incremental(Preset {
                 kind,
                 adaptive: false,
             }),
-            spp: 1,
-            time_limit: None,
-            every: None,
-            seed: 3,
-            path: PathParams::default(),
-        },
+            1,
+            3,
+        ),
     );
     job.photons = Some(photons);
     let mut s = IncrementalSettings::for_preset(kind);

@@ -19,15 +19,11 @@ fn render_lpt(scene: Scene, lpt: LptSet, size: u32, spp: u32, seed: u64) -> Rend
         size,
         size,
         RenderSettings {
-            method: Method::Pt,
-            spp,
-            time_limit: None,
-            every: None,
-            seed,
             path: PathParams {
                 max_depth: -1,
                 ..PathParams::default()
             },
+            ..RenderSettings::new(Method::Pt, spp, seed)
         },
     );
     job.lpt = Some(Arc::new(lpt));

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use glimpse::segment::synthetic::{self, MondrianSpec, ShapesSpec, Synthetic};
+use glimpse::segment::synthetic::{self, ShapesSpec, Synthetic};
 use glimpse::segment::*;
 
 fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, T) {
@@ -113,70 +113,18 @@ fn mean_shift_timings_at_512() {
 #[test]
 #[ignore = "quality table: run by hand in release"]
 fn quality_table() {
-    let sets: Vec<(&str, Vec<Synthetic>, f32)> = vec![
-        (
-            "one-step shapes 128² (σ .02, blur 2)",
-            (1..=8)
-                .map(|seed| {
-                    synthetic::shapes(&ShapesSpec {
-                        one_step_edges: true,
-                        shapes: 12,
-                        seed,
-                        ..Default::default()
-                    })
-                })
-                .collect(),
-            0.1,
-        ),
-        (
-            "separate one-step blobs 128²",
-            (1..=8)
-                .map(|seed| {
-                    synthetic::shapes(&ShapesSpec {
-                        one_step_edges: true,
-                        separation: Some(3),
-                        shapes: 12,
-                        seed,
-                        ..Default::default()
-                    })
-                })
-                .collect(),
-            0.1,
-        ),
-        (
-            "overlapping shapes, any palette step",
-            (1..=8)
-                .map(|seed| {
-                    synthetic::shapes(&ShapesSpec {
-                        seed,
-                        ..Default::default()
-                    })
-                })
-                .collect(),
-            0.1,
-        ),
-        (
-            "Mondrian 128²",
-            (1..=8)
-                .map(|seed| {
-                    synthetic::mondrian(&MondrianSpec {
-                        seed,
-                        ..Default::default()
-                    })
-                })
-                .collect(),
-            0.1,
-        ),
-        (
-            "shadow scenes (thesis-like, hr .02)",
-            (1..=4)
-                .map(|seed| {
-                    synthetic::shadow_scene(128, 0.004 * seed as f32 + 0.004, 2, 0.002, seed)
-                })
-                .collect(),
-            0.02,
-        ),
-    ];
+    // The sets `glimpse bench synthetic` exports (8 images each; 4 shadow scenes), without
+    // the one 512² timing image.
+    let sets: Vec<(&str, Vec<Synthetic>, f32)> = glimpse::bench::synthetic_sets(8)
+        .into_iter()
+        .filter(|s| s.name != "shapes-512")
+        .map(|mut s| {
+            if s.name == "shadows" {
+                s.images.truncate(4);
+            }
+            (s.name, s.images, s.hr)
+        })
+        .collect();
     for (name, set, hr) in &sets {
         println!("\n{name}");
         let fixed = Bandwidth::Fixed { hs: 5.0, hr: *hr };

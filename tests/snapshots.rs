@@ -89,7 +89,6 @@ fn two_digits(x: usize) -> usize {
 fn photon_segment_sizes() {
     use glimpse::{
         components::{Method, PhotonSettings, RenderSettings},
-        integrator::PathParams,
         pipeline::{RenderJob, analyse},
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -104,14 +103,7 @@ fn photon_segment_sizes() {
             std::sync::Arc::new(scene),
             48,
             48,
-            RenderSettings {
-                method: Method::Pt,
-                spp: 1,
-                time_limit: None,
-                every: None,
-                seed: 0,
-                path: PathParams::default(),
-            },
+            RenderSettings::new(Method::Pt, 1, 0),
         );
         job.photons = Some(photons);
         let a = analyse(job).unwrap();

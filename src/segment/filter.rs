@@ -188,6 +188,25 @@ struct Lattice<'a> {
     wnorm: &'a [f32],
 }
 
+impl Lattice<'_> {
+    /// The kernel weight of sample `j` at squared spatial distance `ds2` and squared scaled
+    /// range distance `dr2` from the window's centre (range scaled by sample `j`'s own
+    /// bandwidth with `VAR`), or `None` outside the range window.
+    #[inline(always)]
+    fn weight<P: Profile, const VAR: bool>(&self, j: usize, ds2: f32, dr2: f32) -> Option<f32> {
+        let dr2 = if VAR { dr2 * self.inv_s2[j] } else { dr2 };
+        if dr2 >= 1.0 {
+            return None;
+        }
+        let w = if P::UNIT {
+            1.0
+        } else {
+            P::g(ds2 * self.inv_hs2) * P::g(dr2)
+        };
+        Some(if VAR { w * self.wnorm[j] } else { w })
+    }
+}
+
 /// Trajectory settings.
 struct Run {
     speedup: SpeedUp,
@@ -277,16 +296,7 @@ fn window<const C: usize, const VAR: bool, P: Profile>(
                 dr2 += d[k] * d[k] * inv_hr2[k];
             }
             let j = row + lo + n;
-            let dr2_own = if VAR { dr2 * lat.inv_s2[j] } else { dr2 };
-            if dr2_own < 1.0 {
-                let mut wgt = if P::UNIT {
-                    1.0
-                } else {
-                    P::g((dx * dx + dy2) * lat.inv_hs2) * P::g(dr2_own)
-                };
-                if VAR {
-                    wgt *= lat.wnorm[j];
-                }
+            if let Some(wgt) = lat.weight::<P, VAR>(j, dx * dx + dy2, dr2) {
                 row_w += wgt;
                 row_x += wgt * dx;
                 for k in 0..C {
@@ -403,16 +413,7 @@ fn window_dyn<const VAR: bool, P: Profile>(
                 .zip(lat.inv_hr2)
                 .map(|((a, b), s)| (a - b) * (a - b) * s)
                 .sum();
-            let dr2_own = if VAR { dr2 * lat.inv_s2[j] } else { dr2 };
-            if dr2_own < 1.0 {
-                let mut wgt = if P::UNIT {
-                    1.0
-                } else {
-                    P::g((dx * dx + dy2) * lat.inv_hs2) * P::g(dr2_own)
-                };
-                if VAR {
-                    wgt *= lat.wnorm[j];
-                }
+            if let Some(wgt) = lat.weight::<P, VAR>(j, dx * dx + dy2, dr2) {
                 sw += wgt;
                 sx += wgt * dx;
                 sy += wgt * dy;
