@@ -126,6 +126,20 @@ impl GridEstimate {
     }
 }
 
+/// The Morton code of a pixel: the bits of `x` and `y` interleaved (`x` in the even bits).
+fn interleave(x: u32, y: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut v = u64::from(v);
+        v = (v | (v << 16)) & 0x0000_ffff_0000_ffff;
+        v = (v | (v << 8)) & 0x00ff_00ff_00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f_0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        v = (v | (v << 1)) & 0x5555_5555_5555_5555;
+        v
+    }
+    spread(x) | (spread(y) << 1)
+}
+
 #[derive(Clone, Copy)]
 struct Rect {
     x0: u32,
@@ -162,7 +176,9 @@ where
             .flat_map(|r| [(r.x0, r.y0), (r.x1, r.y0), (r.x0, r.y1), (r.x1, r.y1)])
             .filter(|&(x, y)| done[idx(x, y)].is_none())
             .collect();
-        need.sort_unstable_by_key(|&(x, y)| (y, x));
+        // Along a Morton curve over the image: consecutive estimates (and each parallel
+        // chunk) gather around nearby points, whose photons are still in cache.
+        need.sort_unstable_by_key(|&(x, y)| interleave(x, y));
         need.dedup();
         let got: Vec<PixelEstimate> = need
             .par_chunks(64)

@@ -30,7 +30,7 @@ use crate::{
     integrator::Shading,
     lights::Lights,
     lpt::{LptSet, Symbol},
-    photon::{Found, PhotonMap},
+    photon::{PhotonMap, Search},
     sampling::{Frame, SampleRng},
     scene::{Scene, SurfaceKind},
 };
@@ -71,8 +71,7 @@ pub struct GatherPoint {
 /// previous (nearby) query needed, which only speeds the next one up.
 #[derive(Default)]
 pub struct Scratch {
-    pub found: Vec<Found>,
-    pub guess: f32,
+    pub search: Search,
 }
 
 /// Everything the estimate reads.
@@ -200,14 +199,8 @@ impl EstimateContext<'_> {
     ) -> GatherPoint {
         let map = self.map;
         let bsdf = self.scene.materials[sp.material as usize].bsdf;
-        map.nearest_guided(
-            sp.p,
-            self.k,
-            self.radius,
-            &mut scratch.guess,
-            &mut scratch.found,
-        );
-        let found = &scratch.found;
+        map.nearest_guided(sp.p, self.k, self.radius, &mut scratch.search);
+        let found = &scratch.search.found;
         let radius = if found.len() >= self.k {
             found.iter().map(|f| f.dist2).fold(0.0f32, f32::max).sqrt()
         } else {

@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod image;
 pub mod incremental;
 pub mod integrator;
+pub mod knn;
 pub mod lights;
 pub mod lpt;
 pub mod metrics;

@@ -31,9 +31,9 @@
 //! Shading normals: the adjoint BSDF correction for shading normals (Veach §5.3) is not applied;
 //! the photon power uses the same BSDF weight as eye paths, which is exact for flat shading.
 
+use crate::knn::BlockTree;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
-use kiddo::{SquaredEuclidean, immutable::float::kdtree::ImmutableKdTree};
 use rayon::prelude::*;
 
 use crate::{
@@ -106,7 +106,7 @@ impl PhotonParams {
 }
 
 /// The photon map: every stored hit as flat arrays (struct of arrays, index = photon id) and a
-/// kd-tree over the searchable (D/G) ones.
+/// search tree over the searchable (D/G) ones.
 ///
 /// The searchable photons are kept in spatial order (along a Morton curve over their bounding
 /// box), with what a gather reads packed per photon in [`PhotonMap::gather`]: the photons of one
@@ -121,11 +121,11 @@ pub struct PhotonMap {
     pub object: Vec<u32>,
     pub parent: Vec<u32>,
     pub state: Vec<LptState>,
-    /// Photon ids of the D/G photons, in spatial order; the kd-tree's items index this.
+    /// Photon ids of the D/G photons, in spatial order; the search tree's slots index this.
     pub searchable: Vec<u32>,
     /// What a gather reads of `searchable[slot]`, at the same slot.
     pub gather: Vec<GatherPhoton>,
-    tree: Option<ImmutableKdTree<f32, u32, 3, 32>>,
+    tree: BlockTree,
     /// Photon paths shot (the normalisation: every path carries 1/paths of the emitted power).
     pub paths: u64,
     /// Paths that left the scene without any hit.
@@ -144,6 +144,29 @@ pub struct GatherPhoton {
     /// Geometric normal of the surface hit, as modelled.
     pub normal: Vec3,
     pub state: LptState,
+}
+
+/// The squared radius the next query of a coherent sequence starts from, relative to the
+/// k-th distance² of the last one.
+const GUESS_MARGIN: f32 = 1.5;
+
+/// Reusable buffers of a sequence of searches (one per thread): the answer, the starting
+/// radius for the next query, and the selection keys.
+#[derive(Clone, Debug, Default)]
+pub struct Search {
+    pub found: Vec<Found>,
+    pub guess: f32,
+    keys: Vec<u64>,
+}
+
+impl Search {
+    /// Empty buffers, the next query starting from squared radius `guess` (≤ 0: none).
+    pub fn with_guess(guess: f32) -> Self {
+        Self {
+            guess,
+            ..Self::default()
+        }
+    }
 }
 
 /// One photon found by a query: its id, its slot in [`PhotonMap::searchable`] and
@@ -207,7 +230,7 @@ impl PhotonMap {
             state: photons.iter().map(|p| p.state).collect(),
             searchable: Vec::new(),
             gather: Vec::new(),
-            tree: None,
+            tree: BlockTree::default(),
             paths: 0,
             escaped_paths: 0,
             escaped_power: Vec3::ZERO,
@@ -247,42 +270,37 @@ impl PhotonMap {
                 }
             })
             .collect();
-        let points: Vec<[f32; 3]> = map
+        let points: Vec<Vec3> = map
             .searchable
             .iter()
-            .map(|&i| map.position[i as usize].to_array())
+            .map(|&i| map.position[i as usize])
             .collect();
-        map.tree = Some(ImmutableKdTree::new_from_slice(&points));
+        map.tree = BlockTree::new(&points);
         map
     }
 
     /// The (at most) `k` searchable photons nearest to `p` within distance `radius` (the
-    /// boundary included), in the kd-tree's traversal order, into `out` (cleared first). Among photons
-    /// at equal distance the lower photon id wins, so the set is fully determined.
+    /// boundary included), in ascending slot order, into `out` (cleared first). Among photons
+    /// at equal distance the lower slot wins, so the set is fully determined.
     pub fn nearest(&self, p: Vec3, k: usize, radius: f32, out: &mut Vec<Found>) {
-        let mut guess = 0.0;
-        self.nearest_guided(p, k, radius, &mut guess, out);
+        let mut search = Search {
+            found: std::mem::take(out),
+            ..Search::with_guess(0.0)
+        };
+        self.nearest_guided(p, k, radius, &mut search);
+        *out = search.found;
     }
 
-    /// [`PhotonMap::nearest`] starting from a smaller search radius: `guess` (a squared
-    /// radius; ≤ 0 for none) is what the previous query of a coherent sequence left, and is
-    /// updated for the next one. The answer does not depend on the guess, only the time does:
-    /// every photon within the trial radius is collected (pushes onto a vector, no heap),
-    /// and when at least `k` were found the k nearest of them are the k nearest overall;
-    /// otherwise the radius grows, up to `radius`.
-    pub fn nearest_guided(
-        &self,
-        p: Vec3,
-        k: usize,
-        radius: f32,
-        guess: &mut f32,
-        out: &mut Vec<Found>,
-    ) {
-        out.clear();
-        let Some(tree) = &self.tree else {
-            return;
-        };
-        if k == 0 || radius.is_nan() || radius < 0.0 {
+    /// [`PhotonMap::nearest`] into `search.found`, starting from a smaller search radius:
+    /// `search.guess` (a squared radius; ≤ 0 for none) is what the previous query of a
+    /// coherent sequence left, and is updated for the next one. The answer does not depend on
+    /// the guess, only the time does: every photon within the trial radius is collected, and
+    /// when at least `k` were found the k nearest of them are the k nearest overall; otherwise
+    /// the radius grows, up to `radius`. Nothing is allocated once `search`'s buffers have grown.
+    pub fn nearest_guided(&self, p: Vec3, k: usize, radius: f32, search: &mut Search) {
+        let Search { found, guess, keys } = search;
+        found.clear();
+        if k == 0 || radius.is_nan() || radius < 0.0 || self.tree.is_empty() {
             return;
         }
         let max2 = radius * radius;
@@ -294,39 +312,44 @@ impl PhotonMap {
             max2 / 64.0
         };
         loop {
-            out.clear();
-            out.extend(
-                tree.within_unsorted::<SquaredEuclidean>(&p.to_array(), r2)
-                    .into_iter()
-                    .map(|n| Found {
-                        photon: self.searchable[n.item as usize],
-                        slot: n.item,
-                        dist2: n.distance,
-                    }),
-            );
-            if out.len() >= k {
-                if out.len() > k {
-                    // Keep the k smallest (distance, id) keys in the tree's traversal order,
-                    // which for one query point is the same whatever the trial radius: the
-                    // result (and the order sums over it run in) does not depend on `guess`.
-                    // Distances are ≥ 0, so their bits order like the floats.
-                    let key =
-                        |f: &Found| (u64::from(f.dist2.to_bits()) << 32) | u64::from(f.photon);
-                    let mut keys: Vec<u64> = out.iter().map(key).collect();
+            found.clear();
+            self.tree.within(p, r2, |slot, dist2| {
+                found.push(Found {
+                    photon: 0, // filled in for the photons kept
+                    slot,
+                    dist2,
+                })
+            });
+            if found.len() >= k {
+                if found.len() > k {
+                    // Keep the k smallest (distance, slot) keys in slot order, which is the
+                    // order the tree reports whatever the trial radius: the result (and the
+                    // order sums over it run in) does not depend on `guess`. Distances are
+                    // ≥ 0, so their bits order like the floats.
+                    let key = |f: &Found| (u64::from(f.dist2.to_bits()) << 32) | u64::from(f.slot);
+                    keys.clear();
+                    keys.extend(found.iter().map(key));
                     let (_, &mut kth, _) = keys.select_nth_unstable(k - 1);
-                    out.retain(|f| key(f) <= kth);
+                    found.retain(|f| key(f) <= kth);
                 }
-                let kth = out.iter().map(|f| f.dist2).fold(0.0f32, f32::max);
+                let mut kth = 0.0f32;
+                for f in found.iter_mut() {
+                    f.photon = self.searchable[f.slot as usize];
+                    kth = kth.max(f.dist2);
+                }
                 // A little more than this query needed: neighbours mostly succeed at once.
-                *guess = kth * 1.5;
+                *guess = kth * GUESS_MARGIN;
                 return;
             }
             if r2 >= max2 {
+                for f in found.iter_mut() {
+                    f.photon = self.searchable[f.slot as usize];
+                }
                 *guess = max2;
                 return;
             }
             // Photons on a surface grow with r²: aim for ≈ 1.3 k, at least doubling r².
-            let want = k as f32 / out.len().max(1) as f32 * 1.3;
+            let want = k as f32 / found.len().max(1) as f32 * 1.3;
             r2 = (r2 * want.max(2.0)).min(max2);
         }
     }

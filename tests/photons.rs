@@ -8,7 +8,7 @@ use glimpse::{
     accel::Accel,
     lights::Lights,
     lpt::{LptSet, Symbol},
-    photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams},
+    photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams, Search},
     sampling::SampleRng,
     scene::{Scene, SurfaceKind, load::load_scene},
 };
@@ -249,11 +249,10 @@ fn guided_search_does_not_depend_on_the_guess() {
         let mut reference = Vec::new();
         map.nearest(p, k, r, &mut reference);
         for start in [1e-12, 1e-4 * r * r, 0.3 * r * r, 10.0 * r * r, 0.0, -1.0] {
-            let mut guess = start;
-            let mut found = Vec::new();
-            map.nearest_guided(p, k, r, &mut guess, &mut found);
-            assert_eq!(found, reference, "query {q}, guess {start}");
-            assert!(guess > 0.0 && guess.is_finite());
+            let mut search = Search::with_guess(start);
+            map.nearest_guided(p, k, r, &mut search);
+            assert_eq!(search.found, reference, "query {q}, guess {start}");
+            assert!(search.guess > 0.0 && search.guess.is_finite());
         }
         let mut want: Vec<u32> = brute_force(&map, p, k, r)
             .iter()
