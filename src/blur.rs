@@ -184,6 +184,7 @@ fn blur_core(
     width: usize,
     height: usize,
     passes: usize,
+    mut after_pass: impl FnMut(usize, &[Vec3A]),
 ) -> Vec<Vec3> {
     assert_eq!(image.len(), width * height, "image size");
     if let Some(m) = rendered {
@@ -196,7 +197,7 @@ fn blur_core(
     // Both buffers start as the image; rendered pixels are never written, so they stay in both.
     let mut src: Vec<Vec3A> = image.iter().map(|&v| Vec3A::from(v)).collect();
     let mut dst = src.clone();
-    for _ in 0..passes {
+    for pass in 0..passes {
         let s = &src;
         dst.par_chunks_mut(width * ROWS_PER_TASK)
             .enumerate()
@@ -234,6 +235,7 @@ fn blur_core(
                 }
             });
         std::mem::swap(&mut src, &mut dst);
+        after_pass(pass + 1, &src);
     }
     src.into_iter().map(Vec3::from).collect()
 }
@@ -244,7 +246,7 @@ fn blur_core(
 /// If `image.len() != width * height`.
 pub fn gaussian_blur(image: &[Vec3], width: usize, height: usize, passes: usize) -> Vec<Vec3> {
     let flags = neighbour_flags(None, width, height);
-    blur_core(image, &flags, None, width, height, passes)
+    blur_core(image, &flags, None, width, height, passes, |_, _| {})
 }
 
 /// `passes` passes of the partitioned Gaussian: per pixel, [`local_kernel`] — neighbours outside the
@@ -261,7 +263,25 @@ pub fn partitioned_blur(
 ) -> Vec<Vec3> {
     assert_eq!(partition.len(), width * height, "partition size");
     let flags = neighbour_flags(Some(partition), width, height);
-    blur_core(image, &flags, None, width, height, passes)
+    blur_core(image, &flags, None, width, height, passes, |_, _| {})
+}
+
+/// [`partitioned_blur`], calling `after_pass(pass, image)` after every pass (1-based) with
+/// the image blurred that many times: an adaptive blur picks, per pixel, the pass it needs.
+///
+/// # Panics
+/// If a buffer's length is not `width * height`.
+pub fn partitioned_blur_each(
+    image: &[Vec3],
+    partition: &[u32],
+    width: usize,
+    height: usize,
+    passes: usize,
+    after_pass: impl FnMut(usize, &[Vec3A]),
+) -> Vec<Vec3> {
+    assert_eq!(partition.len(), width * height, "partition size");
+    let flags = neighbour_flags(Some(partition), width, height);
+    blur_core(image, &flags, None, width, height, passes, after_pass)
 }
 
 /// `passes` passes of the masked partitioned Gaussian (§6.4.2): pixels with `rendered[i]` keep the
@@ -280,7 +300,15 @@ pub fn masked_partitioned_blur(
 ) -> Vec<Vec3> {
     assert_eq!(partition.len(), width * height, "partition size");
     let flags = neighbour_flags(Some(partition), width, height);
-    blur_core(image, &flags, Some(rendered), width, height, passes)
+    blur_core(
+        image,
+        &flags,
+        Some(rendered),
+        width,
+        height,
+        passes,
+        |_, _| {},
+    )
 }
 
 /// Parameters of [`seam_free_blur`].

@@ -144,6 +144,11 @@ pub struct IncrementalArgs {
     /// `+ab`: the adaptive grid's overlap threshold D.
     #[arg(long, value_name = "D", default_value_t = 0.75)]
     pub overlap: f32,
+    /// The approximation the run starts from: each region's mean (uniform), or the photon
+    /// approximation of thesis §6.3.3 with per-pixel photon references (photon, memory-hungry)
+    /// or with radii projected from the gather radius (lean).
+    #[arg(long, value_enum, default_value_t = crate::approx::ApproxKind::Uniform)]
+    pub approximation: crate::approx::ApproxKind,
 }
 
 impl IncrementalArgs {
@@ -193,6 +198,7 @@ impl IncrementalArgs {
         s.convergence.max_seconds = self.max_seconds;
         s.blur = self.blur;
         s.budget = self.budget;
+        s.approximation = self.approximation;
         Ok(s)
     }
 }

@@ -72,6 +72,9 @@ pub struct GatherPoint {
 #[derive(Default)]
 pub struct Scratch {
     pub search: Search,
+    /// When set, every photon a gather adds to a type is recorded here as (slot, type): the
+    /// photon references of the thesis's photon approximation (§6.3.3).
+    pub refs: Option<Vec<(u32, u8)>>,
 }
 
 /// Everything the estimate reads.
@@ -235,6 +238,9 @@ impl EstimateContext<'_> {
             if let Some(t) = t {
                 let fr = bsdf.eval(wo_local, frame.to_local(g.wi), TransportMode::Radiance);
                 rgb[t] += scale * fr * g.power;
+                if let Some(refs) = &mut scratch.refs {
+                    refs.push((f.slot, t as u8));
+                }
             }
         }
         point

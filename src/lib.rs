@@ -7,6 +7,7 @@
 
 pub mod accel;
 pub mod adaptive;
+pub mod approx;
 pub mod bench;
 pub mod blur;
 pub mod bsdf;

@@ -26,7 +26,7 @@ fn method_is_full(method: Option<Res<EstimateMethod>>) -> bool {
     method.is_none_or(|m| *m == EstimateMethod::Full)
 }
 
-fn context<'a>(
+pub(crate) fn context<'a>(
     data: &'a SceneData,
     film: &'a Film,
     lpt: &'a LptTypes,

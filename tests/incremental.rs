@@ -11,6 +11,14 @@ use glimpse::{
 };
 
 fn run(kind: PresetKind, threads: usize) -> RenderOutcome {
+    run_with(kind, threads, |_| {})
+}
+
+fn run_with(
+    kind: PresetKind,
+    threads: usize,
+    adjust: impl FnOnce(&mut RenderJob),
+) -> RenderOutcome {
     let scene =
         load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
             .unwrap();
@@ -35,6 +43,7 @@ fn run(kind: PresetKind, threads: usize) -> RenderOutcome {
     s.convergence.max_spp = 16;
     s.convergence.max_seconds = 1e9;
     job.incremental = Some(s);
+    adjust(&mut job);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -84,4 +93,56 @@ fn incremental_runs_are_deterministic_and_render_every_component() {
     insta::with_settings!({ snapshot_path => "../snapshots", prepend_module_to_snapshot => false }, {
         insta::assert_snapshot!("incremental_components", summary);
     });
+}
+
+/// The photon approximations (thesis §6.3.3, with references and lean) start from an image
+/// with the uniform approximation's energy (each region keeps its mean; the final blur moves
+/// a little across cells), differ from it, and are deterministic whatever the thread count.
+#[test]
+fn photon_approximations_keep_the_energy_and_are_deterministic() {
+    use glimpse::approx::ApproxKind;
+    let first_step = |approximation, threads| {
+        run_with(PresetKind::Vc, threads, |job| {
+            job.incremental.as_mut().unwrap().approximation = approximation;
+            // Large enough that photon disks span several pixels (below ~4 pixels every
+            // radius exceeds r_max and the approximation is the uniform one).
+            (job.width, job.height) = (64, 64);
+            let p = job.photons.as_mut().unwrap();
+            (p.photons, p.k) = (20_000, 80);
+            // One component, then the time is up: the image is mostly approximation.
+            job.settings.time_limit = Some(std::time::Duration::from_nanos(1));
+        })
+    };
+    let mean = |o: &RenderOutcome| {
+        o.image
+            .iter()
+            .map(|c| f64::from(c.x + c.y + c.z))
+            .sum::<f64>()
+            / o.image.len() as f64
+    };
+    let uniform = first_step(ApproxKind::Uniform, 1);
+    for kind in [ApproxKind::Photon, ApproxKind::Lean] {
+        let (a, b) = (first_step(kind, 1), first_step(kind, 2));
+        assert_eq!(a.image, b.image, "{kind:?}: depends on the thread count");
+        assert!(
+            a.image
+                .iter()
+                .all(|c| c.is_finite() && c.min_element() >= 0.0)
+        );
+        let differ = a
+            .image
+            .iter()
+            .zip(&uniform.image)
+            .filter(|(x, y)| x != y)
+            .count();
+        assert!(
+            differ > a.image.len() / 4,
+            "{kind:?}: only {differ} pixels differ from uniform"
+        );
+        let (m, u) = (mean(&a), mean(&uniform));
+        assert!(
+            (m / u - 1.0).abs() < 0.03,
+            "{kind:?}: mean {m} vs uniform {u}"
+        );
+    }
 }
