@@ -28,6 +28,16 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene.
     Render(RenderArgs),
+    /// Render a converged path-traced reference (`--method pt`, no intermediates) to compare
+    /// runs with (`render --reference`); its header holds `referenceSpp`, `referenceSeconds`,
+    /// `referenceSeed` and `referenceStdErr` (the mean over pixels of the standard error of the
+    /// pixel's mean luminance relative to that luminance, floored at 0.01; it falls as 1/√spp).
+    Reference(ReferenceArgs),
+    /// Charts (SVG and PNG) of the CSV logs, `--stats-json` timings and sweeps.
+    Chart {
+        #[command(subcommand)]
+        what: ChartCommand,
+    },
     /// Describe a scene: objects, lights, camera, bounds.
     Info {
         /// A glTF file, or the name of a bundled scene (e.g. glass-egg).
@@ -105,9 +115,18 @@ pub struct RenderArgs {
     /// Print wall time per system and per stage at exit.
     #[arg(long)]
     pub stats: bool,
+    /// Write the wall time per system and per stage (what `--stats` prints) as JSON to FILE
+    /// (input of `glimpse chart timing`).
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
     /// Write a Chrome/Perfetto trace of every system run to FILE.
     #[arg(long, value_name = "FILE")]
     pub trace_chrome: Option<PathBuf>,
+    /// Measure every written image (intermediates and final) against this reference EXR (same
+    /// resolution, e.g. from `glimpse reference`): relMSE and HDR-FLIP in the CSV log's
+    /// `relmse,flip` columns. Measuring time is left out of the logged times.
+    #[arg(long, value_name = "REF.exr")]
+    pub reference: Option<PathBuf>,
     /// Extra layers in the final EXR: `lpt` = one `lpt.<name>.R/G/B` layer per light path
     /// type, classified by each contribution's full path; they sum to the beauty image
     /// (implied by `--lpt` and `--lpt-file`).
@@ -272,8 +291,112 @@ pub struct EstimateArgs {
     /// Print wall time per system and per stage at exit.
     #[arg(long)]
     pub stats: bool,
+    /// Write the wall time per system and per stage as JSON to FILE (`glimpse chart timing`).
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
     #[command(flatten)]
     pub segment: SegmentArgs,
+}
+
+/// `glimpse reference`.
+#[derive(Args, Debug, Clone)]
+pub struct ReferenceArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Samples per pixel [default: 1024, or unlimited with --time].
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Stop after this many seconds (checked after every pass), whichever comes first.
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    pub time: Option<f64>,
+    /// Longest path in segments (as for `render`); -1 = unbounded.
+    #[arg(long, default_value_t = 64, allow_hyphen_values = true)]
+    pub max_depth: i32,
+    /// Seed of the sample hash. A reference should not share the seed of the runs it judges.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
+    /// The reference EXR (a PNG and a one-row CSV log go beside it)
+    /// [default: out/<scene>/reference.exr].
+    #[arg(short, long, value_name = "REF.exr")]
+    pub output: Option<PathBuf>,
+    /// Extra layers: `lpt` = one `lpt.<name>.R/G/B` layer per light path type (for
+    /// `bench estimate --reference`).
+    #[arg(long, value_enum, value_name = "AOV")]
+    pub aov: Vec<Aov>,
+    #[command(flatten)]
+    pub lpt: LptArgs,
+}
+
+/// `glimpse chart`.
+#[derive(Subcommand, Debug)]
+pub enum ChartCommand {
+    /// Error against time: HDR-FLIP and relMSE (two panels) of each run's CSV log (from
+    /// `render --reference`) against its log-scaled seconds; one line per run, named by the
+    /// log's `method` column or else its file stem. Writes OUT.svg and OUT.png.
+    Error {
+        /// CSV logs (`<stem>.csv` of `glimpse render --reference`).
+        #[arg(required = true, value_name = "RUN.csv")]
+        runs: Vec<PathBuf>,
+        #[command(flatten)]
+        out: ChartOutput,
+    },
+    /// Per-system time bars of `--stats-json` files (one bar per run and system, grouped by
+    /// system, in pipeline order; the shape of the thesis's Tables 7.1–7.5).
+    Timing {
+        #[arg(required = true, value_name = "STATS.json")]
+        stats: Vec<PathBuf>,
+        /// Leave out systems that take less than this fraction of every run's wall time.
+        #[arg(long, default_value_t = 0.001)]
+        min_fraction: f64,
+        #[command(flatten)]
+        out: ChartOutput,
+    },
+    /// A generic x/y line chart of CSV files with a header, e.g. preprocessing time against
+    /// estimate error from `glimpse bench estimate --csv` (one line per value of `--series`).
+    Sweep {
+        #[arg(required = true, value_name = "SWEEP.csv")]
+        csv: Vec<PathBuf>,
+        /// Column of the x axis.
+        #[arg(long, default_value = "seconds")]
+        x: String,
+        /// Column of the y axis.
+        #[arg(long, default_value = "rel_l1")]
+        y: String,
+        /// Column naming each line [default: one line per file, named by its stem].
+        #[arg(long)]
+        series: Option<String>,
+        /// Column whose value labels each point (e.g. overlap).
+        #[arg(long)]
+        label: Option<String>,
+        /// Logarithmic x axis.
+        #[arg(long)]
+        log_x: bool,
+        /// Logarithmic y axis.
+        #[arg(long)]
+        log_y: bool,
+        /// Axis titles [default: the column names].
+        #[arg(long)]
+        x_title: Option<String>,
+        #[arg(long)]
+        y_title: Option<String>,
+        #[command(flatten)]
+        out: ChartOutput,
+    },
+}
+
+/// Where and how large a chart is written.
+#[derive(Args, Debug, Clone)]
+pub struct ChartOutput {
+    /// Output path without extension: writes OUT.svg and OUT.png (a given .svg/.png extension
+    /// is dropped).
+    #[arg(short, long, value_name = "OUT")]
+    pub output: PathBuf,
+    /// Size in pixels WIDTHxHEIGHT.
+    #[arg(long, value_parser = parse_resolution, default_value = "1000x750")]
+    pub size: (u32, u32),
+    /// Title above the chart.
+    #[arg(long)]
+    pub title: Option<String>,
 }
 
 /// `--estimate`.
@@ -342,6 +465,11 @@ pub enum BenchCommand {
         /// Overlap thresholds D of the adaptive grid to compare with the full estimate.
         #[arg(long, value_delimiter = ',', default_values_t = [0.85, 0.75, 0.60])]
         overlaps: Vec<f32>,
+        /// Also write the overlap rows as CSV (`scene,photons,k,estimate,overlap,seconds,
+        /// fraction,rel_l1`; the full estimate is the row with overlap 1) for
+        /// `glimpse chart sweep`.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
     },
     /// Photon shooting (with the kd-tree build) and the per-pixel estimate (full or adaptive).
     Photons {

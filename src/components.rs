@@ -260,6 +260,9 @@ pub struct Progress {
     /// Samples per pixel the pass being run adds.
     pub pass_spp: u32,
     pub stop: Option<StopReason>,
+    /// Time spent measuring images against a reference (`--reference`), left out of
+    /// [`Progress::elapsed`] so measuring changes neither the logged times nor `--time`.
+    pub excluded: Duration,
 }
 
 impl Progress {
@@ -270,10 +273,12 @@ impl Progress {
             spp_done: 0,
             pass_spp: 0,
             stop: None,
+            excluded: Duration::ZERO,
         }
     }
+    /// Rendering time so far: wall time since the start less the time spent measuring.
     pub fn elapsed(&self) -> Duration {
-        self.started.elapsed()
+        self.started.elapsed().saturating_sub(self.excluded)
     }
 }
 
@@ -320,6 +325,8 @@ pub struct LogRow {
     pub file: String,
     /// Incremental rendering: the component this step rendered (empty for `pt`).
     pub component: String,
+    /// Error against the reference (`--reference`; empty fields without one).
+    pub error: crate::measure::ImageError,
 }
 
 impl OutputPlan {

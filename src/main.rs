@@ -14,7 +14,10 @@ use glimpse::{
     accel::Accel,
     bench,
     camera::RasterCamera,
-    cli::{BenchCommand, Cli, Command, EstimateArgs, RenderArgs, SceneArgs, SegmentCommandArgs},
+    cli::{
+        BenchCommand, Cli, Command, EstimateArgs, ReferenceArgs, RenderArgs, SceneArgs,
+        SegmentCommandArgs,
+    },
     components::{Interrupt, RenderSettings},
     integrator::PathParams,
     pipeline::{RenderJob, render},
@@ -130,7 +133,9 @@ fn run(cli: Cli) -> Result<()> {
     };
     let guard = init_tracing(cli.verbose, cli.quiet, chrome.as_ref(), &timings)?;
     let result = match cli.command {
-        Command::Render(args) => run_render(args, cli.quiet, &timings),
+        Command::Render(args) => run_render(args, false, cli.quiet, &timings).map(|_| ()),
+        Command::Reference(args) => run_reference(args, cli.quiet, &timings),
+        Command::Chart { what } => glimpse::chart::run(&what, cli.quiet),
         Command::Info { scene } => {
             let scene = load_scene(&SceneArgs {
                 scene: Some(scene),
@@ -149,7 +154,65 @@ fn run(cli: Cli) -> Result<()> {
     result
 }
 
-fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
+/// Writes `report` as pretty JSON to `path` (atomically).
+fn write_json(path: &std::path::Path, report: &impl serde::Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)?;
+    glimpse::image::write_atomically(path, |tmp| {
+        std::fs::write(tmp, &text).with_context(|| format!("cannot write {}", path.display()))
+    })
+}
+
+/// `glimpse reference`: a `pt` render without intermediates whose final EXR carries the
+/// reference attributes; prints them.
+fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
+    // Every render flag at its default, then the reference's own.
+    let Command::Render(mut r) = Cli::parse_from(["glimpse", "render"]).command else {
+        unreachable!("`glimpse render` parses as a render")
+    };
+    if args.spp == Some(0) {
+        bail!("--spp must be at least 1");
+    }
+    r.spp = match (args.spp, args.time) {
+        (Some(n), _) => n,
+        (None, None) => 1024,
+        (None, Some(_)) => 1 << 30,
+    };
+    r.method = glimpse::components::Method::Pt;
+    r.time = args.time;
+    r.max_depth = args.max_depth;
+    r.seed = args.seed;
+    r.no_intermediates = true;
+    r.aov = args.aov;
+    r.lpt = args.lpt;
+    r.scene = args.scene;
+    r.output = args.output;
+    let (outcome, output) = run_render(r, true, quiet, timings)?;
+    let std_error = glimpse::measure::relative_std_error(&outcome.image, &outcome.variance);
+    let std_error_text = std_error.map_or("undefined (fewer than 2 spp)".to_string(), |e| {
+        format!("{e:.5}")
+    });
+    if !quiet {
+        eprintln!("wrote {}", output.display());
+    }
+    println!(
+        "reference {}×{}: {} spp in {:.2} s, seed {}, mean relative standard error {} ({})",
+        outcome.width,
+        outcome.height,
+        outcome.spp,
+        outcome.elapsed.as_secs_f64(),
+        args.seed,
+        std_error_text,
+        glimpse::measure::STD_ERROR_DEFINITION
+    );
+    Ok(())
+}
+
+fn run_render(
+    args: RenderArgs,
+    reference_run: bool,
+    quiet: bool,
+    timings: &Timings,
+) -> Result<(glimpse::pipeline::RenderOutcome, PathBuf)> {
     let wall = Instant::now();
     if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
         bail!("--time must be a positive number of seconds");
@@ -175,9 +238,14 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
     let scene = load_scene(&args.scene)?;
     let (width, height) = resolution(&args.scene, &scene);
     let output = args.output.clone().unwrap_or_else(|| {
+        let stem = if reference_run {
+            "reference".to_string()
+        } else {
+            args.method.name()
+        };
         PathBuf::from("out")
             .join(&scene.name)
-            .join(format!("{}.exr", args.method.name()))
+            .join(format!("{stem}.exr"))
     });
     if output.extension().and_then(|e| e.to_str()) != Some("exr") {
         bail!(
@@ -185,6 +253,11 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             output.display()
         );
     }
+    // Checked before rendering: a missing or mismatched reference fails at once.
+    let reference = match &args.reference {
+        Some(path) => Some(glimpse::measure::ReferenceImage::load(path, width, height)?),
+        None => None,
+    };
     let interrupt = Interrupt::default();
     {
         let flag = interrupt.0.clone();
@@ -236,6 +309,8 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         estimate: glimpse::components::EstimateMethod::Full,
         incremental: None,
         segmenter: Default::default(),
+        reference,
+        reference_run,
     };
     if let glimpse::components::Method::Incremental(preset) = args.method {
         job.photons = Some(
@@ -289,10 +364,11 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
         if args.stats {
             println!("{}", timings.table(&outcome.stages, wall.elapsed()));
         }
-        return Ok(());
+        write_render_stats_json(&args, &scene.name, &outcome, timings, wall)?;
+        return Ok((outcome, output));
     }
     let samples_per_s = outcome.counters.samples as f64 / outcome.elapsed.as_secs_f64().max(1e-9);
-    if !quiet {
+    if !quiet && !reference_run {
         eprintln!(
             "{}: {}×{} {} spp in {:.2} s ({:.2} M samples/s, {} passes, {}); wrote {} and {} intermediates",
             scene.name,
@@ -320,7 +396,28 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             outcome.counters.samples, outcome.counters.invalid_samples, samples_per_s
         );
     }
-    Ok(())
+    write_render_stats_json(&args, &scene.name, &outcome, timings, wall)?;
+    Ok((outcome, output))
+}
+
+/// `--stats-json`: the timing report of a render.
+fn write_render_stats_json(
+    args: &RenderArgs,
+    scene: &str,
+    outcome: &glimpse::pipeline::RenderOutcome,
+    timings: &Timings,
+    wall: Instant,
+) -> Result<()> {
+    let Some(path) = &args.stats_json else {
+        return Ok(());
+    };
+    let report = timings.report(
+        ("render", scene, &args.method.name()),
+        (outcome.width, outcome.height),
+        &outcome.stages,
+        wall.elapsed(),
+    );
+    write_json(path, &report)
 }
 
 fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()> {
@@ -441,6 +538,19 @@ fn run_estimate(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()
     }
     if args.stats {
         println!("{}", timings.table(&analysis.stages, wall.elapsed()));
+    }
+    if let Some(path) = &args.stats_json {
+        let method = match args.estimate {
+            glimpse::cli::EstimateKind::Full => "full".to_string(),
+            glimpse::cli::EstimateKind::Adaptive => format!("adaptive D={}", args.overlap),
+        };
+        let report = timings.report(
+            ("estimate", &scene.name, &method),
+            (width, height),
+            &analysis.stages,
+            wall.elapsed(),
+        );
+        write_json(path, &report)?;
     }
     Ok(())
 }
@@ -709,6 +819,7 @@ fn run_bench(what: BenchCommand) -> Result<()> {
             photons,
             reference,
             overlaps,
+            csv,
         } => {
             use glimpse::components::EstimateMethod;
             if let Some(d) = overlaps.iter().find(|d| !(**d > 0.0 && **d <= 1.0)) {
@@ -777,6 +888,13 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 "| full | 100.0% | {:.3} | — | — |",
                 full.elapsed.as_secs_f64()
             );
+            let mut rows = format!(
+                "scene,photons,k,estimate,overlap,seconds,fraction,rel_l1\n{},{},{},full,,{:.6},1,0\n",
+                scene.name,
+                settings.photons,
+                settings.k,
+                full.elapsed.as_secs_f64()
+            );
             for &d in &overlaps {
                 let a = run(EstimateMethod::Adaptive(glimpse::adaptive::GridParams {
                     threshold: d,
@@ -799,6 +917,20 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                     100.0 * l1[names.len()],
                     worst.map_or("—".into(), |(e, n)| format!("{n} {:.2}%", 100.0 * e))
                 );
+                rows += &format!(
+                    "{},{},{},adaptive,{d},{:.6},{fraction:.6},{:.6e}\n",
+                    scene.name,
+                    settings.photons,
+                    settings.k,
+                    a.elapsed.as_secs_f64(),
+                    l1[names.len()]
+                );
+            }
+            if let Some(path) = &csv {
+                glimpse::image::write_atomically(path, |tmp| {
+                    std::fs::write(tmp, &rows)
+                        .with_context(|| format!("cannot write {}", path.display()))
+                })?;
             }
             Ok(())
         }

@@ -171,6 +171,10 @@ pub struct RenderJob {
     pub incremental: Option<crate::systems::components::IncrementalSettings>,
     /// How each light path type's photon segmentation is computed (with `photons`).
     pub segmenter: crate::segment::Segmenter,
+    /// Measure every written image against this reference (the log's `relmse,flip`).
+    pub reference: Option<crate::measure::ReferenceImage>,
+    /// A `glimpse reference` run: the final EXR gets the reference attributes.
+    pub reference_run: bool,
 }
 
 impl RenderJob {
@@ -190,6 +194,8 @@ impl RenderJob {
             estimate: EstimateMethod::Full,
             incremental: None,
             segmenter: Default::default(),
+            reference: None,
+            reference_run: false,
         }
     }
 
@@ -307,6 +313,12 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(SegmentSettings(job.segmenter));
     }
     world.insert_resource(OutputErrors::default());
+    if let Some(r) = &job.reference {
+        world.insert_resource(r.clone());
+    }
+    if job.reference_run {
+        world.insert_resource(crate::measure::ReferenceRun);
+    }
     let write = job.output.is_some();
     world.insert_resource(OutputPlan::new(
         job.output.clone().unwrap_or_default(),
@@ -395,6 +407,20 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     }
     if job.settings.spp == 0 {
         bail!("--spp must be at least 1");
+    }
+    if let Some(r) = &job.reference
+        && (r.width, r.height) != (job.width as usize, job.height as usize)
+    {
+        bail!(
+            "{}: the reference is {}×{} but the render is {}×{}; pass --resolution {}x{}",
+            r.path.display(),
+            r.width,
+            r.height,
+            job.width,
+            job.height,
+            r.width,
+            r.height
+        );
     }
     let mut world = build_world(&job);
     let write = job.output.is_some();

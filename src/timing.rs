@@ -131,51 +131,123 @@ fn short_name(name: &str) -> &str {
     name.strip_prefix("glimpse::systems::").unwrap_or(name)
 }
 
+/// One system's (or coarse step's) accumulated time.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TimingRow {
+    pub stage: String,
+    pub system: String,
+    pub calls: u64,
+    pub seconds: f64,
+}
+
+/// What `--stats-json` writes: the run, its wall time, per system and per stage totals.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TimingReport {
+    /// `render` or `estimate`.
+    pub command: String,
+    pub scene: String,
+    /// `pt`, `vc+ab`, …, or the estimate method for `estimate`.
+    pub method: String,
+    pub width: u32,
+    pub height: u32,
+    pub wall_seconds: f64,
+    /// Sorted by stage (pipeline order), then by time, longest first.
+    pub systems: Vec<TimingRow>,
+    /// Per stage, the sum of its systems.
+    pub stages: Vec<(String, f64)>,
+}
+
+/// Rank of a stage in the pipeline (unknown stages last).
+fn stage_rank(stage: &str) -> usize {
+    crate::pipeline::PipelineSystems::ALL
+        .iter()
+        .position(|s| format!("{s:?}") == stage)
+        .unwrap_or(usize::MAX)
+}
+
 impl Timings {
+    /// Every span key as a row: its stage (its own, else from `stages`), short name, calls and
+    /// total; sorted by stage in pipeline order, then longest first.
+    pub fn rows(&self, stages: &[(String, String)]) -> Vec<TimingRow> {
+        let map = self.0.lock().unwrap();
+        let mut rows: Vec<TimingRow> = map
+            .iter()
+            .map(|(k, t)| TimingRow {
+                stage: t
+                    .stage
+                    .clone()
+                    .or_else(|| stages.iter().find(|(n, _)| n == k).map(|(_, s)| s.clone()))
+                    .unwrap_or_else(|| "-".into()),
+                system: short_name(k).to_string(),
+                calls: t.calls,
+                seconds: t.total.as_secs_f64(),
+            })
+            .collect();
+        rows.sort_by(|a, b| {
+            stage_rank(&a.stage)
+                .cmp(&stage_rank(&b.stage))
+                .then(a.stage.cmp(&b.stage))
+                .then(b.seconds.total_cmp(&a.seconds))
+        });
+        rows
+    }
+
+    /// The `--stats-json` report of a run.
+    pub fn report(
+        &self,
+        (command, scene, method): (&str, &str, &str),
+        (width, height): (u32, u32),
+        stages: &[(String, String)],
+        wall: Duration,
+    ) -> TimingReport {
+        let systems = self.rows(stages);
+        let mut per_stage: Vec<(String, f64)> = Vec::new();
+        for r in &systems {
+            match per_stage.iter_mut().find(|(s, _)| *s == r.stage) {
+                Some((_, t)) => *t += r.seconds,
+                None => per_stage.push((r.stage.clone(), r.seconds)),
+            }
+        }
+        TimingReport {
+            command: command.into(),
+            scene: scene.into(),
+            method: method.into(),
+            width,
+            height,
+            wall_seconds: wall.as_secs_f64(),
+            systems,
+            stages: per_stage,
+        }
+    }
+
     /// The per-system and per-stage table. `stages` maps system names to their pipeline set.
     pub fn table(&self, stages: &[(String, String)], wall: Duration) -> String {
-        let map = self.0.lock().unwrap();
-        let stage_of = |key: &str, total: &SpanTotal| -> String {
-            total
-                .stage
-                .clone()
-                .or_else(|| {
-                    stages
-                        .iter()
-                        .find(|(n, _)| n == key)
-                        .map(|(_, s)| s.clone())
-                })
-                .unwrap_or_else(|| "-".into())
-        };
-        let mut rows: Vec<(String, String, u64, Duration)> = map
-            .iter()
-            .map(|(k, t)| (stage_of(k, t), short_name(k).to_string(), t.calls, t.total))
-            .collect();
-        rows.sort_by(|a, b| a.0.cmp(&b.0).then(b.3.cmp(&a.3)));
+        let rows = self.rows(stages);
         let mut out = String::new();
         let _ = writeln!(
             out,
             "{:<10} {:<40} {:>8} {:>11} {:>10}",
             "stage", "system", "calls", "total [s]", "mean [ms]"
         );
-        let mut per_stage: BTreeMap<String, Duration> = BTreeMap::new();
-        for (stage, name, calls, total) in &rows {
-            let mean = total.as_secs_f64() * 1e3 / (*calls).max(1) as f64;
+        let mut per_stage: Vec<(String, f64)> = Vec::new();
+        for r in &rows {
+            let mean = r.seconds * 1e3 / r.calls.max(1) as f64;
             let _ = writeln!(
                 out,
-                "{stage:<10} {name:<40} {calls:>8} {:>11.3} {mean:>10.3}",
-                total.as_secs_f64()
+                "{:<10} {:<40} {:>8} {:>11.3} {mean:>10.3}",
+                r.stage, r.system, r.calls, r.seconds
             );
-            *per_stage.entry(stage.clone()).or_default() += *total;
+            match per_stage.iter_mut().find(|(s, _)| *s == r.stage) {
+                Some((_, t)) => *t += r.seconds,
+                None => per_stage.push((r.stage.clone(), r.seconds)),
+            }
         }
         let _ = writeln!(out, "{:-<83}", "");
         for (stage, total) in &per_stage {
             let _ = writeln!(
                 out,
                 "{stage:<10} {:<40} {:>8} {:>11.3}",
-                "(stage total)",
-                "",
-                total.as_secs_f64()
+                "(stage total)", "", total
             );
         }
         let _ = writeln!(

@@ -482,11 +482,12 @@ pub fn render_next_component(
 pub fn write_step(
     film: Res<Film>,
     run: Res<RenderSettings>,
-    progress: Option<Res<Progress>>,
+    mut progress: Option<ResMut<Progress>>,
     mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
     mut composite: ResMut<CompositeImage>,
     last: Res<LastStep>,
+    reference: Option<Res<crate::measure::ReferenceImage>>,
 ) {
     let Some(what) = last.0.clone() else {
         return; // nothing rendered this pass (the run is ending)
@@ -502,6 +503,8 @@ pub fn write_step(
         errors.0.push(format!("{e:#}"));
     }
     plan.step = plan.step.max(step);
+    let error =
+        crate::systems::output::measure(reference.as_deref(), progress.as_deref_mut(), &rgb);
     let row = LogRow {
         step,
         pass: step,
@@ -512,6 +515,7 @@ pub fn write_step(
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default(),
         component: what,
+        error,
     };
     plan.log.push(row);
 }

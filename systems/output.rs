@@ -12,6 +12,7 @@ use crate::{
         Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings, SampleStats,
     },
     image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
+    measure::{ImageError, ReferenceImage, ReferenceRun},
     pipeline::{OutputErrors, PipelineSystems},
     systems::pixels::gather,
 };
@@ -97,14 +98,36 @@ pub fn write_image_pair(exr: &Path, img: &ChannelImage, rgb: &[Vec3]) -> Result<
     write_png(&exr.with_extension("png"), img.width, img.height, rgb)
 }
 
+/// The error of `rgb` against the reference, if the run has one; the time it takes is left
+/// out of the run's elapsed time.
+pub fn measure(
+    reference: Option<&ReferenceImage>,
+    progress: Option<&mut Progress>,
+    rgb: &[Vec3],
+) -> ImageError {
+    let Some(reference) = reference else {
+        return ImageError::default();
+    };
+    let t0 = std::time::Instant::now();
+    // Its own row in `--stats` (stage Measure), inside the output system that calls it.
+    let _s = tracing::info_span!("measure_reference", stage = "Measure").entered();
+    let error = reference.measure(rgb);
+    if let Some(p) = progress {
+        p.excluded += t0.elapsed();
+    }
+    error
+}
+
 /// Writes `<stem>.<step:04>.exr/.png` when the next intermediate is due.
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn write_intermediate(
     film: Res<Film>,
     settings: Res<RenderSettings>,
-    progress: Res<Progress>,
+    mut progress: ResMut<Progress>,
     mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
     lpt: Option<Res<LptTypes>>,
+    reference: Option<Res<ReferenceImage>>,
     pixels: OutputPixels,
 ) {
     if !plan.intermediates {
@@ -123,16 +146,19 @@ pub fn write_intermediate(
     if let Err(e) = write_image_pair(&path, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
     }
+    let seconds = progress.elapsed().as_secs_f64();
+    let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
     let row = LogRow {
         step: plan.step,
         pass: progress.pass,
         spp: progress.spp_done,
-        seconds: progress.elapsed().as_secs_f64(),
+        seconds,
         file: path
             .file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default(),
         component: String::new(),
+        error,
     };
     plan.log.push(row);
     match (plan.next_time, settings.every) {
@@ -149,20 +175,25 @@ pub fn write_intermediate(
     }
 }
 
-/// Writes the final EXR + PNG and the CSV log (`step,pass,spp,seconds,file`; the final image is
-/// the last row, with step `final`).
+/// The CSV log's header.
+pub const LOG_HEADER: &str = "step,pass,spp,seconds,file,component,relmse,flip";
+
+/// Writes the final EXR + PNG and the CSV log ([`LOG_HEADER`]; the final image is the last
+/// row, with step `final`). A `glimpse reference` run adds the reference attributes.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn write_final(
     film: Res<Film>,
     settings: Res<RenderSettings>,
-    progress: Res<Progress>,
+    mut progress: ResMut<Progress>,
     plan: Res<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
     lpt: Option<Res<LptTypes>>,
     pixels: OutputPixels,
     composite: Option<ResMut<crate::systems::components::CompositeImage>>,
+    (reference, reference_run): (Option<Res<ReferenceImage>>, Option<Res<ReferenceRun>>),
 ) {
-    let (img, rgb) = match composite {
+    let seconds = progress.elapsed().as_secs_f64();
+    let (mut img, rgb) = match composite {
         Some(mut c) => crate::systems::components::composite_image(
             &film,
             &settings,
@@ -172,15 +203,32 @@ pub fn write_final(
         ),
         None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels),
     };
+    if reference_run.is_some() {
+        let stats = gather(&film, pixels.iter().map(|(p, s, _)| (*p, *s)));
+        let variance: Vec<f32> = stats.iter().map(SampleStats::variance_of_mean).collect();
+        img.attributes.extend(crate::measure::reference_attributes(
+            progress.spp_done,
+            seconds,
+            settings.seed,
+            crate::measure::relative_std_error(&rgb, &variance),
+        ));
+    }
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
         return;
     }
-    let mut csv = String::from("step,pass,spp,seconds,file,component\n");
+    let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
+    let mut csv = format!("{LOG_HEADER}\n");
     for r in &plan.log {
         csv += &format!(
-            "{},{},{},{:.6},{},{}\n",
-            r.step, r.pass, r.spp, r.seconds, r.file, r.component
+            "{},{},{},{:.6},{},{},{}\n",
+            r.step,
+            r.pass,
+            r.spp,
+            r.seconds,
+            r.file,
+            r.component.replace(',', ";"),
+            r.error.csv()
         );
     }
     let name = plan
@@ -189,11 +237,10 @@ pub fn write_final(
         .map(|f| f.to_string_lossy().into_owned())
         .unwrap_or_default();
     csv += &format!(
-        "final,{},{},{:.6},{},\n",
+        "final,{},{},{seconds:.6},{name},,{}\n",
         progress.pass,
         progress.spp_done,
-        progress.elapsed().as_secs_f64(),
-        name
+        error.csv()
     );
     let log_path = plan.sibling("csv");
     if let Err(e) = write_atomically(&log_path, |tmp| Ok(std::fs::write(tmp, &csv)?)) {
