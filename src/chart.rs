@@ -586,7 +586,8 @@ fn error_chart(runs: &[PathBuf], out: &ChartOutput) -> Result<Panels> {
 // ---------------------------------------------------------------------------------------------
 // chart sweep
 
-/// A generic x/y panel from CSV files: one series per `series` value (or per file).
+/// A generic x/y panel from CSV files: one series per `series` value (or per file), its points
+/// in file order (the order of the sweep).
 fn sweep_panel(
     files: &[PathBuf],
     x: &str,
@@ -612,7 +613,7 @@ fn sweep_panel(
                 continue;
             };
             let name = match sc {
-                Some(c) => row.1[c].clone(),
+                Some(c) => format!("{} = {}", csv.header[c], row.1[c]),
                 None => csv.stem(),
             };
             let i = match out.iter().position(|s| s.name == name) {
@@ -626,9 +627,10 @@ fn sweep_panel(
                 }
             };
             out[i].points.push((xv, yv));
-            out[i]
-                .labels
-                .push(lc.map(|c| row.1[c].clone()).filter(|l| !l.is_empty()));
+            out[i].labels.push(
+                lc.filter(|&c| !row.1[c].is_empty())
+                    .map(|c| format!("{} = {}", csv.header[c], row.1[c])),
+            );
         }
     }
     if out.is_empty() {
@@ -640,11 +642,6 @@ fn sweep_panel(
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-    }
-    for s in &mut out {
-        let mut pairs: Vec<_> = s.points.iter().copied().zip(s.labels.clone()).collect();
-        pairs.sort_by(|a, b| a.0.0.total_cmp(&b.0.0));
-        (s.points, s.labels) = pairs.into_iter().unzip();
     }
     Ok(Panel {
         series: out,
