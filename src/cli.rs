@@ -28,12 +28,14 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene.
     Render(RenderArgs),
-    /// Render a converged path-traced reference (`--method pt`, no intermediates) to compare
-    /// runs with (`render --reference`); its header holds `referenceSpp`, `referenceSeconds`,
-    /// `referenceSeed` and `referenceStdErr` (the mean over pixels of the standard error of the
-    /// pixel's mean luminance relative to that luminance, floored at 0.01; it falls as 1/√spp).
+    /// Render a converged path-traced reference to compare runs with (`render --reference`).
+    ///
+    /// A `--method pt` render without intermediates. Its header holds `referenceSpp`,
+    /// `referenceSeconds`, `referenceSeed` and `referenceStdErr`: the mean over pixels of the
+    /// standard error of the pixel's mean luminance relative to that luminance (floored at
+    /// 0.01); it falls as 1/√spp.
     Reference(ReferenceArgs),
-    /// Charts (SVG and PNG) of the CSV logs, `--stats-json` timings and sweeps.
+    /// Charts (SVG and PNG): error against time, per-system times, sweeps.
     Chart {
         #[command(subcommand)]
         what: ChartCommand,

@@ -222,28 +222,23 @@ impl Timings {
 
     /// The per-system and per-stage table. `stages` maps system names to their pipeline set.
     pub fn table(&self, stages: &[(String, String)], wall: Duration) -> String {
-        let rows = self.rows(stages);
+        let report = self.report(("", "", ""), (0, 0), stages, wall);
         let mut out = String::new();
         let _ = writeln!(
             out,
             "{:<10} {:<40} {:>8} {:>11} {:>10}",
             "stage", "system", "calls", "total [s]", "mean [ms]"
         );
-        let mut per_stage: Vec<(String, f64)> = Vec::new();
-        for r in &rows {
+        for r in &report.systems {
             let mean = r.seconds * 1e3 / r.calls.max(1) as f64;
             let _ = writeln!(
                 out,
                 "{:<10} {:<40} {:>8} {:>11.3} {mean:>10.3}",
                 r.stage, r.system, r.calls, r.seconds
             );
-            match per_stage.iter_mut().find(|(s, _)| *s == r.stage) {
-                Some((_, t)) => *t += r.seconds,
-                None => per_stage.push((r.stage.clone(), r.seconds)),
-            }
         }
         let _ = writeln!(out, "{:-<83}", "");
-        for (stage, total) in &per_stage {
+        for (stage, total) in &report.stages {
             let _ = writeln!(
                 out,
                 "{stage:<10} {:<40} {:>8} {:>11.3}",

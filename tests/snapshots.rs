@@ -30,6 +30,8 @@ fn help_texts() {
     snap!("help", glimpse(&["--help"]));
     snap!("help_render", glimpse(&["render", "--help"]));
     snap!("help_bench", glimpse(&["bench", "--help"]));
+    snap!("help_reference", glimpse(&["reference", "--help"]));
+    snap!("help_chart", glimpse(&["chart", "--help"]));
 }
 
 #[test]
