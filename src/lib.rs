@@ -24,6 +24,7 @@ pub mod lpt;
 pub mod metrics;
 pub mod perception;
 pub mod photon;
+pub mod pictures;
 pub mod pipeline;
 pub mod sampling;
 pub mod scene;
