@@ -628,27 +628,74 @@ pub fn seam_step(
     width: usize,
     height: usize,
 ) -> f32 {
+    let s = seam_sums(image, rendered, partition, width, height);
+    if s.pairs == 0 {
+        0.0
+    } else {
+        (s.abs_sum / s.pairs as f64) as f32
+    }
+}
+
+/// The sums behind [`seam_step`], to pool several layers: the absolute steps and their count,
+/// and per cell the *signed* step Y(rendered) − Y(approximated) summed over its pairs and their
+/// count. The signed per-cell mean is the seam's systematic offset: the rendered pixels' noise
+/// averages out in it, unlike in the absolute step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SeamSums {
+    pub abs_sum: f64,
+    pub pairs: u64,
+    /// (cell, Σ signed step, pairs), by cell.
+    pub cells: Vec<(u32, f64, u64)>,
+}
+
+impl SeamSums {
+    /// Mean over the pairs of the absolute per-cell offset |Σ signed / pairs| (each cell weighted
+    /// by its pairs): Σ_cells |Σ signed| / Σ pairs. 0 without pairs.
+    pub fn offset(&self) -> f64 {
+        let total: f64 = self.cells.iter().map(|c| c.1.abs()).sum();
+        if self.pairs == 0 {
+            0.0
+        } else {
+            total / self.pairs as f64
+        }
+    }
+}
+
+/// [`SeamSums`] of one image.
+///
+/// # Panics
+/// If a buffer's length is not `width * height`.
+pub fn seam_sums(
+    image: &[Vec3],
+    rendered: &[bool],
+    partition: &[u32],
+    width: usize,
+    height: usize,
+) -> SeamSums {
     let n = width * height;
     assert_eq!(image.len(), n, "image size");
     assert_eq!(rendered.len(), n, "mask size");
     assert_eq!(partition.len(), n, "partition size");
-    let (mut sum, mut count) = (0.0f64, 0u64);
+    let mut out = SeamSums::default();
+    let mut cells: std::collections::BTreeMap<u32, (f64, u64)> = Default::default();
     for i in 0..n {
         // Right and down neighbours: each unordered pair once.
         for k in [1, 3] {
             if let Some(j) = n4(partition, width, height, i, k)
                 && rendered[i] != rendered[j]
             {
-                sum += (luminance(image[i]) - luminance(image[j])).abs() as f64;
-                count += 1;
+                let (r, a) = if rendered[i] { (i, j) } else { (j, i) };
+                let d = f64::from(luminance(image[r])) - f64::from(luminance(image[a]));
+                out.abs_sum += d.abs();
+                out.pairs += 1;
+                let c = cells.entry(partition[i]).or_default();
+                c.0 += d;
+                c.1 += 1;
             }
         }
     }
-    if count == 0 {
-        0.0
-    } else {
-        (sum / count as f64) as f32
-    }
+    out.cells = cells.into_iter().map(|(c, (s, k))| (c, s, k)).collect();
+    out
 }
 
 #[cfg(test)]

@@ -119,6 +119,77 @@ impl CapHits {
     }
 }
 
+/// How a component's render ended: the one name the log, the warnings and the summary use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ComponentStatus {
+    /// The convergence test passed in `stable_rounds` consecutive rounds.
+    Converged,
+    /// Stopped by the samples-per-pixel cap before the test passed stably — even when the
+    /// capped round itself passed (one passing round is not a stable pass).
+    CappedSpp,
+    /// Stopped by the per-component time cap (or, with `--budget`, its share of the budget).
+    CappedTime,
+    /// Stopped by Ctrl-C (or the run's stop flag).
+    Interrupted,
+    /// Rendered from the photon map (no path-tracer samples, no test).
+    PhotonMap,
+}
+
+impl ComponentStatus {
+    /// Status from the render's outcome: converged wins (the test passed stably before any cap
+    /// was checked); otherwise the cap that stopped it.
+    pub fn of(converged: bool, caps: CapHits) -> Self {
+        if converged {
+            Self::Converged
+        } else if caps.interrupted {
+            Self::Interrupted
+        } else if caps.time {
+            Self::CappedTime
+        } else if caps.samples {
+            Self::CappedSpp
+        } else {
+            // No cap and no stable pass cannot end a render; reported as the sample cap.
+            Self::CappedSpp
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Converged => "converged",
+            Self::CappedSpp => "capped-spp",
+            Self::CappedTime => "capped-time",
+            Self::Interrupted => "interrupted",
+            Self::PhotonMap => "photon-map",
+        }
+    }
+
+    /// Whether the render ended as it should (converged, or exact from the photon map).
+    pub fn is_finished(self) -> bool {
+        matches!(self, Self::Converged | Self::PhotonMap)
+    }
+}
+
+impl std::fmt::Display for ComponentStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The time-constrained blend's weight on the render R (SPEC §7): `w = τ² / (τ² + σ²_R)`, τ the
+/// pixel's threshold and σ²_R the variance of R's mean. 1 when both are 0 (nothing to blend);
+/// 0 for an infinite or NaN variance (fewer than two samples: nothing known about R).
+pub fn blend_weight(tau: f64, variance: f64) -> f64 {
+    let tau2 = tau * tau;
+    if !variance.is_finite() {
+        return 0.0;
+    }
+    if tau2 + variance > 0.0 {
+        tau2 / (tau2 + variance)
+    } else {
+        1.0
+    }
+}
+
 /// The outcome of rendering one component.
 #[derive(Clone, Debug)]
 pub struct ComponentRender {
@@ -130,10 +201,18 @@ pub struct ComponentRender {
     pub converged: bool,
     /// Fraction of the pixels under threshold at the last test.
     pub fraction_converged: f32,
+    /// Consecutive passing rounds at the end (≥ `stable_rounds` when converged; 1 when only
+    /// the round a cap stopped passed).
+    pub passing_rounds: u32,
     pub caps: CapHits,
 }
 
 impl ComponentRender {
+    /// How the render ended.
+    pub fn status(&self) -> ComponentStatus {
+        ComponentStatus::of(self.converged, self.caps)
+    }
+
     pub fn pixel_samples(&self) -> u64 {
         self.sums
             .iter()
@@ -235,7 +314,30 @@ pub fn render_component(
         seconds: t0.elapsed().as_secs_f64(),
         converged,
         fraction_converged: fraction,
+        passing_rounds: stable,
         caps,
+    }
+}
+
+/// The seam of a composite ([`Composite::seam_step`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeamStep {
+    /// Mean absolute luminance step across the rendered/approximated pairs.
+    pub mean: f32,
+    /// Mean over the pairs of |their cell's mean signed step| (the systematic part).
+    pub offset: f32,
+    /// Number of such 4-neighbour pairs (over all types).
+    pub pairs: u64,
+    pub blur: BlurMode,
+}
+
+impl BlurMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Masked => "masked",
+            Self::SeamFree => "seam-free",
+        }
     }
 }
 
@@ -314,17 +416,10 @@ impl Composite {
         for (s, &i) in render.sums.iter().zip(&c.pixels) {
             let i = i as usize;
             let mut v = s.mean();
-            let mut var = s.variance_of_mean();
-            if !var.is_finite() {
-                var = 0.0;
-            }
+            let raw = s.variance_of_mean();
+            let mut var = if raw.is_finite() { raw } else { 0.0 };
             if let Some(tau) = blend {
-                let tau2 = f64::from(tau[i]).powi(2);
-                let w = if tau2 + var > 0.0 {
-                    tau2 / (tau2 + var)
-                } else {
-                    1.0
-                };
+                let w = blend_weight(f64::from(tau[i]), raw);
                 let own_share = 1.0 / f32::from(self.needed[t][i].max(1));
                 v = v * w as f32 + self.approx[t][i] * (1.0 - w as f32) * own_share;
                 var *= w * w;
@@ -412,6 +507,46 @@ impl Composite {
         (rgb, var)
     }
 
+    /// Changes how approximated pixels are blurred (every layer is recomposed).
+    pub fn set_blur(&mut self, blur: BlurMode) {
+        if blur != self.blur {
+            self.blur = blur;
+            self.layers.iter_mut().for_each(|l| *l = None);
+        }
+    }
+
+    /// The seam between the rendered and the approximated parts (SPEC §6): per type, the
+    /// luminance step of its composed layer across 4-neighbour pairs of one approximation cell
+    /// where one pixel shows rendered values and the other the approximation
+    /// ([`crate::blur::seam_sums`]), pooled over the types: the mean absolute step, and the
+    /// mean per-cell offset (signed steps averaged per (type, cell), so the rendered pixels'
+    /// noise cancels). `None` when there is no such pair (nothing or everything rendered, or
+    /// components that are whole cells, as in VC).
+    pub fn seam_step(&mut self) -> Option<SeamStep> {
+        let n = self.width * self.height;
+        let (mut abs, mut offset, mut pairs) = (0.0f64, 0.0f64, 0u64);
+        for t in 0..self.approx.len() {
+            let mask: Vec<bool> = (0..n).map(|i| self.is_rendered(t, i)).collect();
+            if !mask.iter().any(|&m| m) {
+                continue;
+            }
+            if self.layers[t].is_none() {
+                self.layers[t] = Some(self.layer(t));
+            }
+            let layer = self.layers[t].as_ref().expect("composed above");
+            let s = crate::blur::seam_sums(layer, &mask, &self.cells[t], self.width, self.height);
+            abs += s.abs_sum;
+            offset += s.offset() * s.pairs as f64;
+            pairs += s.pairs;
+        }
+        (pairs > 0).then(|| SeamStep {
+            mean: (abs / pairs as f64) as f32,
+            offset: (offset / pairs as f64) as f32,
+            pairs,
+            blur: self.blur,
+        })
+    }
+
     /// Fraction of (pixel, type) pairs with energy that show rendered values.
     pub fn rendered_fraction(&self) -> f64 {
         let (mut all, mut done) = (0usize, 0usize);
@@ -428,5 +563,203 @@ impl Composite {
         } else {
             done as f64 / all as f64
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blend_weight_known_answers() {
+        // σ = 0: all weight on the render; σ = τ: half; σ → ∞: none.
+        assert_eq!(blend_weight(0.1, 0.0), 1.0);
+        assert_eq!(blend_weight(0.1, 0.01), 0.5);
+        assert_eq!(blend_weight(2.0, 4.0), 0.5);
+        assert!(blend_weight(0.1, 1e12) < 1e-13);
+        assert_eq!(blend_weight(0.1, f64::INFINITY), 0.0);
+        assert_eq!(blend_weight(0.1, f64::NAN), 0.0);
+        // σ = 3τ: τ²/(τ² + 9τ²) = 1/10.
+        assert!((blend_weight(0.5, 9.0 * 0.25) - 0.1).abs() < 1e-15);
+        // Nothing to go by: keep the render.
+        assert_eq!(blend_weight(0.0, 0.0), 1.0);
+        assert_eq!(blend_weight(0.0, 1.0), 0.0);
+    }
+
+    /// One pixel whose samples are grey `m ± d` alternately, `n` of them.
+    fn sums(m: f32, d: f32, n: u32) -> PixelSums {
+        let mut s = PixelSums::default();
+        for k in 0..n {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            s.add(Vec3::splat(m + sign * d));
+        }
+        s
+    }
+
+    /// The composite of one 1×1 type with approximation `a` after adding a budgeted (blended)
+    /// render whose single pixel has samples `m ± d`, threshold `tau`.
+    fn blended(a: f32, m: f32, d: f32, tau: f32) -> (f32, f32) {
+        let def = ComponentDef {
+            lpt: 0,
+            object: None,
+            pixels: vec![0],
+            mean: Vec3::splat(a),
+            energy: 1.0,
+        };
+        let mut comp = Composite::new(
+            1,
+            1,
+            vec![vec![Vec3::splat(a)]],
+            vec![vec![0]],
+            std::slice::from_ref(&def),
+            BlurMode::None,
+            0,
+        );
+        let s = sums(m, d, 16);
+        let render = ComponentRender {
+            sums: vec![s],
+            spp: 16,
+            rounds: 3,
+            seconds: 1.0,
+            converged: false,
+            fraction_converged: 0.0,
+            passing_rounds: 0,
+            caps: CapHits {
+                time: true,
+                ..Default::default()
+            },
+        };
+        comp.add(&def, &render, Some(&[tau]));
+        let (img, var) = comp.image();
+        (img[0].x, var[0])
+    }
+
+    #[test]
+    fn the_time_constrained_blend_moves_from_the_render_to_the_approximation_with_its_variance() {
+        let (a, m) = (2.0f32, 6.0f32);
+        // σ = 0 (all samples equal): the rendered value, with no variance.
+        let (v, var) = blended(a, m, 0.0, 0.1);
+        assert_eq!((v, var), (m, 0.0));
+        // σ = τ: the midpoint, variance scaled by w² = ¼. Samples m ± d, n = 16: the unbiased
+        // sample variance is d²·16/15, the variance of the mean d²/15.
+        let d = 0.3f32;
+        let var_of_mean = sums(m, d, 16).variance_of_mean();
+        let expected = f64::from(d) * f64::from(d) / 15.0;
+        assert!(
+            (var_of_mean - expected).abs() < 1e-4 * expected,
+            "{var_of_mean} vs {expected}"
+        );
+        let sigma = var_of_mean.sqrt() as f32;
+        let (v, var) = blended(a, m, d, sigma);
+        assert!((v - 0.5 * (a + m)).abs() < 1e-4, "{v}");
+        assert!((var - 0.25 * sigma * sigma).abs() < 1e-6, "{var}");
+        // σ ≫ τ: the approximation.
+        let (v, _) = blended(a, m, 1e4, 1e-3);
+        assert!((v - a).abs() < 1e-3, "{v}");
+        // Without the blend the render is taken as is, whatever its variance.
+        let def = ComponentDef {
+            lpt: 0,
+            object: None,
+            pixels: vec![0],
+            mean: Vec3::splat(a),
+            energy: 1.0,
+        };
+        let mut comp = Composite::new(
+            1,
+            1,
+            vec![vec![Vec3::splat(a)]],
+            vec![vec![0]],
+            std::slice::from_ref(&def),
+            BlurMode::None,
+            0,
+        );
+        let render = ComponentRender {
+            sums: vec![sums(m, 1e4, 16)],
+            spp: 16,
+            rounds: 3,
+            seconds: 1.0,
+            converged: false,
+            fraction_converged: 0.0,
+            passing_rounds: 0,
+            caps: CapHits::default(),
+        };
+        comp.add(&def, &render, None);
+        assert!((comp.image().0[0].x - m).abs() < 1e-2);
+    }
+
+    #[test]
+    fn status_names_are_unambiguous() {
+        let caps = |samples, time, interrupted| CapHits {
+            samples,
+            time,
+            interrupted,
+        };
+        assert_eq!(
+            ComponentStatus::of(true, caps(false, false, false)).name(),
+            "converged"
+        );
+        assert_eq!(
+            ComponentStatus::of(false, caps(true, false, false)).name(),
+            "capped-spp"
+        );
+        assert_eq!(
+            ComponentStatus::of(false, caps(false, true, false)).name(),
+            "capped-time"
+        );
+        assert_eq!(
+            ComponentStatus::of(false, caps(true, false, true)).name(),
+            "interrupted"
+        );
+        let all = [
+            ComponentStatus::Converged,
+            ComponentStatus::CappedSpp,
+            ComponentStatus::CappedTime,
+            ComponentStatus::Interrupted,
+            ComponentStatus::PhotonMap,
+        ];
+        let mut names: Vec<&str> = all.iter().map(|s| s.name()).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), all.len());
+        assert!(
+            ComponentStatus::Converged.is_finished() && ComponentStatus::PhotonMap.is_finished()
+        );
+        assert!(
+            !ComponentStatus::CappedSpp.is_finished() && !ComponentStatus::CappedTime.is_finished()
+        );
+    }
+
+    #[test]
+    fn the_seam_step_counts_rendered_and_approximated_pairs_inside_a_cell() {
+        // 4×1, one cell, two components of one type: pixels {0, 1} and {2, 3}.
+        let defs: Vec<ComponentDef> = [[0u32, 1], [2, 3]]
+            .iter()
+            .map(|p| ComponentDef {
+                lpt: 0,
+                object: None,
+                pixels: p.to_vec(),
+                mean: Vec3::ONE,
+                energy: 1.0,
+            })
+            .collect();
+        let mut comp = Composite::new(
+            4,
+            1,
+            vec![vec![Vec3::ONE; 4]],
+            vec![vec![0; 4]],
+            &defs,
+            BlurMode::None,
+            0,
+        );
+        assert_eq!(comp.seam_step(), None, "nothing rendered");
+        comp.add_values(&defs[0], &[Vec3::splat(3.0); 2]);
+        let s = comp.seam_step().unwrap();
+        // One pair (1, 2): |3 − 1|.
+        assert_eq!(
+            (s.mean, s.offset, s.pairs, s.blur),
+            (2.0, 2.0, 1, BlurMode::None)
+        );
+        comp.add_values(&defs[1], &[Vec3::splat(3.0); 2]);
+        assert_eq!(comp.seam_step(), None, "everything rendered");
     }
 }

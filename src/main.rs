@@ -259,32 +259,49 @@ fn run_render(args: RenderArgs, quiet: bool, timings: &Timings) -> Result<()> {
             job.settings.time_limit = Some(Duration::from_secs_f64(b));
         }
     }
+    let job_blur = job
+        .incremental
+        .as_ref()
+        .map_or(glimpse::incremental::BlurMode::Masked, |s| s.blur);
     let pool = thread_pool(args.scene.threads)?;
     let outcome = pool.install(|| render(job))?;
     bar.finish_and_clear();
     if args.method.is_incremental() {
         if !quiet {
-            let rendered: Vec<_> = outcome.components.iter().filter_map(|c| c.3).collect();
-            let converged = rendered.iter().filter(|r| r.converged).count();
-            let capped = rendered
-                .iter()
-                .filter(|r| r.caps.samples || r.caps.time)
-                .count();
             eprintln!(
-                "{}: {}×{} {} in {:.2} s: {} components, {} rendered ({} converged, {} stopped by a cap), {}; wrote {} and {} intermediates",
+                "{}: {}×{} {} in {:.2} s: {}; wrote {} and {} intermediates",
                 scene.name,
                 outcome.width,
                 outcome.height,
                 args.method,
                 outcome.elapsed.as_secs_f64(),
-                outcome.components.len(),
-                rendered.len(),
-                converged,
-                capped,
                 outcome.stop.describe(),
                 output.display(),
                 outcome.intermediates,
             );
+            let budget = args.incremental.budget.is_some();
+            for line in component_summary(&outcome.components, budget) {
+                eprintln!("{line}");
+            }
+            match outcome.seams.as_slice() {
+                [] => eprintln!(
+                    "seam step: none ({}; no rendered/approximated neighbours inside one approximation cell)",
+                    job_blur.name()
+                ),
+                [run, rest @ ..] => {
+                    let other = rest
+                        .iter()
+                        .map(|s| format!("; {} {:.4} / {:.4}", s.blur.name(), s.mean, s.offset))
+                        .collect::<String>();
+                    eprintln!(
+                        "seam step: {:.4} ({}), offset {:.4}; on the same rendered parts{other} (mean |luminance step| / per-cell offset over {} rendered/approximated neighbour pairs)",
+                        run.mean,
+                        run.blur.name(),
+                        run.offset,
+                        run.pairs
+                    );
+                }
+            }
         }
         if args.stats {
             println!("{}", timings.table(&outcome.stages, wall.elapsed()));
@@ -921,4 +938,75 @@ fn run_bench(what: BenchCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// At most this many component ids per status in the run summary.
+const SUMMARY_IDS: usize = 24;
+
+/// The run summary's component lines: counts per status, then per status the component ids
+/// (those not rendered last), so a reader sees which components finished.
+fn component_summary(
+    components: &[(
+        u32,
+        usize,
+        usize,
+        Option<glimpse::systems::components::Rendered>,
+    )],
+    budget: bool,
+) -> Vec<String> {
+    use glimpse::incremental::ComponentStatus;
+    let mut by: std::collections::BTreeMap<ComponentStatus, Vec<u32>> = Default::default();
+    let mut missing = Vec::new();
+    for (id, _, _, r) in components {
+        match r {
+            Some(r) => by.entry(r.status).or_default().push(*id),
+            None => missing.push(*id),
+        }
+    }
+    let list = |ids: &[u32]| {
+        let mut s: Vec<String> = ids.iter().take(SUMMARY_IDS).map(u32::to_string).collect();
+        if ids.len() > SUMMARY_IDS {
+            s.push(format!("… (+{})", ids.len() - SUMMARY_IDS));
+        }
+        s.join(" ")
+    };
+    let rendered: usize = by.values().map(Vec::len).sum();
+    let finished: usize = by
+        .iter()
+        .filter(|(s, _)| s.is_finished())
+        .map(|(_, v)| v.len())
+        .sum();
+    let counts: Vec<String> = by
+        .iter()
+        .map(|(s, v)| format!("{} {s}", v.len()))
+        .chain((!missing.is_empty()).then(|| format!("{} not rendered", missing.len())))
+        .collect();
+    let mut out = vec![format!(
+        "components: {} formed, {rendered} rendered, {finished} finished ({})",
+        components.len(),
+        if counts.is_empty() {
+            "none".to_string()
+        } else {
+            counts.join(", ")
+        }
+    )];
+    if finished == components.len() {
+        return out;
+    }
+    for (s, ids) in &by {
+        let note = match s {
+            ComponentStatus::CappedTime if budget => {
+                " (out of its budget share: blended with its approximation)"
+            }
+            _ => "",
+        };
+        out.push(format!("  {s}{note}: {}", list(ids)));
+    }
+    if !missing.is_empty() {
+        out.push(format!(
+            "  not rendered (shown as the approximation): {}",
+            list(&missing)
+        ));
+    }
+    out
 }

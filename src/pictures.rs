@@ -279,14 +279,19 @@ const SHEET_FG: [u8; 3] = [235, 235, 235];
 const PAD: usize = 6;
 
 /// A contact sheet: `entries` in rows of `columns`, each thumbnail with its lines of text
-/// under it (clipped to the cell's width). Cells are as large as the largest thumbnail and the
-/// most lines. An empty sheet is a single padding-sized picture.
+/// under it. Cells are as wide as the widest thumbnail or line and as tall as the tallest
+/// thumbnail plus the most lines. An empty sheet is a single padding-sized picture.
 pub fn contact_sheet(entries: &[SheetEntry], columns: usize) -> Picture {
     if entries.is_empty() {
         return Picture::filled(2 * PAD, 2 * PAD, SHEET_BG);
     }
     let columns = columns.max(1);
-    let cw = entries.iter().map(|e| e.thumb.width).max().unwrap_or(0);
+    // As wide as the widest thumbnail or line of text.
+    let cw = entries
+        .iter()
+        .flat_map(|e| std::iter::once(e.thumb.width).chain(e.lines.iter().map(|l| text_width(l))))
+        .max()
+        .unwrap_or(0);
     let th = entries.iter().map(|e| e.thumb.height).max().unwrap_or(0);
     let lines = entries.iter().map(|e| e.lines.len()).max().unwrap_or(0);
     let ch = th + 2 + lines * LINE;
@@ -419,7 +424,7 @@ mod tests {
         let entries: Vec<SheetEntry> = (0..7)
             .map(|k| SheetEntry {
                 thumb: thumb.clone(),
-                lines: vec![format!("{k}"), "direct".into()],
+                lines: vec![format!("{k}"), "x".into()],
             })
             .collect();
         let s = contact_sheet(&entries, 3);
@@ -439,6 +444,12 @@ mod tests {
         let last_row = PAD + 2 * (ch + PAD);
         assert_eq!(s.get(PAD + 2 * (10 + PAD), last_row), SHEET_BG);
         assert_eq!(s.get(PAD, last_row), [200, 0, 0]);
+        // A line wider than the thumbnails widens the cells.
+        let wide = [SheetEntry {
+            thumb: thumb.clone(),
+            lines: vec!["multi-diffuse".into()],
+        }];
+        assert_eq!(contact_sheet(&wide, 5).width, PAD + 13 * 6 + PAD);
         let empty = contact_sheet(&[], 5);
         assert_eq!((empty.width, empty.height), (PAD * 2, PAD * 2));
     }

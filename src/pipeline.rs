@@ -116,6 +116,7 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     if write_outputs {
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
     }
+    systems::components::add_finish_systems(&mut finish, write_outputs);
     Schedules {
         startup,
         pass,
@@ -240,6 +241,10 @@ pub struct RenderOutcome {
     pub photon_counts: Option<(u64, usize, usize)>,
     /// Incremental methods: every component as (id, type, pixels, how it was rendered).
     pub components: Vec<(u32, usize, usize, Option<systems::components::Rendered>)>,
+    /// Incremental methods: the seam between rendered and approximated parts of the final
+    /// composite with the run's blur, then with the other of masked / seam-free on the same
+    /// rendered parts (empty without such a border; the second is left out with `--blur none`).
+    pub seams: Vec<crate::incremental::SeamStep>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -459,9 +464,20 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let photon_counts = world
         .get_resource::<crate::photon::PhotonMap>()
         .map(|m| (m.paths, m.len(), m.searchable.len()));
+    let mut seams = Vec::new();
     let (image, variance) = match world.get_resource_mut::<systems::components::CompositeImage>() {
         Some(mut c) => {
             let (rgb, var) = c.0.image();
+            if let Some(s) = c.0.seam_step() {
+                seams.push(s);
+                use crate::incremental::BlurMode;
+                let others = [BlurMode::None, BlurMode::Masked, BlurMode::SeamFree];
+                for other in others.into_iter().filter(|&b| b != s.blur) {
+                    let mut alt = c.0.clone();
+                    alt.set_blur(other);
+                    seams.extend(alt.seam_step());
+                }
+            }
             (rgb, var)
         }
         None => (
@@ -488,6 +504,7 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         image,
         variance,
         components,
+        seams,
         spp: progress.spp_done,
         passes: progress.pass,
         elapsed: progress.elapsed(),

@@ -20,7 +20,9 @@ use crate::{
         Film, Interrupt, LogRow, LptEstimate, LptSegment, LptTypes, OutputPlan, Pixel, PresetKind,
         PrimaryObject, Progress, RenderSettings, SceneData, Segment, StopReason, luminance,
     },
-    incremental::{BlurMode, CapHits, Composite, ConvergenceParams, render_component},
+    incremental::{
+        BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams, render_component,
+    },
     integrator::RenderContext,
     perception::ThresholdParams,
     pipeline::{OutputErrors, PipelineSystems},
@@ -90,6 +92,8 @@ pub struct Rendered {
     pub converged: bool,
     pub fraction_converged: f32,
     pub caps: CapHits,
+    /// How the render ended (the name the log and the summary use).
+    pub status: ComponentStatus,
 }
 
 /// Per type, the finer segmentation DD05's priority compares against.
@@ -151,11 +155,30 @@ fn priority_is(kind: PriorityKind) -> impl Fn(Option<Res<IncrementalSettings>>) 
     move |s: Option<Res<IncrementalSettings>>| s.is_some_and(|s| s.priority == kind)
 }
 
-/// `write_step` in the output stage (startup: step 0, the approximation; passes: each step).
+/// `write_step` in the output stage (startup: step 0, the approximation; passes: each step),
+/// and after it `write_step_pictures` (the region highlight, the threshold map at step 0, the
+/// contact sheet's thumbnails).
 fn add_write_step(schedule: &mut Schedule, write: bool) {
     if write {
         schedule.add_systems(
             write_step
+                .run_if(incremental)
+                .in_set(PipelineSystems::Output),
+        );
+        schedule.add_systems(
+            write_step_pictures
+                .run_if(incremental)
+                .after(write_step)
+                .in_set(PipelineSystems::Output),
+        );
+    }
+}
+
+/// The finish schedule's incremental outputs: the contact sheets.
+pub fn add_finish_systems(schedule: &mut Schedule, write: bool) {
+    if write {
+        schedule.add_systems(
+            write_contact_sheets
                 .run_if(incremental)
                 .in_set(PipelineSystems::Output),
         );
@@ -298,6 +321,7 @@ pub fn form_components(
     commands.insert_resource(FinerLabels(finer));
     commands.insert_resource(Costs(CostModel::new(types)));
     commands.insert_resource(LastStep(Some("approximation".into())));
+    commands.insert_resource(Thumbnails::default());
     commands.spawn_batch(
         defs.into_iter()
             .enumerate()
@@ -373,9 +397,10 @@ pub fn render_next_component(
         let values: Vec<Vec3> = c.def.pixels.iter().map(|&i| layer[i as usize]).collect();
         composite.0.add_values(&c.def, &values);
         last.0 = Some(format!(
-            "{} {ty} {} px photon map",
+            "{} {ty} {} px {}",
             c.id,
-            c.def.pixels.len()
+            c.def.pixels.len(),
+            ComponentStatus::PhotonMap
         ));
         Rendered {
             step: progress.pass,
@@ -384,6 +409,7 @@ pub fn render_next_component(
             converged: true,
             fraction_converged: 1.0,
             caps: CapHits::default(),
+            status: ComponentStatus::PhotonMap,
         }
     } else {
         let ctx = RenderContext {
@@ -428,24 +454,34 @@ pub fn render_next_component(
         composite.0.add(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
         progress.spp_done = progress.spp_done.max(r.spp);
-        let caps = [
-            (r.caps.samples, "sample cap"),
-            (r.caps.time, if budgeted { "budget" } else { "time cap" }),
-            (r.caps.interrupted, "interrupted"),
-        ]
-        .iter()
-        .filter(|(hit, _)| *hit)
-        .map(|(_, s)| *s)
-        .collect::<Vec<_>>()
-        .join("+");
-        let state = if r.converged {
-            "converged".to_string()
+        let status = r.status();
+        let blended = blend.is_some();
+        // One status name (converged / capped-spp / capped-time / interrupted); a budgeted
+        // component out of time is blended with its approximation.
+        let state = if blended {
+            format!("{status} blended")
         } else {
-            format!("stopped: {caps}")
+            status.to_string()
         };
         if !r.converged && !r.caps.interrupted {
+            let last_round = if r.passing_rounds > 0 {
+                format!(
+                    " (the last round passed, but the test needs {} consecutive passing rounds)",
+                    params.stable_rounds.max(1)
+                )
+            } else {
+                String::new()
+            };
+            let cap = match status {
+                ComponentStatus::CappedTime if budgeted => format!(
+                    "its {:.3} s share of the budget, blended with its approximation",
+                    params.max_seconds
+                ),
+                ComponentStatus::CappedTime => format!("the {:.3} s time cap", params.max_seconds),
+                _ => format!("the {} spp cap", params.max_spp),
+            };
             tracing::warn!(
-                "component {} ({ty}, {} px) {state} at {} spp with {:.0}% of its pixels under threshold",
+                "component {} ({ty}, {} px) {status}: stopped by {cap} at {} spp with {:.0}% of its pixels under threshold{last_round}",
                 c.id,
                 c.def.pixels.len(),
                 r.spp,
@@ -466,6 +502,7 @@ pub fn render_next_component(
             converged: r.converged,
             fraction_converged: r.fraction_converged,
             caps: r.caps,
+            status,
         }
     };
     commands.entity(entity).insert(rendered);
@@ -541,4 +578,108 @@ pub fn composite_image(
         ),
     ];
     (img, rgb)
+}
+
+/// Intermediates kept for the contact sheets: the first [`SHEET_STEPS`] steps' thumbnails and
+/// labels.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Thumbnails(pub Vec<crate::pictures::SheetEntry>);
+
+/// Steps on the larger contact sheet (`<stem>.sheet40.png`); `<stem>.sheet.png` shows the first
+/// [`SHEET_STEPS_SMALL`].
+pub const SHEET_STEPS: usize = 40;
+pub const SHEET_STEPS_SMALL: usize = 20;
+/// Thumbnails per row of a contact sheet.
+pub const SHEET_COLUMNS: usize = 5;
+
+/// The reader's pictures of a step, beside its intermediate: `<stem>.<step:04>.region.png`
+/// (the image dimmed, the component just rendered at full brightness and outlined; steps ≥ 1),
+/// `<stem>.threshold.png` (step 0: the threshold map of the approximation, log scale, black =
+/// lowest, like thesis Fig. 3.9(b)), and the step's thumbnail for the contact sheets. Only
+/// when intermediates are written. Kept apart from `write_step` (which writes the image and
+/// the log row).
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
+pub fn write_step_pictures(
+    film: Res<Film>,
+    lpt: Res<LptTypes>,
+    settings: Res<IncrementalSettings>,
+    progress: Option<Res<Progress>>,
+    plan: Res<OutputPlan>,
+    mut errors: ResMut<OutputErrors>,
+    mut composite: ResMut<CompositeImage>,
+    mut thumbs: ResMut<Thumbnails>,
+    last: Res<LastStep>,
+    rendered: Query<(&LightComponent, &Rendered)>,
+) {
+    use crate::{image::write_png_rgb8, pictures};
+    if last.0.is_none() || !plan.intermediates {
+        return;
+    }
+    let (w, h) = (film.width as usize, film.height as usize);
+    let step = progress.as_ref().map_or(0, |p| p.pass);
+    let seconds = progress.as_ref().map_or(0.0, |p| p.elapsed().as_secs_f64());
+    let (rgb, _) = composite.0.image();
+    let this = rendered.iter().find(|(_, r)| r.step == step && step > 0);
+    let mut write = |path: std::path::PathBuf, pic: &pictures::Picture| {
+        if let Err(e) = write_png_rgb8(&path, pic.width, pic.height, &pic.bytes) {
+            errors.0.push(format!("{e:#}"));
+        }
+    };
+    if step == 0 {
+        let lum: Vec<f32> = rgb.iter().map(|&c| luminance(c)).collect();
+        let map = crate::perception::threshold_map(&lum, w, h, &settings.threshold);
+        let bytes =
+            crate::perception::threshold_picture(&map, None, crate::perception::Palette::Grey);
+        let pic = pictures::Picture {
+            width: w,
+            height: h,
+            bytes,
+        };
+        write(plan.sibling("threshold.png"), &pic);
+    }
+    if let Some((c, _)) = this {
+        let pic = pictures::region_highlight(&rgb, w, h, &c.def.pixels);
+        write(plan.step_path(step, "region.png"), &pic);
+    }
+    if thumbs.0.len() < SHEET_STEPS {
+        let mut lines = vec![format!("{step}  {seconds:.1} s")];
+        match this {
+            Some((c, r)) => {
+                lines.push(format!("{} #{}", lpt.0.types()[c.def.lpt].name, c.id));
+                lines.push(r.status.to_string());
+            }
+            None => lines.push("approximation".into()),
+        }
+        thumbs.0.push(pictures::SheetEntry {
+            thumb: pictures::thumbnail(&rgb, w, h, pictures::THUMB_SIZE),
+            lines,
+        });
+    }
+}
+
+/// At the end of an incremental run with intermediates: `<stem>.sheet.png`, the first
+/// [`SHEET_STEPS_SMALL`] intermediates (step 0 first) as labelled thumbnails, and
+/// `<stem>.sheet40.png` with the first [`SHEET_STEPS`] when the run had more.
+pub fn write_contact_sheets(
+    plan: Res<OutputPlan>,
+    thumbs: Option<Res<Thumbnails>>,
+    mut errors: ResMut<OutputErrors>,
+) {
+    let Some(thumbs) = thumbs else { return };
+    if !plan.intermediates || thumbs.0.is_empty() {
+        return;
+    }
+    let mut sheets = vec![("sheet.png", SHEET_STEPS_SMALL)];
+    if thumbs.0.len() > SHEET_STEPS_SMALL {
+        sheets.push(("sheet40.png", SHEET_STEPS));
+    }
+    for (name, steps) in sheets {
+        let entries = &thumbs.0[..thumbs.0.len().min(steps)];
+        let pic = crate::pictures::contact_sheet(entries, SHEET_COLUMNS);
+        if let Err(e) =
+            crate::image::write_png_rgb8(&plan.sibling(name), pic.width, pic.height, &pic.bytes)
+        {
+            errors.0.push(format!("{e:#}"));
+        }
+    }
 }

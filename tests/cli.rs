@@ -659,3 +659,128 @@ fn bench_synthetic_exports_images_and_truth() {
         .collect();
     assert_eq!(tail, truth);
 }
+
+/// Reads a PNG's size.
+fn png_size(path: &Path) -> (u32, u32) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    ));
+    let reader = decoder.read_info().unwrap();
+    let info = reader.info();
+    (info.width, info.height)
+}
+
+/// An incremental render writes the reader's pictures beside its intermediates: the threshold
+/// map of the approximation, each step's region highlight, and the contact sheets (the 40-step
+/// one only when there were more than 20 steps); `--no-intermediates` writes none of them.
+#[test]
+fn incremental_render_writes_region_threshold_and_contact_sheet_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("e.exr");
+    let args = [
+        "render",
+        "glass-egg",
+        "--resolution",
+        "24x24",
+        "--photons",
+        "4000",
+        "--max-spp",
+        "8",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("e.csv")).unwrap();
+    // Rows of steps 1, 2, …: one per component.
+    let steps = csv
+        .lines()
+        .filter_map(|l| l.split(',').next()?.parse::<u32>().ok())
+        .filter(|&s| s > 0)
+        .count();
+    assert!(steps > 20, "the run needs more than 20 steps: {csv}");
+    assert_eq!(png_size(&dir.path().join("e.threshold.png")), (24, 24));
+    for step in 1..=steps {
+        let p = dir.path().join(format!("e.{step:04}.region.png"));
+        assert_eq!(png_size(&p), (24, 24), "{}", p.display());
+    }
+    assert!(
+        !dir.path().join("e.0000.region.png").exists(),
+        "step 0 renders nothing"
+    );
+    let (w20, h20) = png_size(&dir.path().join("e.sheet.png"));
+    let (w40, h40) = png_size(&dir.path().join("e.sheet40.png"));
+    // Five columns of cells at least a thumbnail wide (wider for long labels); 4 rows, then 8.
+    assert!(w20 > 5 * 24 && w40 >= w20, "{w20}×{h20} vs {w40}×{h40}");
+    assert!(h40 > h20 * 3 / 2, "{w20}×{h20} vs {w40}×{h40}");
+    // No temporary files are left behind.
+    for f in std::fs::read_dir(dir.path()).unwrap() {
+        let name = f.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "{name}");
+    }
+    // Without intermediates: no pictures.
+    let quiet = tempfile::tempdir().unwrap();
+    let out2 = quiet.path().join("e.exr");
+    let mut args2 = args.to_vec();
+    let last = args2.len() - 1;
+    args2[last] = out2.to_str().unwrap();
+    args2.push("--no-intermediates");
+    let o = run(&args2);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(quiet.path())
+        .unwrap()
+        .map(|f| f.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["e.csv", "e.exr", "e.png"]);
+}
+
+/// A time-constrained run with a budget far below one component's time: the summary says
+/// which components finished, which ran out of time (blended) and which were not rendered,
+/// with the same status names as the log.
+#[test]
+fn a_tiny_budget_run_states_which_components_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.exr");
+    let o = run(&[
+        "render",
+        "glass-egg",
+        "--resolution",
+        "24x24",
+        "--photons",
+        "4000",
+        "--budget",
+        "0.001",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("reached the time limit"), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("components: "))
+        .unwrap_or_else(|| panic!("no component summary: {err}"));
+    assert!(
+        line.contains(", 1 rendered, 0 finished (1 capped-time, ")
+            && line.ends_with(" not rendered)"),
+        "{line}"
+    );
+    assert!(
+        err.contains("  capped-time (out of its budget share: blended with its approximation): "),
+        "{err}"
+    );
+    assert!(
+        err.contains("  not rendered (shown as the approximation): "),
+        "{err}"
+    );
+    assert!(err.contains("seam step: "), "{err}");
+    let csv = std::fs::read_to_string(dir.path().join("b.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .nth(2)
+            .unwrap()
+            .ends_with(" capped-time blended"),
+        "{csv}"
+    );
+}

@@ -188,3 +188,63 @@ fn a_component_that_cannot_converge_is_bounded_and_reported() {
         "4 + 4 (first test at 8) + 8 (second stable round)"
     );
 }
+
+/// The sample cap coinciding with the round where the test passes: one passing round is not
+/// the stable pass (two consecutive rounds), so the render is `capped-spp`, not converged,
+/// although all its pixels are under threshold; with one more round allowed it converges
+/// exactly at the cap and is `converged`, not capped.
+#[test]
+fn a_pass_at_the_sample_cap_is_capped_and_a_stable_pass_at_the_cap_is_converged() {
+    use glimpse::incremental::ComponentStatus;
+    let d = data("scenes/cornell-bunny.gltf");
+    let lpt = LptSet::thesis_default();
+    let camera = RasterCamera::new(&d.scene.camera, 16, 16);
+    let ctx = context(&d, &camera);
+    let c = ComponentDef {
+        lpt: lpt.index_of("direct").unwrap(),
+        object: None,
+        pixels: (0..256).collect(),
+        mean: Vec3::ZERO,
+        energy: 1.0,
+    };
+    let loose = vec![1e3f32; 256];
+    // Rounds: 4, then 8 (first test: passes) — the cap.
+    let params = ConvergenceParams {
+        max_spp: 8,
+        max_seconds: 1e9,
+        ..Default::default()
+    };
+    let r = render_component(&ctx, &lpt, &c, &loose, &params, 1, &|| false);
+    assert_eq!((r.spp, r.passing_rounds), (8, 1), "{r:?}");
+    assert_eq!(r.fraction_converged, 1.0);
+    assert!(!r.converged && r.caps.samples);
+    assert_eq!(r.status(), ComponentStatus::CappedSpp);
+    assert_eq!(r.status().name(), "capped-spp");
+    // Rounds 4, 8 (pass), 16 (second pass) — converged at the cap: no cap reported.
+    let params = ConvergenceParams {
+        max_spp: 16,
+        ..params
+    };
+    let r = render_component(&ctx, &lpt, &c, &loose, &params, 1, &|| false);
+    assert_eq!((r.spp, r.passing_rounds), (16, 2), "{r:?}");
+    assert!(r.converged && !r.caps.any());
+    assert_eq!(r.status().name(), "converged");
+    // One stable round suffices when asked for: the pass at the cap converges.
+    let params = ConvergenceParams {
+        max_spp: 8,
+        stable_rounds: 1,
+        ..params
+    };
+    let r = render_component(&ctx, &lpt, &c, &loose, &params, 1, &|| false);
+    assert_eq!(r.spp, 8);
+    assert_eq!(r.status(), ComponentStatus::Converged);
+    // The time cap is its own status.
+    let params = ConvergenceParams {
+        max_spp: u32::MAX,
+        max_seconds: 0.0,
+        ..Default::default()
+    };
+    let zero = vec![0.0f32; 256];
+    let r = render_component(&ctx, &lpt, &c, &zero, &params, 1, &|| false);
+    assert_eq!(r.status().name(), "capped-time");
+}

@@ -85,3 +85,79 @@ fn incremental_runs_are_deterministic_and_render_every_component() {
         insta::assert_snapshot!("incremental_components", summary);
     });
 }
+
+/// A partial VB run (stopped after `steps` components through the interrupt flag, so the
+/// rendered set does not depend on timing) of cornell-bunny at 32×32 with `blur`.
+fn partial(kind: PresetKind, blur: glimpse::incremental::BlurMode, steps: u32) -> RenderOutcome {
+    let scene =
+        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
+            .unwrap();
+    let mut photons = PhotonSettings::for_scene(&scene, 0);
+    photons.photons = 4000;
+    photons.k = 40;
+    let mut job = RenderJob::new(
+        Arc::new(scene),
+        32,
+        32,
+        RenderSettings::new(
+            Method::Incremental(Preset {
+                kind,
+                adaptive: false,
+            }),
+            1,
+            3,
+        ),
+    );
+    job.photons = Some(photons);
+    let mut s = IncrementalSettings::for_preset(kind);
+    s.convergence.max_spp = 64;
+    s.convergence.max_seconds = 1e9;
+    s.blur = blur;
+    job.incremental = Some(s);
+    let flag = job.interrupt.0.clone();
+    job.on_pass = Some(Box::new(move |step, _, _| {
+        if step >= steps {
+            flag.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }));
+    render(job).unwrap()
+}
+
+/// The seam of a partial composite (SPEC §6), on the same rendered parts: the masked
+/// partitioned blur lowers the luminance step across rendered/approximated neighbours against no
+/// blur (about halves it), and the seam-free blur lowers it a little more; its systematic part
+/// (the per-cell offset, noise averaged out) it all but removes. Measured (32×32): VB |step|
+/// 0.75 / 0.37 / 0.35, offset 0.73 / 0.18 / 0.006 (none / masked / seam-free).
+#[test]
+fn seam_steps_of_a_partial_run() {
+    use glimpse::incremental::BlurMode;
+    let mut report = String::new();
+    for kind in [PresetKind::Vb, PresetKind::Om] {
+        let o = partial(kind, BlurMode::Masked, 4);
+        let rendered = o.components.iter().filter(|c| c.3.is_some()).count();
+        assert_eq!(rendered, 5, "{kind:?}: stopped after the 5th component");
+        let by = |b: BlurMode| *o.seams.iter().find(|s| s.blur == b).expect("all three");
+        let (none, masked, free) = (
+            by(BlurMode::None),
+            by(BlurMode::Masked),
+            by(BlurMode::SeamFree),
+        );
+        assert_eq!(o.seams[0].blur, BlurMode::Masked, "the run's blur first");
+        assert!(masked.pairs > 0 && masked.pairs == none.pairs && free.pairs == none.pairs);
+        report += &format!(
+            "{kind:?}: {} pairs; |step| none {:.6} masked {:.6} seam-free {:.6}; offset none {:.6} masked {:.6} seam-free {:.6}\n",
+            masked.pairs,
+            none.mean,
+            masked.mean,
+            free.mean,
+            none.offset,
+            masked.offset,
+            free.offset
+        );
+        assert!(masked.mean < none.mean, "{report}");
+        assert!(masked.offset < none.offset, "{report}");
+        assert!(free.mean <= masked.mean, "{report}");
+        assert!(free.offset < 0.5 * masked.offset, "{report}");
+    }
+    eprintln!("{report}");
+}
