@@ -520,7 +520,8 @@ impl Composite {
     /// where one pixel shows rendered values and the other the approximation
     /// ([`crate::blur::seam_sums`]), pooled over the types: the mean absolute step, and the
     /// mean per-cell offset (signed steps averaged per (type, cell), so the rendered pixels'
-    /// noise cancels). `None` when there is no such pair (nothing or everything rendered, or
+    /// noise cancels). Only pixels some component covers count (the others are approximated
+    /// for good). `None` when there is no such pair (nothing or everything rendered, or
     /// components that are whole cells, as in VC).
     pub fn seam_step(&mut self) -> Option<SeamStep> {
         let n = self.width * self.height;
@@ -534,7 +535,23 @@ impl Composite {
                 self.layers[t] = Some(self.layer(t));
             }
             let layer = self.layers[t].as_ref().expect("composed above");
-            let s = crate::blur::seam_sums(layer, &mask, &self.cells[t], self.width, self.height);
+            // Pixels no component of the type covers stay approximated for good: not a seam
+            // between rendered and yet-to-render parts. A label of their own (beyond every
+            // cell's) keeps them out of every pair.
+            let outside = self.cells[t]
+                .iter()
+                .max()
+                .map_or(0, |&m| m.saturating_add(1));
+            let cells: Vec<u32> = (0..n)
+                .map(|i| {
+                    if self.needed[t][i] == 0 {
+                        outside
+                    } else {
+                        self.cells[t][i]
+                    }
+                })
+                .collect();
+            let s = crate::blur::seam_sums(layer, &mask, &cells, self.width, self.height);
             abs += s.abs_sum;
             offset += s.offset() * s.pairs as f64;
             pairs += s.pairs;
@@ -731,7 +748,8 @@ mod tests {
 
     #[test]
     fn the_seam_step_counts_rendered_and_approximated_pairs_inside_a_cell() {
-        // 4×1, one cell, two components of one type: pixels {0, 1} and {2, 3}.
+        // 5×1, one cell, two components of one type: pixels {0, 1} and {2, 3}; pixel 4 has
+        // no component (approximated for good).
         let defs: Vec<ComponentDef> = [[0u32, 1], [2, 3]]
             .iter()
             .map(|p| ComponentDef {
@@ -743,10 +761,10 @@ mod tests {
             })
             .collect();
         let mut comp = Composite::new(
-            4,
+            5,
             1,
-            vec![vec![Vec3::ONE; 4]],
-            vec![vec![0; 4]],
+            vec![vec![Vec3::ONE; 5]],
+            vec![vec![0; 5]],
             &defs,
             BlurMode::None,
             0,
@@ -760,6 +778,10 @@ mod tests {
             (2.0, 2.0, 1, BlurMode::None)
         );
         comp.add_values(&defs[1], &[Vec3::splat(3.0); 2]);
-        assert_eq!(comp.seam_step(), None, "everything rendered");
+        assert_eq!(
+            comp.seam_step(),
+            None,
+            "everything covered is rendered: (3, 4) is no seam"
+        );
     }
 }
