@@ -28,6 +28,7 @@ pub mod measure;
 pub mod metrics;
 pub mod perception;
 pub mod photon;
+pub mod pictures;
 pub mod pipeline;
 pub mod sampling;
 pub mod scene;
