@@ -780,7 +780,9 @@ fn a_tiny_budget_run_states_which_components_finished() {
         csv.lines()
             .nth(2)
             .unwrap()
-            .ends_with(" capped-time blended"),
+            .split(',')
+            .nth(5)
+            .is_some_and(|c| c.ends_with(" capped-time blended")),
         "{csv}"
     );
 }
