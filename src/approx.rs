@@ -164,7 +164,10 @@ fn projected_radii(
             *v = best;
         }
     }
-    r.into_iter().map(|v| v.unwrap_or(0)).collect()
+    // A fresh buffer: collecting in place would keep the `Option`s' (twice as large) one.
+    let mut out = Vec::with_capacity(r.len());
+    out.extend(r.into_iter().map(|v| v.unwrap_or(0)));
+    out
 }
 
 /// The photon approximation of one type (steps 2–4 of the module docs): `layer` is the
@@ -382,5 +385,36 @@ mod tests {
         // ratio for both.
         let k = |i: usize| out[i].y / layer[i].y;
         assert!((k(3 + 3 * w) - k(5 + 6 * w)).abs() < 1e-5 * k(3 + 3 * w));
+    }
+
+    /// Where every pixel's photons are its own (radius 0) the approximation is the estimate
+    /// itself: the detail the uniform approximation throws away is kept.
+    #[test]
+    fn radius_zero_keeps_the_estimate() {
+        let (w, h) = (9, 7);
+        let layer: Vec<Vec3> = (0..w * h).map(|i| Vec3::splat(1.0 + i as f32)).collect();
+        let labels: Vec<u32> = (0..w * h).map(|i| u32::from(i % w > 4)).collect();
+        let out = photon_approximation(&layer, &labels, &vec![0; w * h], 0, w, h);
+        for (a, b) in out.iter().zip(&layer) {
+            assert!((*a - *b).abs().max_element() < 1e-4 * b.x, "{a} vs {b}");
+        }
+    }
+
+    /// Stability suite 6: the lean radii at 512² with 10 types are one `u32` per pixel
+    /// (1 MiB) whatever the number of types; the thesis's references grow with the photons
+    /// gathered (≈ 5 bytes each, ~130 MB measured on cornell-bunny, ~2 GB in the thesis).
+    #[test]
+    fn lean_radii_memory_does_not_grow_with_the_types() {
+        let (w, h) = (512, 512);
+        let gathers = vec![Some(gp(Vec3::new(0.0, 0.0, 3.0), 0.05)); w * h];
+        let source = RadiusSource::Projected {
+            gathers: &gathers,
+            pixel_angle: 1e-3,
+            eye: Vec3::ZERO,
+        };
+        let r = radii(&source, w, h, 10);
+        let bytes: usize = r.iter().map(|row| row.capacity() * 4).sum();
+        assert!(bytes <= 1 << 20, "{bytes} bytes");
+        assert!(r[0].iter().all(|&v| v == 33), "2·0.05 / (3·0.001) = 33.3");
     }
 }

@@ -613,9 +613,10 @@ mod tests {
         s
     }
 
-    /// The composite of one 1×1 type with approximation `a` after adding a budgeted (blended)
-    /// render whose single pixel has samples `m ± d`, threshold `tau`.
-    fn blended(a: f32, m: f32, d: f32, tau: f32) -> (f32, f32) {
+    /// The composite of one 1×1 type with approximation `a` after adding a render whose
+    /// single pixel has samples `m ± d` (16 of them), stopped by `caps`, blended with threshold
+    /// `tau` when given (the time-constrained strategy) and taken as is otherwise.
+    fn composed(a: f32, m: f32, d: f32, caps: CapHits, tau: Option<f32>) -> (f32, f32) {
         let def = ComponentDef {
             lpt: 0,
             object: None,
@@ -632,23 +633,28 @@ mod tests {
             BlurMode::None,
             0,
         );
-        let s = sums(m, d, 16);
         let render = ComponentRender {
-            sums: vec![s],
+            sums: vec![sums(m, d, 16)],
             spp: 16,
             rounds: 3,
             seconds: 1.0,
             converged: false,
             fraction_converged: 0.0,
             passing_rounds: 0,
-            caps: CapHits {
-                time: true,
-                ..Default::default()
-            },
+            caps,
         };
-        comp.add(&def, &render, Some(&[tau]));
+        comp.add(&def, &render, tau.as_ref().map(std::slice::from_ref));
         let (img, var) = comp.image();
         (img[0].x, var[0])
+    }
+
+    /// [`composed`] for a component out of its time budget, blended with threshold `tau`.
+    fn blended(a: f32, m: f32, d: f32, tau: f32) -> (f32, f32) {
+        let caps = CapHits {
+            time: true,
+            ..Default::default()
+        };
+        composed(a, m, d, caps, Some(tau))
     }
 
     #[test]
@@ -674,34 +680,8 @@ mod tests {
         let (v, _) = blended(a, m, 1e4, 1e-3);
         assert!((v - a).abs() < 1e-3, "{v}");
         // Without the blend the render is taken as is, whatever its variance.
-        let def = ComponentDef {
-            lpt: 0,
-            object: None,
-            pixels: vec![0],
-            mean: Vec3::splat(a),
-            energy: 1.0,
-        };
-        let mut comp = Composite::new(
-            1,
-            1,
-            vec![vec![Vec3::splat(a)]],
-            vec![vec![0]],
-            std::slice::from_ref(&def),
-            BlurMode::None,
-            0,
-        );
-        let render = ComponentRender {
-            sums: vec![sums(m, 1e4, 16)],
-            spp: 16,
-            rounds: 3,
-            seconds: 1.0,
-            converged: false,
-            fraction_converged: 0.0,
-            passing_rounds: 0,
-            caps: CapHits::default(),
-        };
-        comp.add(&def, &render, None);
-        assert!((comp.image().0[0].x - m).abs() < 1e-2);
+        let (v, _) = composed(a, m, 1e4, CapHits::default(), None);
+        assert!((v - m).abs() < 1e-2);
     }
 
     #[test]

@@ -150,38 +150,18 @@ fn photon_approximations_keep_the_energy_and_are_deterministic() {
 /// A partial VB run (stopped after `steps` components through the interrupt flag, so the
 /// rendered set does not depend on timing) of cornell-bunny at 32×32 with `blur`.
 fn partial(kind: PresetKind, blur: glimpse::incremental::BlurMode, steps: u32) -> RenderOutcome {
-    let scene =
-        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
-            .unwrap();
-    let mut photons = PhotonSettings::for_scene(&scene, 0);
-    photons.photons = 4000;
-    photons.k = 40;
-    let mut job = RenderJob::new(
-        Arc::new(scene),
-        32,
-        32,
-        RenderSettings::new(
-            Method::Incremental(Preset {
-                kind,
-                adaptive: false,
-            }),
-            1,
-            3,
-        ),
-    );
-    job.photons = Some(photons);
-    let mut s = IncrementalSettings::for_preset(kind);
-    s.convergence.max_spp = 64;
-    s.convergence.max_seconds = 1e9;
-    s.blur = blur;
-    job.incremental = Some(s);
-    let flag = job.interrupt.0.clone();
-    job.on_pass = Some(Box::new(move |step, _, _| {
-        if step >= steps {
-            flag.store(true, std::sync::atomic::Ordering::Relaxed);
-        }
-    }));
-    render(job).unwrap()
+    run_with(kind, 2, |job| {
+        (job.width, job.height) = (32, 32);
+        let s = job.incremental.as_mut().unwrap();
+        s.convergence.max_spp = 64;
+        s.blur = blur;
+        let flag = job.interrupt.0.clone();
+        job.on_pass = Some(Box::new(move |step, _, _| {
+            if step >= steps {
+                flag.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        }));
+    })
 }
 
 /// The seam of a partial composite (SPEC §6), on the same rendered parts: the masked
