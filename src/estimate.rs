@@ -220,6 +220,10 @@ impl EstimateContext<'_> {
             return point;
         }
         let scale = beta / (std::f32::consts::PI * radius * radius);
+        let lambert = match bsdf {
+            crate::bsdf::Bsdf::Diffuse { albedo } => Some(albedo * std::f32::consts::FRAC_1_PI),
+            _ => None,
+        };
         // The join of the last photon's state, reused while states repeat (they mostly do).
         let mut last: Option<(crate::lpt::LptState, Option<usize>)> = None;
         for f in found.iter() {
@@ -236,7 +240,19 @@ impl EstimateContext<'_> {
                 }
             };
             if let Some(t) = t {
-                let fr = bsdf.eval(wo_local, frame.to_local(g.wi), TransportMode::Radiance);
+                let fr = match lambert {
+                    // What `Bsdf::eval` gives for a diffuse surface, without the tangent
+                    // projections: f / π when wi is on wo's side of the shading normal.
+                    Some(f) => {
+                        let z = g.wi.dot(frame.n);
+                        if (wo_local.z > 0.0 && z > 0.0) || (wo_local.z < 0.0 && z < 0.0) {
+                            f
+                        } else {
+                            Vec3::ZERO
+                        }
+                    }
+                    None => bsdf.eval(wo_local, frame.to_local(g.wi), TransportMode::Radiance),
+                };
                 rgb[t] += scale * fr * g.power;
                 if let Some(refs) = &mut scratch.refs {
                     refs.push((f.slot, t as u8));

@@ -8,59 +8,93 @@
 //! reports come in ascending slot order whatever the radius: callers that keep a subset of
 //! them sum in an order that does not depend on how large a radius they tried first.
 //!
-//! Positions are kept as three coordinate arrays padded to whole blocks (with NaN, which no
-//! distance test accepts), so the scan of a block is one fixed-length loop over contiguous
-//! floats that the compiler vectorises, and a query allocates nothing.
+//! A block's coordinates are one cache-line-aligned record (x, y, z arrays of [`BLOCK`],
+//! padded with NaN, which no distance test accepts), so the scan of a block is one
+//! fixed-length loop the compiler vectorises over three adjacent cache lines; sibling boxes
+//! share a line and are tested together. A query allocates nothing.
 
 use glam::Vec3;
 
 /// Points per block (leaf).
 pub const BLOCK: usize = 16;
 
+/// The coordinates of one block's points, one cache-line-aligned record (three lines).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Block {
+    x: [f32; BLOCK],
+    y: [f32; BLOCK],
+    z: [f32; BLOCK],
+}
+
+/// A node's box; two siblings (`2i`, `2i + 1`) share one cache line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+struct NodeBox {
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl NodeBox {
+    const EMPTY: NodeBox = NodeBox {
+        lo: Vec3::splat(f32::INFINITY),
+        hi: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    /// Squared distance from `p` to the box (infinite for an empty box).
+    #[inline]
+    fn dist2(&self, p: Vec3) -> f32 {
+        (self.lo - p)
+            .max(p - self.hi)
+            .max(Vec3::ZERO)
+            .length_squared()
+    }
+}
+
 /// The tree over points in a caller-given order (slot `s` = the `s`-th point given).
 #[derive(Clone, Debug, Default)]
 pub struct BlockTree {
     /// Number of points.
     n: usize,
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    /// Node boxes, index 1-based (`lo[0]`/`hi[0]` unused).
-    lo: Vec<Vec3>,
-    hi: Vec<Vec3>,
+    /// The points, [`BLOCK`] per block, the last block padded with NaN.
+    blocks: Vec<Block>,
+    /// Node boxes, index 1-based (`nodes[0]` unused).
+    nodes: Vec<NodeBox>,
     /// Number of leaves, a power of two (blocks beyond the points are empty boxes).
     leaves: usize,
 }
 
 impl BlockTree {
     pub fn new(points: &[Vec3]) -> Self {
-        let blocks = points.len().div_ceil(BLOCK).max(1);
-        let leaves = blocks.next_power_of_two();
-        let mut lo = vec![Vec3::splat(f32::INFINITY); 2 * leaves];
-        let mut hi = vec![Vec3::splat(f32::NEG_INFINITY); 2 * leaves];
+        let leaves = points.len().div_ceil(BLOCK).max(1).next_power_of_two();
+        let mut nodes = vec![NodeBox::EMPTY; 2 * leaves];
+        let mut blocks = Vec::with_capacity(points.len().div_ceil(BLOCK));
         for (b, chunk) in points.chunks(BLOCK).enumerate() {
-            let (l, h) = chunk
-                .iter()
-                .fold((lo[0], hi[0]), |(l, h), &p| (l.min(p), h.max(p)));
-            lo[leaves + b] = l;
-            hi[leaves + b] = h;
+            let mut block = Block {
+                x: [f32::NAN; BLOCK],
+                y: [f32::NAN; BLOCK],
+                z: [f32::NAN; BLOCK],
+            };
+            let mut bx = NodeBox::EMPTY;
+            for (i, &p) in chunk.iter().enumerate() {
+                (block.x[i], block.y[i], block.z[i]) = (p.x, p.y, p.z);
+                bx.lo = bx.lo.min(p);
+                bx.hi = bx.hi.max(p);
+            }
+            blocks.push(block);
+            nodes[leaves + b] = bx;
         }
         for i in (1..leaves).rev() {
-            lo[i] = lo[2 * i].min(lo[2 * i + 1]);
-            hi[i] = hi[2 * i].max(hi[2 * i + 1]);
+            let (l, r) = (nodes[2 * i], nodes[2 * i + 1]);
+            nodes[i] = NodeBox {
+                lo: l.lo.min(r.lo),
+                hi: l.hi.max(r.hi),
+            };
         }
-        let padded = |f: fn(&Vec3) -> f32| -> Vec<f32> {
-            let mut v: Vec<f32> = points.iter().map(f).collect();
-            v.resize(blocks * BLOCK, f32::NAN);
-            v
-        };
         Self {
             n: points.len(),
-            x: padded(|p| p.x),
-            y: padded(|p| p.y),
-            z: padded(|p| p.z),
-            lo,
-            hi,
+            blocks,
+            nodes,
             leaves,
         }
     }
@@ -73,56 +107,71 @@ impl BlockTree {
         self.n == 0
     }
 
-    /// Calls `hit(slot, squared distance)` for every point within squared distance `r2` of
-    /// `p` (the boundary included), in ascending slot order.
+    /// Appends `make(slot, squared distance)` to `out` for every point within squared distance
+    /// `r2` of `p` (the boundary included), in ascending slot order.
+    ///
+    /// A block's points are written without branching on the test (every point is written at
+    /// the end of `out`, which grows only past those that pass): which of a block's points lie
+    /// in the ball is close to random, and a branch per point would be mispredicted half the
+    /// time.
     #[inline]
-    pub fn within(&self, p: Vec3, r2: f32, mut hit: impl FnMut(u32, f32)) {
-        if self.is_empty() || r2.is_nan() || r2 < 0.0 {
+    pub fn within<T: Copy + Default>(
+        &self,
+        p: Vec3,
+        r2: f32,
+        out: &mut Vec<T>,
+        make: impl Fn(u32, f32) -> T,
+    ) {
+        if self.is_empty() || r2.is_nan() || r2 < 0.0 || self.nodes[1].dist2(p) > r2 {
             return;
         }
-        // Depth is log2(leaves) ≤ 32, and at most one sibling per level waits on the stack.
+        // Nodes on the stack overlap the ball. Depth is log2(leaves) ≤ 32, and at most one
+        // sibling per level waits.
         let mut stack = [0u32; 64];
         let mut top = 1;
         stack[0] = 1;
         while top > 0 {
             top -= 1;
             let node = stack[top] as usize;
-            let d = (self.lo[node] - p).max(p - self.hi[node]).max(Vec3::ZERO);
-            if d.length_squared() > r2 {
-                continue;
-            }
             if node < self.leaves {
-                stack[top] = (2 * node + 1) as u32;
-                stack[top + 1] = (2 * node) as u32;
-                top += 2;
+                // Both children's boxes are in one cache line: test them here, push the right
+                // one first so the left one's points come first.
+                let (l, r) = (2 * node, 2 * node + 1);
+                if self.nodes[r].dist2(p) <= r2 {
+                    stack[top] = r as u32;
+                    top += 1;
+                }
+                if self.nodes[l].dist2(p) <= r2 {
+                    stack[top] = l as u32;
+                    top += 1;
+                }
                 continue;
             }
-            let start = (node - self.leaves) * BLOCK;
-            let Some(((xs, ys), zs)) = self
-                .x
-                .get(start..start + BLOCK)
-                .zip(self.y.get(start..start + BLOCK))
-                .zip(self.z.get(start..start + BLOCK))
-            else {
-                continue; // an empty block past the points (its box is empty, never reached)
+            let b = node - self.leaves;
+            let Some(block) = self.blocks.get(b) else {
+                continue; // an empty leaf past the points (its box is empty, never pushed)
             };
             let mut d2 = [0.0f32; BLOCK];
-            for i in 0..BLOCK {
-                let (dx, dy, dz) = (xs[i] - p.x, ys[i] - p.y, zs[i] - p.z);
-                d2[i] = dx * dx + dy * dy + dz * dz;
+            for (i, d) in d2.iter_mut().enumerate() {
+                let (dx, dy, dz) = (block.x[i] - p.x, block.y[i] - p.y, block.z[i] - p.z);
+                *d = dx * dx + dy * dy + dz * dz;
             }
+            let base = out.len();
+            out.resize(base + BLOCK, T::default());
+            let dst = &mut out[base..];
+            let mut kept = 0;
             for (i, &d) in d2.iter().enumerate() {
-                if d <= r2 {
-                    hit((start + i) as u32, d);
-                }
+                dst[kept.min(BLOCK - 1)] = make((b * BLOCK + i) as u32, d);
+                kept += usize::from(d <= r2);
             }
+            out.truncate(base + kept);
         }
     }
 
     /// Bytes held.
     pub fn memory(&self) -> usize {
-        (self.x.capacity() + self.y.capacity() + self.z.capacity()) * 4
-            + (self.lo.capacity() + self.hi.capacity()) * std::mem::size_of::<Vec3>()
+        self.blocks.capacity() * std::mem::size_of::<Block>()
+            + self.nodes.capacity() * std::mem::size_of::<NodeBox>()
     }
 }
 
@@ -161,7 +210,7 @@ mod tests {
                 let p = Vec3::new(noise(q, 7), noise(q, 8) * 0.8, noise(q, 9));
                 let r2 = [0.0, 1e-3, 0.01, 0.1, 10.0][q as usize % 5];
                 let mut got = Vec::new();
-                tree.within(p, r2, |s, d2| got.push((s, d2)));
+                tree.within(p, r2, &mut got, |s, d2| (s, d2));
                 let want: Vec<(u32, f32)> = points
                     .iter()
                     .enumerate()
@@ -180,12 +229,12 @@ mod tests {
     fn bad_radii_find_nothing() {
         let tree = BlockTree::new(&[Vec3::ZERO, Vec3::ONE]);
         for r2 in [f32::NAN, -1.0] {
-            let mut n = 0;
-            tree.within(Vec3::ZERO, r2, |_, _| n += 1);
-            assert_eq!(n, 0);
+            let mut got: Vec<(u32, f32)> = Vec::new();
+            tree.within(Vec3::ZERO, r2, &mut got, |s, d| (s, d));
+            assert!(got.is_empty());
         }
-        let mut n = 0;
-        tree.within(Vec3::ZERO, f32::INFINITY, |_, _| n += 1);
-        assert_eq!(n, 2);
+        let mut got = Vec::new();
+        tree.within(Vec3::ZERO, f32::INFINITY, &mut got, |s, d| (s, d));
+        assert_eq!(got, vec![(0, 0.0), (1, 3.0)]);
     }
 }

@@ -171,7 +171,7 @@ impl Search {
 
 /// One photon found by a query: its id, its slot in [`PhotonMap::searchable`] and
 /// [`PhotonMap::gather`], and its squared distance to the query point.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Found {
     pub photon: u32,
     pub slot: u32,
@@ -313,12 +313,10 @@ impl PhotonMap {
         };
         loop {
             found.clear();
-            self.tree.within(p, r2, |slot, dist2| {
-                found.push(Found {
-                    photon: 0, // filled in for the photons kept
-                    slot,
-                    dist2,
-                })
+            self.tree.within(p, r2, found, |slot, dist2| Found {
+                photon: 0, // filled in for the photons kept
+                slot,
+                dist2,
             });
             if found.len() >= k {
                 if found.len() > k {
