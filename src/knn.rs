@@ -16,7 +16,7 @@
 use glam::Vec3;
 
 /// Points per block (leaf).
-pub const BLOCK: usize = 16;
+pub const BLOCK: usize = 32;
 
 /// The coordinates of one block's points, one cache-line-aligned record (three lines).
 #[derive(Clone, Copy, Debug)]
