@@ -30,7 +30,11 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::{blur::partitioned_blur_each, component::cells, estimate::GatherPoint};
+use crate::{
+    blur::partitioned_blur_each,
+    component::{cells, mean_over},
+    estimate::GatherPoint,
+};
 
 /// Which approximation the incremental methods start from (`--approximation`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -184,25 +188,14 @@ pub fn photon_approximation(
     let n = width * height;
     assert!(layer.len() == n && labels.len() == n && radius.len() == n);
     let cells = cells(labels);
-    let mean = |img: &[Vec3], px: &[u32]| -> [f64; 3] {
-        let mut s = [0.0f64; 3];
-        for &i in px {
-            let c = img[i as usize];
-            s[0] += f64::from(c.x);
-            s[1] += f64::from(c.y);
-            s[2] += f64::from(c.z);
-        }
-        let k = 1.0 / px.len().max(1) as f64;
-        s.map(|v| v * k)
-    };
-    let uniform: Vec<[f64; 3]> = cells.iter().map(|px| mean(layer, px)).collect();
-    let to_vec3 = |m: [f64; 3]| Vec3::new(m[0] as f32, m[1] as f32, m[2] as f32);
+    let mean = |img: &[Vec3], px: &[u32]| mean_over(img, px.iter().copied()).0;
+    let uniform: Vec<Vec3> = cells.iter().map(|px| mean(layer, px)).collect();
     // Poorly approximated pixels take the uniform value, and are blurred with r_max too
     // ("to counter visible artefacts", §6.3.3).
     let start: Vec<Vec3> = (0..n)
         .map(|i| {
             if radius[i] > r_max {
-                to_vec3(uniform[labels[i] as usize])
+                uniform[labels[i] as usize]
             } else {
                 layer[i]
             }
@@ -236,9 +229,9 @@ pub fn photon_approximation(
             let o = &mut out[i as usize];
             for c in 0..3 {
                 o[c] = if got[c] > 0.0 {
-                    (f64::from(o[c]) * want[c] / got[c]) as f32
+                    o[c] * (want[c] / got[c])
                 } else {
-                    want[c] as f32
+                    want[c]
                 };
             }
         }

@@ -40,7 +40,7 @@ fn own(objects: &[Option<u32>], object: Option<u32>, i: u32) -> bool {
 }
 
 /// Mean of `layer` (one type's estimate) over `pixels`, and the luminance sum.
-fn mean_over(layer: &[Vec3], pixels: impl Iterator<Item = u32>) -> (Vec3, f64, usize) {
+pub(crate) fn mean_over(layer: &[Vec3], pixels: impl Iterator<Item = u32>) -> (Vec3, f64, usize) {
     let mut sum = [0.0f64; 3];
     let mut lum = 0.0f64;
     let mut n = 0usize;

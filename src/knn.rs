@@ -167,12 +167,6 @@ impl BlockTree {
             out.truncate(base + kept);
         }
     }
-
-    /// Bytes held.
-    pub fn memory(&self) -> usize {
-        self.blocks.capacity() * std::mem::size_of::<Block>()
-            + self.nodes.capacity() * std::mem::size_of::<NodeBox>()
-    }
 }
 
 #[cfg(test)]

@@ -1240,26 +1240,18 @@ mod tests {
         let (w, h) = (24, 24);
         let a = ramp(w, h, 0.8);
         let b: Vec<Vec3> = a.iter().map(|p| *p * 0.9).collect();
-        let lin: Vec<Vec3> = a
-            .iter()
-            .map(|p| {
-                Vec3::new(
-                    srgb_to_linear(p.x),
-                    srgb_to_linear(p.y),
-                    srgb_to_linear(p.z),
-                )
-            })
-            .collect();
-        let lin_b: Vec<Vec3> = b
-            .iter()
-            .map(|p| {
-                Vec3::new(
-                    srgb_to_linear(p.x),
-                    srgb_to_linear(p.y),
-                    srgb_to_linear(p.z),
-                )
-            })
-            .collect();
+        let linear = |img: &[Vec3]| -> Vec<Vec3> {
+            img.iter()
+                .map(|p| {
+                    Vec3::new(
+                        srgb_to_linear(p.x),
+                        srgb_to_linear(p.y),
+                        srgb_to_linear(p.z),
+                    )
+                })
+                .collect()
+        };
+        let (lin, lin_b) = (linear(&a), linear(&b));
         let p = FlipParams::default();
         let s = ldr_flip(&b, &a, w, h, LdrEncoding::Srgb, &p);
         let l = ldr_flip(&lin_b, &lin, w, h, LdrEncoding::Linear, &p);
