@@ -148,7 +148,25 @@ struct Rect {
     y1: u32,
 }
 
+/// What the grid decided for one rectangle of a level.
+enum Decision {
+    /// Every pixel is a corner: nothing left to do.
+    Done,
+    /// Interpolated from its four corners.
+    Leaf,
+    /// Split in four (or two) at its midpoint.
+    Split,
+}
+
+/// Rows of the output image filled per parallel task.
+const ROWS_PER_TASK: u32 = 16;
+
 /// Runs the adaptive grid over a `width × height` image, estimating pixels with `estimate`.
+///
+/// The estimates are kept in the order they were made and found through a per-pixel index
+/// (4 bytes a pixel), so the per-level decisions read a compact, mostly sequential array; the
+/// decisions and the final interpolation run in parallel and in a fixed order, so the result
+/// does not depend on the thread count.
 pub fn adaptive_estimate<F, S>(
     width: u32,
     height: u32,
@@ -159,9 +177,12 @@ where
     F: Fn(u32, u32, &mut S) -> PixelEstimate + Sync,
     S: Default,
 {
+    const NONE: u32 = u32::MAX;
     let n = (width * height) as usize;
-    let mut done: Vec<Option<PixelEstimate>> = vec![None; n];
     let idx = |x: u32, y: u32| (y * width + x) as usize;
+    // slot[pixel] = index into `est` of the pixel's estimate, NONE if not estimated.
+    let mut slot = vec![NONE; n];
+    let mut est: Vec<PixelEstimate> = Vec::new();
     let mut level = vec![Rect {
         x0: 0,
         y0: 0,
@@ -174,12 +195,13 @@ where
         let mut need: Vec<(u32, u32)> = level
             .iter()
             .flat_map(|r| [(r.x0, r.y0), (r.x1, r.y0), (r.x0, r.y1), (r.x1, r.y1)])
-            .filter(|&(x, y)| done[idx(x, y)].is_none())
+            .filter(|&(x, y)| slot[idx(x, y)] == NONE)
             .collect();
         // Along a Morton curve over the image: consecutive estimates (and each parallel
         // chunk) gather around nearby points, whose photons are still in cache.
         need.sort_unstable_by_key(|&(x, y)| interleave(x, y));
         need.dedup();
+        let first = est.len() as u32;
         let got: Vec<PixelEstimate> = need
             .par_chunks(64)
             .flat_map_iter(|chunk| {
@@ -190,85 +212,110 @@ where
                     .collect::<Vec<_>>()
             })
             .collect();
-        for ((x, y), e) in need.into_iter().zip(got) {
-            done[idx(x, y)] = Some(e);
+        est.extend(got);
+        for (i, &(x, y)) in need.iter().enumerate() {
+            slot[idx(x, y)] = first + i as u32;
         }
-        let mut next = Vec::new();
-        for r in level {
-            let c = |x, y| done[idx(x, y)].as_ref().expect("corner estimated");
-            let (w, h) = (r.x1 - r.x0, r.y1 - r.y0);
-            if w <= 1 && h <= 1 {
-                continue; // every pixel is a corner
-            }
-            let o1 = corner_overlap(c(r.x0, r.y0), c(r.x1, r.y1), params);
-            let o2 = corner_overlap(c(r.x1, r.y0), c(r.x0, r.y1), params);
-            let seen = [(r.x0, r.y0), (r.x1, r.y0), (r.x0, r.y1), (r.x1, r.y1)]
-                .iter()
-                .filter(|&&(x, y)| c(x, y).hit.is_some())
-                .count();
-            let split = match (o1, o2) {
-                (Some(a), Some(b)) => a.min(b) < params.threshold,
-                _ if seen == 0 => w > BACKGROUND_RECT || h > BACKGROUND_RECT,
-                _ => true,
-            };
-            if !split {
-                leaves.push(r);
-                continue;
-            }
-            let (xm, ym) = (r.x0 + w / 2, r.y0 + h / 2);
-            let xs: &[(u32, u32)] = if w > 1 {
-                &[(r.x0, xm), (xm, r.x1)]
-            } else {
-                &[(r.x0, r.x1)]
-            };
-            let ys: &[(u32, u32)] = if h > 1 {
-                &[(r.y0, ym), (ym, r.y1)]
-            } else {
-                &[(r.y0, r.y1)]
-            };
-            for &(y0, y1) in ys {
-                for &(x0, x1) in xs {
-                    next.push(Rect { x0, y0, x1, y1 });
+        let corner = |x: u32, y: u32| &est[slot[idx(x, y)] as usize];
+        let decisions: Vec<Decision> = level
+            .par_iter()
+            .map(|r| {
+                let (w, h) = (r.x1 - r.x0, r.y1 - r.y0);
+                if w <= 1 && h <= 1 {
+                    return Decision::Done;
+                }
+                let c = [
+                    corner(r.x0, r.y0),
+                    corner(r.x1, r.y0),
+                    corner(r.x0, r.y1),
+                    corner(r.x1, r.y1),
+                ];
+                let o1 = corner_overlap(c[0], c[3], params);
+                let o2 = corner_overlap(c[1], c[2], params);
+                let seen = c.iter().filter(|e| e.hit.is_some()).count();
+                let split = match (o1, o2) {
+                    (Some(a), Some(b)) => a.min(b) < params.threshold,
+                    _ if seen == 0 => w > BACKGROUND_RECT || h > BACKGROUND_RECT,
+                    _ => true,
+                };
+                if split { Decision::Split } else { Decision::Leaf }
+            })
+            .collect();
+        let mut next = Vec::with_capacity(level.len() * 4);
+        for (r, d) in level.into_iter().zip(decisions) {
+            match d {
+                Decision::Done => {}
+                Decision::Leaf => leaves.push(r),
+                Decision::Split => {
+                    let (w, h) = (r.x1 - r.x0, r.y1 - r.y0);
+                    let (xm, ym) = (r.x0 + w / 2, r.y0 + h / 2);
+                    let xs: &[(u32, u32)] = if w > 1 {
+                        &[(r.x0, xm), (xm, r.x1)]
+                    } else {
+                        &[(r.x0, r.x1)]
+                    };
+                    let ys: &[(u32, u32)] = if h > 1 {
+                        &[(r.y0, ym), (ym, r.y1)]
+                    } else {
+                        &[(r.y0, r.y1)]
+                    };
+                    for &(y0, y1) in ys {
+                        for &(x0, x1) in xs {
+                            next.push(Rect { x0, y0, x1, y1 });
+                        }
+                    }
                 }
             }
         }
         level = next;
     }
-    let estimated: Vec<bool> = done.iter().map(Option::is_some).collect();
-    let types = done.iter().flatten().next().map_or(0, |e| e.rgb.len());
-    let mut pixels: Vec<PixelEstimate> = done
-        .into_iter()
-        .map(|e| {
-            e.unwrap_or_else(|| PixelEstimate {
+    let types = est.first().map_or(0, |e| e.rgb.len());
+    let mut pixels: Vec<PixelEstimate> = Vec::with_capacity(n);
+    // Bands of rows in parallel: each band copies its estimated pixels, then applies every
+    // accepted rectangle that reaches into it, in the rectangles' order (where two
+    // rectangles share edge pixels the later one wins, as in a serial pass).
+    (0..n)
+        .into_par_iter()
+        .map(|i| match slot[i] {
+            NONE => PixelEstimate {
                 rgb: smallvec::smallvec![Vec3::ZERO; types],
                 hit: None,
-            })
+            },
+            s => est[s as usize].clone(),
         })
-        .collect();
-    // Bilinear interpolation of the accepted rectangles' inner and edge pixels.
-    for r in leaves {
-        let (w, h) = ((r.x1 - r.x0) as f32, (r.y1 - r.y0) as f32);
-        let corners = [
-            pixels[idx(r.x0, r.y0)].rgb.clone(),
-            pixels[idx(r.x1, r.y0)].rgb.clone(),
-            pixels[idx(r.x0, r.y1)].rgb.clone(),
-            pixels[idx(r.x1, r.y1)].rgb.clone(),
-        ];
-        for y in r.y0..=r.y1 {
-            for x in r.x0..=r.x1 {
-                let i = idx(x, y);
-                if estimated[i] {
-                    continue;
-                }
-                let fx = if w > 0.0 { (x - r.x0) as f32 / w } else { 0.0 };
-                let fy = if h > 0.0 { (y - r.y0) as f32 / h } else { 0.0 };
-                for (t, v) in pixels[i].rgb.iter_mut().enumerate() {
-                    *v = (corners[0][t] * (1.0 - fx) + corners[1][t] * fx) * (1.0 - fy)
-                        + (corners[2][t] * (1.0 - fx) + corners[3][t] * fx) * fy;
+        .collect_into_vec(&mut pixels);
+    pixels
+        .par_chunks_mut((ROWS_PER_TASK * width) as usize)
+        .enumerate()
+        .for_each(|(band, rows)| {
+            let (b0, b1) = (band as u32 * ROWS_PER_TASK, (band as u32 + 1) * ROWS_PER_TASK - 1);
+            for r in leaves.iter().filter(|r| r.y0 <= b1 && r.y1 >= b0) {
+                // Bilinear interpolation of the rectangle's inner and edge pixels.
+                let (w, h) = ((r.x1 - r.x0) as f32, (r.y1 - r.y0) as f32);
+                let c = [
+                    &est[slot[idx(r.x0, r.y0)] as usize].rgb,
+                    &est[slot[idx(r.x1, r.y0)] as usize].rgb,
+                    &est[slot[idx(r.x0, r.y1)] as usize].rgb,
+                    &est[slot[idx(r.x1, r.y1)] as usize].rgb,
+                ];
+                for y in r.y0.max(b0)..=r.y1.min(b1) {
+                    for x in r.x0..=r.x1 {
+                        let i = idx(x, y);
+                        if slot[i] != NONE {
+                            continue;
+                        }
+                        let fx = if w > 0.0 { (x - r.x0) as f32 / w } else { 0.0 };
+                        let fy = if h > 0.0 { (y - r.y0) as f32 / h } else { 0.0 };
+                        let p = &mut rows[i - (b0 * width) as usize];
+                        for (t, v) in p.rgb.iter_mut().enumerate() {
+                            *v = (c[0][t] * (1.0 - fx) + c[1][t] * fx) * (1.0 - fy)
+                                + (c[2][t] * (1.0 - fx) + c[3][t] * fx) * fy;
+                        }
+                    }
                 }
             }
-        }
-    }
+        });
+    let estimated = slot.iter().map(|&s| s != NONE).collect();
     GridEstimate { pixels, estimated }
 }
 

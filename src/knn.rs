@@ -15,8 +15,9 @@
 
 use glam::Vec3;
 
-/// Points per block (leaf).
+/// Points per block (leaf); at most 32, the bits of the scan's hit mask.
 pub const BLOCK: usize = 32;
+const _: () = assert!(BLOCK <= 32);
 
 /// The coordinates of one block's points, one cache-line-aligned record (three lines).
 #[derive(Clone, Copy, Debug)]
@@ -115,7 +116,7 @@ impl BlockTree {
     /// in the ball is close to random, and a branch per point would be mispredicted half the
     /// time.
     #[inline]
-    pub fn within<T: Copy + Default>(
+    pub fn within<T: Copy>(
         &self,
         p: Vec3,
         r2: f32,
@@ -156,15 +157,18 @@ impl BlockTree {
                 let (dx, dy, dz) = (block.x[i] - p.x, block.y[i] - p.y, block.z[i] - p.z);
                 *d = dx * dx + dy * dy + dz * dz;
             }
-            let base = out.len();
-            out.resize(base + BLOCK, T::default());
-            let dst = &mut out[base..];
-            let mut kept = 0;
+            // One bit per point inside (the compare vectorises), then only the points
+            // inside are visited, lowest slot first.
+            let mut inside = 0u32;
             for (i, &d) in d2.iter().enumerate() {
-                dst[kept.min(BLOCK - 1)] = make((b * BLOCK + i) as u32, d);
-                kept += usize::from(d <= r2);
+                inside |= u32::from(d <= r2) << i;
             }
-            out.truncate(base + kept);
+            out.reserve(BLOCK);
+            while inside != 0 {
+                let i = inside.trailing_zeros() as usize;
+                inside &= inside - 1;
+                out.push(make((b * BLOCK + i) as u32, d2[i]));
+            }
         }
     }
 }
