@@ -182,6 +182,45 @@ pub fn relative_l1(
     out
 }
 
+/// Relative L1 error of the estimate (all `names` types summed, luminance per pixel) against
+/// the reference's `lpt.<name>` layers summed: Σ|e − r| / Σ r (0 when the reference is black).
+/// Includes the reference's own noise, which is the same for every estimate it judges.
+pub fn reference_l1(
+    names: &[String],
+    estimate: &[crate::components::LptEstimate],
+    reference: &crate::image::ChannelImage,
+) -> anyhow::Result<f64> {
+    use crate::components::luminance;
+    let mut sum_ref = vec![0.0f64; reference.width * reference.height];
+    for name in names {
+        let layer = reference.rgb(&format!("lpt.{name}.")).ok_or_else(|| {
+            anyhow::anyhow!(
+                "the reference has no layer lpt.{name}.R/G/B: render it with `glimpse render \
+                 --aov lpt` and the same light path types"
+            )
+        })?;
+        for (s, c) in sum_ref.iter_mut().zip(layer) {
+            *s += f64::from(luminance(c));
+        }
+    }
+    if estimate.len() != sum_ref.len() {
+        anyhow::bail!(
+            "the estimate has {} pixels, the reference {}",
+            estimate.len(),
+            sum_ref.len()
+        );
+    }
+    let (mut diff, mut sum) = (0.0, 0.0);
+    for (e, r) in estimate.iter().zip(&sum_ref) {
+        let y: f64 = (0..names.len())
+            .map(|t| e.rgb.get(t).map_or(0.0, |&c| f64::from(luminance(c))))
+            .sum();
+        diff += (y - r).abs();
+        sum += r;
+    }
+    Ok(if sum > 0.0 { diff / sum } else { 0.0 })
+}
+
 /// One set of synthetic segmentation images scored with one range bandwidth.
 pub struct SyntheticSet {
     /// Short name (file-name safe).

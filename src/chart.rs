@@ -41,7 +41,24 @@ fn colour(i: usize) -> RGBColor {
 /// Runs a `glimpse chart` command.
 pub fn run(cmd: &ChartCommand, quiet: bool) -> Result<()> {
     let (out, chart): (&ChartOutput, Box<dyn Chart>) = match cmd {
-        ChartCommand::Error { runs, out } => (out, Box::new(error_chart(runs, out)?)),
+        ChartCommand::Error { runs, out } => {
+            let logs = runs
+                .iter()
+                .map(|p| {
+                    let csv = Csv::read(p)?;
+                    let name = match csv.header.iter().position(|h| h == "method") {
+                        Some(m) => csv
+                            .rows
+                            .first()
+                            .map(|r| r.1[m].clone())
+                            .unwrap_or_else(|| csv.stem()),
+                        None => csv.stem(),
+                    };
+                    Ok((name, csv))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (out, Box::new(error_chart(&logs, out.title.clone())?))
+        }
         ChartCommand::Timing {
             stats,
             min_fraction,
@@ -64,13 +81,33 @@ pub fn run(cmd: &ChartCommand, quiet: bool) -> Result<()> {
             y_title,
             out,
         } => {
-            let mut panel = sweep_panel(csv, x, y, series.as_deref(), label.as_deref())?;
-            panel.log_x = *log_x;
-            panel.log_y = *log_y;
-            panel.x_desc = x_title.clone().unwrap_or_else(|| x.clone());
-            panel.y_desc = y_title.clone().unwrap_or_else(|| y.clone());
-            panel.title = out.title.clone();
-            (out, Box::new(Panels(vec![panel])))
+            if y_title.len() > y.len() {
+                bail!(
+                    "{} --y-title for {} --y column(s) ({})",
+                    y_title.len(),
+                    y.len(),
+                    y.join(",")
+                );
+            }
+            let csvs = csv
+                .iter()
+                .map(|p| Csv::read(p))
+                .collect::<Result<Vec<_>>>()?;
+            let panels = sweep_panels(
+                &csvs,
+                &SweepSpec {
+                    x,
+                    ys: y,
+                    series: series.as_deref(),
+                    label: label.as_deref(),
+                    log_x: *log_x,
+                    log_y: *log_y,
+                    x_title: x_title.as_deref(),
+                    y_titles: y_title,
+                    title: out.title.clone(),
+                },
+            )?;
+            (out, Box::new(panels))
         }
     };
     let (svg, png) = write_chart(out, chart.as_ref())?;
@@ -84,6 +121,7 @@ pub fn run(cmd: &ChartCommand, quiet: bool) -> Result<()> {
 // CSV input
 
 /// A CSV file with a header line (no quoting: glimpse's logs never quote).
+#[derive(Clone, Debug)]
 pub struct Csv {
     pub path: PathBuf,
     pub header: Vec<String>,
@@ -194,7 +232,7 @@ pub struct Panel {
 }
 
 /// Something drawable on any plotters backend.
-trait Chart {
+pub(crate) trait Chart {
     fn draw_svg(&self, root: &DrawingArea<SVGBackend<'_>, Shift>) -> Result<()>;
     fn draw_bitmap(&self, root: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>;
 }
@@ -234,17 +272,9 @@ fn register_font() {
     });
 }
 
-/// Draws `chart` to `OUT.svg` and `OUT.png` (each atomically); returns both paths.
-fn write_chart(out: &ChartOutput, chart: &dyn Chart) -> Result<(PathBuf, PathBuf)> {
+/// Draws `chart` at `(w, h)` pixels: the SVG text and the RGB bytes of the bitmap.
+pub(crate) fn render_chart((w, h): (u32, u32), chart: &dyn Chart) -> Result<(String, Vec<u8>)> {
     register_font();
-    let (w, h) = out.size;
-    let stem = output_stem(&out.output);
-    let name = stem
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let svg_path = stem.with_file_name(format!("{name}.svg"));
-    let png_path = stem.with_file_name(format!("{name}.png"));
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
@@ -259,6 +289,20 @@ fn write_chart(out: &ChartOutput, chart: &dyn Chart) -> Result<(PathBuf, PathBuf
         chart.draw_bitmap(&root)?;
         root.present().map_err(plot_err)?;
     }
+    Ok((svg, pixels))
+}
+
+/// Draws `chart` to `OUT.svg` and `OUT.png` (each atomically); returns both paths.
+fn write_chart(out: &ChartOutput, chart: &dyn Chart) -> Result<(PathBuf, PathBuf)> {
+    let (w, h) = out.size;
+    let stem = output_stem(&out.output);
+    let name = stem
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let svg_path = stem.with_file_name(format!("{name}.svg"));
+    let png_path = stem.with_file_name(format!("{name}.png"));
+    let (svg, pixels) = render_chart((w, h), chart)?;
     write_atomically(&svg_path, |tmp| {
         std::fs::write(tmp, &svg).with_context(|| format!("cannot write {}", svg_path.display()))
     })?;
@@ -485,7 +529,7 @@ impl ValueFormatter<f64> for LogAxis {
 }
 
 /// Panels stacked top to bottom.
-struct Panels(Vec<Panel>);
+pub(crate) struct Panels(pub Vec<Panel>);
 
 impl Panels {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
@@ -505,26 +549,19 @@ chart_via_draw!(Panels);
 // ---------------------------------------------------------------------------------------------
 // chart error
 
-/// HDR-FLIP and relMSE against log time, one line per run log.
-fn error_chart(runs: &[PathBuf], out: &ChartOutput) -> Result<Panels> {
+/// HDR-FLIP and relMSE against log time, one line per (name, run log).
+pub(crate) fn error_chart(runs: &[(String, Csv)], title: Option<String>) -> Result<Panels> {
     let hint = "; render with --reference REF.exr to log relmse,flip";
     let mut flip = Vec::new();
     let mut rel = Vec::new();
-    for path in runs {
-        let csv = Csv::read(path)?;
+    for (name, csv) in runs {
+        let path = &csv.path;
+        let name = name.clone();
         let (ts, fs, rs) = (
             csv.column("seconds", hint)?,
             csv.column("flip", hint)?,
             csv.column("relmse", hint)?,
         );
-        let name = match csv.header.iter().position(|h| h == "method") {
-            Some(m) => csv
-                .rows
-                .first()
-                .map(|r| r.1[m].clone())
-                .unwrap_or_else(|| csv.stem()),
-            None => csv.stem(),
-        };
         let mut f = Series {
             name: name.clone(),
             ..Default::default()
@@ -570,11 +607,7 @@ fn error_chart(runs: &[PathBuf], out: &ChartOutput) -> Result<Panels> {
     };
     Ok(Panels(vec![
         panel(
-            Some(
-                out.title
-                    .clone()
-                    .unwrap_or_else(|| "Error against the reference over time".into()),
-            ),
+            Some(title.unwrap_or_else(|| "Error against the reference over time".into())),
             "HDR-FLIP (mean)",
             false,
             flip,
@@ -586,18 +619,47 @@ fn error_chart(runs: &[PathBuf], out: &ChartOutput) -> Result<Panels> {
 // ---------------------------------------------------------------------------------------------
 // chart sweep
 
+/// What `chart sweep` draws: one panel per y column, sharing x, series and labels.
+pub(crate) struct SweepSpec<'a> {
+    pub x: &'a str,
+    pub ys: &'a [String],
+    pub series: Option<&'a str>,
+    pub label: Option<&'a str>,
+    pub log_x: bool,
+    pub log_y: bool,
+    pub x_title: Option<&'a str>,
+    /// Per y column its axis title (the column name where missing).
+    pub y_titles: &'a [String],
+    /// Above the first panel.
+    pub title: Option<String>,
+}
+
+/// The panels of a sweep, stacked.
+pub(crate) fn sweep_panels(files: &[Csv], spec: &SweepSpec) -> Result<Panels> {
+    let mut panels = Vec::new();
+    for (i, y) in spec.ys.iter().enumerate() {
+        let mut panel = sweep_panel(files, spec.x, y, spec.series, spec.label)?;
+        panel.log_x = spec.log_x;
+        panel.log_y = spec.log_y;
+        panel.x_desc = spec.x_title.unwrap_or(spec.x).to_string();
+        panel.y_desc = spec.y_titles.get(i).unwrap_or(y).clone();
+        panel.title = if i == 0 { spec.title.clone() } else { None };
+        panels.push(panel);
+    }
+    Ok(Panels(panels))
+}
+
 /// A generic x/y panel from CSV files: one series per `series` value (or per file), its points
 /// in file order (the order of the sweep).
 fn sweep_panel(
-    files: &[PathBuf],
+    files: &[Csv],
     x: &str,
     y: &str,
     series: Option<&str>,
     label: Option<&str>,
 ) -> Result<Panel> {
     let mut out: Vec<Series> = Vec::new();
-    for path in files {
-        let csv = Csv::read(path)?;
+    for csv in files {
         let (xc, yc) = (
             csv.column(x, "; choose with --x")?,
             csv.column(y, "; choose with --y")?,
@@ -627,9 +689,11 @@ fn sweep_panel(
                 }
             };
             out[i].points.push((xv, yv));
+            // The value alone (the legend or axis title names the column): short labels
+            // stay readable where points crowd.
             out[i].labels.push(
                 lc.filter(|&c| !row.1[c].is_empty())
-                    .map(|c| format!("{} = {}", csv.header[c], row.1[c])),
+                    .map(|c| row.1[c].clone()),
             );
         }
     }
@@ -638,7 +702,7 @@ fn sweep_panel(
             "{}: no row has numbers in both '{x}' and '{y}'",
             files
                 .iter()
-                .map(|f| f.display().to_string())
+                .map(|f| f.path.display().to_string())
                 .collect::<Vec<_>>()
                 .join(", ")
         );
@@ -653,7 +717,7 @@ fn sweep_panel(
 // chart timing
 
 /// Horizontal per-system time bars of several runs.
-struct TimingBars {
+pub(crate) struct TimingBars {
     title: String,
     /// Run names, in legend order.
     runs: Vec<String>,
@@ -661,20 +725,33 @@ struct TimingBars {
     rows: Vec<(String, Vec<Option<f64>>)>,
 }
 
+/// Reads a `--stats-json` report; a malformed one is an error naming the file and line.
+pub fn read_timing_report(path: &Path) -> Result<TimingReport> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}:{}: not a --stats-json report ({e}); write one with `glimpse render --stats-json FILE`",
+            path.display(),
+            e.line()
+        )
+    })
+}
+
 fn timing_chart(files: &[PathBuf], min_fraction: f64, out: &ChartOutput) -> Result<TimingBars> {
-    let mut reports = Vec::new();
-    for path in files {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        let report: TimingReport = serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(
-                "{}:{}: not a --stats-json report ({e}); write one with `glimpse render --stats-json FILE`",
-                path.display(),
-                e.line()
-            )
-        })?;
-        reports.push(report);
-    }
+    let reports = files
+        .iter()
+        .map(|p| read_timing_report(p))
+        .collect::<Result<Vec<_>>>()?;
+    timing_bars(&reports, min_fraction, out.title.clone())
+}
+
+/// Per-system time bars of `reports` (one bar per report and system).
+pub(crate) fn timing_bars(
+    reports: &[TimingReport],
+    min_fraction: f64,
+    title: Option<String>,
+) -> Result<TimingBars> {
     let one_scene = reports.windows(2).all(|w| w[0].scene == w[1].scene);
     let runs: Vec<String> = reports
         .iter()
@@ -688,7 +765,7 @@ fn timing_chart(files: &[PathBuf], min_fraction: f64, out: &ChartOutput) -> Resu
         .collect();
     // Categories in pipeline order (each report's rows are sorted so), first seen first.
     let mut cats: Vec<String> = Vec::new();
-    for r in &reports {
+    for r in reports {
         for s in &r.systems {
             let fraction = s.seconds / r.wall_seconds.max(1e-12);
             let name = format!("{} · {}", s.stage, s.system);
@@ -732,7 +809,7 @@ fn timing_chart(files: &[PathBuf], min_fraction: f64, out: &ChartOutput) -> Resu
     let size = reports
         .first()
         .map_or(String::new(), |r| format!(", {}×{}", r.width, r.height));
-    let title = out.title.clone().unwrap_or_else(|| {
+    let title = title.unwrap_or_else(|| {
         if one_scene {
             format!(
                 "Time per system: {}{size}",

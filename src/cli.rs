@@ -40,6 +40,15 @@ pub enum Command {
         #[command(subcommand)]
         what: ChartCommand,
     },
+    /// One self-contained HTML page (and optionally Markdown) of the runs in DIR: per scene the
+    /// error-against-time chart, the contact sheets, the accuracy and per-system preprocessing
+    /// tables, the step-0 approximations and the D/k sweeps.
+    ///
+    /// DIR is the layout `benches/results/run.sh` writes (runs/<scene>/<method>/<method>.csv,
+    /// pre/run<N>/<scene>.<method>.json, approx/<scene>/*.csv, sweep/*.csv) or a directory of
+    /// `glimpse render` outputs (<stem>.csv, <stem>.sheet.png, --stats-json *.json; the scene
+    /// is the directory's name, the method each log's stem).
+    Report(ReportArgs),
     /// Describe a scene: objects, lights, camera, bounds.
     Info {
         /// A glTF file, or the name of a bundled scene (e.g. glass-egg).
@@ -64,6 +73,32 @@ pub enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// `glimpse report`.
+#[derive(Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Directories of runs.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// The HTML page (images, charts and styles inline) [default: DIR/report.html of the first
+    /// DIR].
+    #[arg(short, long, value_name = "OUT.html")]
+    pub output: Option<PathBuf>,
+    /// Also write the report as Markdown, its images as PNG files in --md-images. If the file
+    /// exists and has the markers `<!-- BEGIN glimpse report … -->` … `<!-- END glimpse report
+    /// -->`, only the text between them is replaced.
+    #[arg(long, value_name = "OUT.md")]
+    pub markdown: Option<PathBuf>,
+    /// The Markdown's image directory, relative to the Markdown file [default: <md stem>_files].
+    #[arg(long, value_name = "DIR")]
+    pub md_images: Option<PathBuf>,
+    /// Title of the page.
+    #[arg(long, default_value = "glimpse report")]
+    pub title: String,
+    /// FLIP targets of the accuracy table's "time to reach FLIP ≤ x" columns.
+    #[arg(long, value_delimiter = ',', default_value = "0.1")]
+    pub flip: Vec<f64>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -367,13 +402,14 @@ pub enum ChartCommand {
         /// Column of the x axis.
         #[arg(long, default_value = "seconds")]
         x: String,
-        /// Column of the y axis.
-        #[arg(long, default_value = "rel_l1")]
-        y: String,
+        /// Column of the y axis; several (comma-separated, e.g. `rel_l1,ref_l1`) draw one panel
+        /// each, stacked.
+        #[arg(long, value_delimiter = ',', default_value = "rel_l1")]
+        y: Vec<String>,
         /// Column naming each line [default: one line per file, named by its stem].
         #[arg(long)]
         series: Option<String>,
-        /// Column whose value labels each point (e.g. overlap).
+        /// Column whose value labels each point (e.g. overlap; drawn as the value alone).
         #[arg(long)]
         label: Option<String>,
         /// Logarithmic x axis.
@@ -382,11 +418,11 @@ pub enum ChartCommand {
         /// Logarithmic y axis.
         #[arg(long)]
         log_y: bool,
-        /// Axis titles [default: the column names].
+        /// Axis titles [default: the column names]; `--y-title` once per `--y` column.
         #[arg(long)]
         x_title: Option<String>,
         #[arg(long)]
-        y_title: Option<String>,
+        y_title: Vec<String>,
         #[command(flatten)]
         out: ChartOutput,
     },
@@ -473,8 +509,10 @@ pub enum BenchCommand {
         /// Overlap thresholds D of the adaptive grid to compare with the full estimate.
         #[arg(long, value_delimiter = ',', default_values_t = [0.85, 0.75, 0.60])]
         overlaps: Vec<f32>,
-        /// Also write the overlap rows as CSV (`scene,photons,k,estimate,overlap,seconds,
-        /// fraction,rel_l1`; the full estimate is the row with overlap 1) for
+        /// Also write the rows as CSV (`scene,photons,k,estimate,overlap,seconds,fraction,
+        /// rel_l1,ref_l1`: analysis seconds, the fraction of pixels estimated, the relative L1
+        /// error of the estimate against the full estimate and against the reference's
+        /// `lpt.<type>` layers summed; the full estimate is the row with an empty overlap) for
         /// `glimpse chart sweep`.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,

@@ -2,10 +2,7 @@
 //! written atomically — to a temporary name in the same directory, then renamed — so a reader
 //! never sees a half-written file and an interrupted run leaves the previous image intact.
 
-use std::{
-    io::{BufWriter, Write},
-    path::{Path, PathBuf},
-};
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use glam::Vec3;
@@ -209,22 +206,25 @@ pub fn to_srgb8(rgb: &[Vec3]) -> Vec<u8> {
 
 /// Writes 8-bit RGB bytes as a PNG.
 pub fn write_png_rgb8(path: &Path, width: usize, height: usize, bytes: &[u8]) -> Result<()> {
-    assert_eq!(bytes.len(), width * height * 3);
+    let png = encode_png_rgb8(width, height, bytes)?;
     write_atomically(path, |tmp| {
-        let file = std::fs::File::create(tmp)
-            .with_context(|| format!("cannot create {}", tmp.display()))?;
-        let mut w = BufWriter::new(file);
-        {
-            let mut enc = png::Encoder::new(&mut w, width as u32, height as u32);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-            let mut writer = enc.write_header().context("PNG header")?;
-            writer.write_image_data(bytes).context("PNG data")?;
-        }
-        w.flush()?;
-        Ok(())
+        std::fs::write(tmp, &png).with_context(|| format!("cannot write {}", tmp.display()))
     })
+}
+
+/// 8-bit sRGB bytes (3 per pixel, row-major) as the bytes of a PNG file.
+pub fn encode_png_rgb8(width: usize, height: usize, bytes: &[u8]) -> Result<Vec<u8>> {
+    assert_eq!(bytes.len(), width * height * 3);
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut writer = enc.write_header().context("PNG header")?;
+        writer.write_image_data(bytes).context("PNG data")?;
+    }
+    Ok(out)
 }
 
 /// Writes linear RGB as an sRGB PNG (clamped).

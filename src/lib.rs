@@ -30,6 +30,7 @@ pub mod perception;
 pub mod photon;
 pub mod pictures;
 pub mod pipeline;
+pub mod report;
 pub mod sampling;
 pub mod scene;
 pub mod scenes;

@@ -136,6 +136,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => run_render(args, false, cli.quiet, &timings).map(|_| ()),
         Command::Reference(args) => run_reference(args, cli.quiet, &timings),
         Command::Chart { what } => glimpse::chart::run(&what, cli.quiet),
+        Command::Report(args) => run_report(args, cli.quiet),
         Command::Info { scene } => {
             let scene = load_scene(&SceneArgs {
                 scene: Some(scene),
@@ -152,6 +153,42 @@ fn run(cli: Cli) -> Result<()> {
     };
     drop(guard);
     result
+}
+
+/// `glimpse report`.
+fn run_report(args: glimpse::cli::ReportArgs, quiet: bool) -> Result<()> {
+    if let Some(t) = args.flip.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
+        bail!("--flip: every target must be a positive number (got {t})");
+    }
+    let html = args
+        .output
+        .clone()
+        .unwrap_or_else(|| args.dirs[0].join("report.html"));
+    let md_images = match (&args.md_images, &args.markdown) {
+        (Some(d), _) => d.clone(),
+        (None, Some(md)) => PathBuf::from(format!(
+            "{}_files",
+            md.file_stem().unwrap_or_default().to_string_lossy()
+        )),
+        (None, None) => PathBuf::new(),
+    };
+    if md_images.is_absolute() {
+        bail!(
+            "--md-images must be relative to the Markdown file (got {})",
+            md_images.display()
+        );
+    }
+    glimpse::report::run(
+        &glimpse::report::ReportOptions {
+            dirs: args.dirs,
+            html,
+            markdown: args.markdown,
+            md_images,
+            title: args.title,
+            flip_targets: args.flip,
+        },
+        quiet,
+    )
 }
 
 /// Writes `report` as pretty JSON to `path` (atomically).
@@ -895,18 +932,20 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                 );
             }
             println!();
+            let full_ref = bench::reference_l1(&names, &full.estimate, &reference_image)?;
             println!(
-                "| estimate | pixels estimated | analysis time s | rel. L1 vs full (all types) | worst type |"
+                "| estimate | pixels estimated | analysis time s | rel. L1 vs full (all types) | worst type | rel. L1 vs reference |"
             );
             println!(
-                "|----------|-----------------:|----------------:|----------------------------:|-----------:|"
+                "|----------|-----------------:|----------------:|----------------------------:|-----------:|---------------------:|"
             );
             println!(
-                "| full | 100.0% | {:.3} | — | — |",
-                full.elapsed.as_secs_f64()
+                "| full | 100.0% | {:.3} | — | — | {:.2}% |",
+                full.elapsed.as_secs_f64(),
+                100.0 * full_ref
             );
             let mut rows = format!(
-                "scene,photons,k,estimate,overlap,seconds,fraction,rel_l1\n{},{},{},full,,{:.6},1,0\n",
+                "scene,photons,k,estimate,overlap,seconds,fraction,rel_l1,ref_l1\n{},{},{},full,,{:.6},1,0,{full_ref:.6e}\n",
                 scene.name,
                 settings.photons,
                 settings.k,
@@ -927,15 +966,17 @@ fn run_bench(what: BenchCommand) -> Result<()> {
                     .filter(|(_, t)| t.share >= 0.05)
                     .map(|(t, ty)| (l1[t], &ty.name))
                     .max_by(|a, b| a.0.total_cmp(&b.0));
+                let a_ref = bench::reference_l1(&names, &a.estimate, &reference_image)?;
                 println!(
-                    "| adaptive D = {d:.2} | {:.1}% | {:.3} | {:.2}% | {} |",
+                    "| adaptive D = {d:.2} | {:.1}% | {:.3} | {:.2}% | {} | {:.2}% |",
                     100.0 * fraction,
                     a.elapsed.as_secs_f64(),
                     100.0 * l1[names.len()],
-                    worst.map_or("—".into(), |(e, n)| format!("{n} {:.2}%", 100.0 * e))
+                    worst.map_or("—".into(), |(e, n)| format!("{n} {:.2}%", 100.0 * e)),
+                    100.0 * a_ref
                 );
                 rows += &format!(
-                    "{},{},{},adaptive,{d},{:.6},{fraction:.6},{:.6e}\n",
+                    "{},{},{},adaptive,{d},{:.6},{fraction:.6},{:.6e},{a_ref:.6e}\n",
                     scene.name,
                     settings.photons,
                     settings.k,

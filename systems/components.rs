@@ -333,7 +333,11 @@ pub fn form_components(
     commands.insert_resource(EstimateLayers(layers));
     commands.insert_resource(FinerLabels(finer));
     commands.insert_resource(Costs(CostModel::new(types)));
-    commands.insert_resource(LastStep(Some("approximation".into())));
+    // Step 0's log row names how many components there are to render (`glimpse report`).
+    commands.insert_resource(LastStep(Some(format!(
+        "approximation of {} components",
+        defs.len()
+    ))));
     commands.insert_resource(Thumbnails::default());
     commands.spawn_batch(
         defs.into_iter()

@@ -527,11 +527,19 @@ fn stats_json_and_bench_estimate_csv_feed_the_charts() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "scene,photons,k,estimate,overlap,seconds,fraction,rel_l1"
+        "scene,photons,k,estimate,overlap,seconds,fraction,rel_l1,ref_l1"
     );
     assert_eq!(lines.len(), 4, "{text}");
     assert!(lines[1].contains(",full,,"), "{text}");
     assert!(lines[2].contains(",adaptive,0.9,"), "{text}");
+    // The error against the 4-spp reference: positive (its noise alone guarantees it) and
+    // finite; the full estimate's error against itself is 0.
+    for l in &lines[1..] {
+        let f: Vec<&str> = l.split(',').collect();
+        let ref_l1: f64 = f[8].parse().unwrap();
+        assert!(ref_l1 > 0.0 && ref_l1.is_finite(), "{l}");
+    }
+    assert_eq!(lines[1].split(',').nth(7), Some("0"), "{text}");
     run_ok(&[
         "chart",
         "sweep",
