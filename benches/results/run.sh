@@ -7,7 +7,9 @@
 # 3. preprocessing per system for OM, VB, VB+AB, VC+AB (three runs each, stopped after the
 #    first component, `--stats-json`),
 # 4. the step-0 approximation's error for the uniform, photon (thesis) and lean approximations,
-# 5. charts (`glimpse chart error|timing`) and the Markdown tables (tables.py).
+# 5. the D/k sweep of the adaptive grid (benches/results/sweep.sh, 256², ~5 min),
+# 6. `glimpse report`: OUT/report.html (self-contained) and the generated part of RESULTS.md
+#    (between its markers; the charts and contact sheets go to results/).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OUT=${1:-out/results}
@@ -32,7 +34,6 @@ for s in $SCENES; do
     GLIMPSE=$G python3 benches/oidn/denoise_pt.py "$OUT/runs/$s/pt/pt.csv" "$OUT/ref/$s.exr" \
       -o "$OUT/runs/$s/pt+oidn/pt+oidn.csv" > "$OUT/runs/$s/pt+oidn/summary.txt"
   fi
-  $G chart error "$OUT"/runs/$s/*/*.csv --title "$s: error against time" -o "$OUT/charts/$s.error"
 done
 for r in 1 2 3; do
   for s in $SCENES; do
@@ -45,12 +46,12 @@ for r in 1 2 3; do
   done
 done
 for s in $SCENES; do
-  $G chart timing "$OUT"/pre/run1/$s.*.json --title "$s: preprocessing per system" \
-    -o "$OUT/charts/$s.timing"
   for a in uniform photon lean; do
     mkdir -p "$OUT/approx/$s"
     $G render "$s" $(res "$s") --method vc+ab --approximation "$a" --time 0.001 -v \
       --reference "$OUT/ref/$s.exr" -o "$OUT/approx/$s/$a.exr" 2> "$OUT/approx/$s/$a.txt"
   done
 done
-python3 benches/results/tables.py "$OUT"
+GLIMPSE=$G benches/results/sweep.sh "$OUT"
+$G report "$OUT" -o "$OUT/report.html" --markdown RESULTS.md --md-images results \
+  --title "glimpse: results for the four scenes" --flip 0.1,0.07
