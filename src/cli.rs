@@ -170,6 +170,14 @@ pub struct IncrementalArgs {
     /// or with radii projected from the gather radius (lean).
     #[arg(long, value_enum, default_value_t = crate::approx::ApproxKind::Uniform)]
     pub approximation: crate::approx::ApproxKind,
+    /// Components whose light path type the path tracer cannot sample (point-light caustics):
+    /// light traced to the convergence test (light) or the photon map's estimate (photon).
+    #[arg(long, value_enum, default_value_t = crate::systems::components::CausticsKind::Light)]
+    pub caustics: crate::systems::components::CausticsKind,
+    /// Particles per batch of a light-traced component (one batch is one "sample" of each of
+    /// its pixels for the convergence test and `--min-spp`/`--max-spp`).
+    #[arg(long, value_name = "N", default_value_t = crate::lighttrace::DEFAULT_BATCH)]
+    pub light_batch: u64,
 }
 
 impl IncrementalArgs {
@@ -220,6 +228,11 @@ impl IncrementalArgs {
         s.blur = self.blur;
         s.budget = self.budget;
         s.approximation = self.approximation;
+        if self.light_batch == 0 {
+            return Err("--light-batch must be at least 1".into());
+        }
+        s.caustics = self.caustics;
+        s.light_batch = self.light_batch;
         Ok(s)
     }
 }
@@ -333,6 +346,18 @@ pub struct ReferenceArgs {
     pub aov: Vec<Aov>,
     #[command(flatten)]
     pub lpt: LptArgs,
+    /// Particles light traced for the paths the path tracer cannot sample (a point light, then
+    /// a specular hit: point-light caustics) [default: spp × pixels].
+    #[arg(long, value_name = "N")]
+    pub light_particles: Option<u64>,
+    /// Batches the particles are split into (the light-traced part's variance comes from the
+    /// batch means).
+    #[arg(long, value_name = "B", default_value_t = 64)]
+    pub light_batches: u32,
+    /// Path tracing only: leave out the light-traced paths (the reference then lacks
+    /// point-light caustics).
+    #[arg(long)]
+    pub no_light_trace: bool,
 }
 
 /// `glimpse chart`.

@@ -245,7 +245,6 @@ pub fn render_component(
     seed: u64,
     stop: &dyn Fn() -> bool,
 ) -> ComponentRender {
-    let t0 = Instant::now();
     let seed = component_seed(seed, c);
     let width = ctx.camera.width;
     let only = Only {
@@ -253,14 +252,7 @@ pub fn render_component(
         ty: c.lpt,
         object: c.object,
     };
-    let mut sums = vec![PixelSums::default(); c.pixels.len()];
-    let (mut spp, mut rounds, mut stable) = (0u32, 0u32, 0u32);
-    let mut caps = CapHits::default();
-    let mut fraction = 0.0f32;
-    let mut converged = false;
-    let mut n = 4u32.min(params.max_spp.max(1));
-    loop {
-        let first = spp;
+    render_rounds(c, threshold, params, stop, |first, n, sums| {
         sums.par_chunks_mut(64)
             .zip(c.pixels.par_chunks(64))
             .for_each(|(s, px)| {
@@ -271,6 +263,28 @@ pub fn render_component(
                     }
                 }
             });
+    })
+}
+
+/// The rounds of a component's render, whatever makes its samples: `add(first, n, sums)` adds
+/// samples `first..first + n` to every pixel's sums (same order as `c.pixels`). Rounds of 4
+/// samples, then doubling; the convergence test from `min_spp` on; the caps between rounds.
+pub fn render_rounds(
+    c: &ComponentDef,
+    threshold: &[f32],
+    params: &ConvergenceParams,
+    stop: &dyn Fn() -> bool,
+    mut add: impl FnMut(u32, u32, &mut [PixelSums]),
+) -> ComponentRender {
+    let t0 = Instant::now();
+    let mut sums = vec![PixelSums::default(); c.pixels.len()];
+    let (mut spp, mut rounds, mut stable) = (0u32, 0u32, 0u32);
+    let mut caps = CapHits::default();
+    let mut fraction = 0.0f32;
+    let mut converged = false;
+    let mut n = 4u32.min(params.max_spp.max(1));
+    loop {
+        add(spp, n, &mut sums);
         spp += n;
         rounds += 1;
         if spp >= params.min_spp {

@@ -23,6 +23,7 @@ pub mod incremental;
 pub mod integrator;
 pub mod knn;
 pub mod lights;
+pub mod lighttrace;
 pub mod lpt;
 pub mod measure;
 pub mod metrics;

@@ -133,7 +133,7 @@ fn run(cli: Cli) -> Result<()> {
     };
     let guard = init_tracing(cli.verbose, cli.quiet, chrome.as_ref(), &timings)?;
     let result = match cli.command {
-        Command::Render(args) => run_render(args, false, cli.quiet, &timings).map(|_| ()),
+        Command::Render(args) => run_render(args, None, cli.quiet, &timings).map(|_| ()),
         Command::Reference(args) => run_reference(args, cli.quiet, &timings),
         Command::Chart { what } => glimpse::chart::run(&what, cli.quiet),
         Command::Info { scene } => {
@@ -186,7 +186,15 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
     r.lpt = args.lpt;
     r.scene = args.scene;
     r.output = args.output;
-    let (outcome, output) = run_render(r, true, quiet, timings)?;
+    if args.light_batches == 0 {
+        bail!("--light-batches must be at least 1");
+    }
+    let light =
+        (!args.no_light_trace).then_some(glimpse::systems::light_tracing::LightTraceSettings {
+            particles: args.light_particles,
+            batches: args.light_batches,
+        });
+    let (outcome, output) = run_render(r, Some(light), quiet, timings)?;
     let std_error = glimpse::measure::relative_std_error(&outcome.image, &outcome.variance);
     let std_error_text = std_error.map_or("undefined (fewer than 2 spp)".to_string(), |e| {
         format!("{e:.5}")
@@ -195,10 +203,18 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
         eprintln!("wrote {}", output.display());
     }
     println!(
-        "reference {}×{}: {} spp in {:.2} s, seed {}, mean relative standard error {} ({})",
+        "reference {}×{}: {} spp{} in {:.2} s, seed {}, mean relative standard error {} ({})",
         outcome.width,
         outcome.height,
         outcome.spp,
+        match &outcome.light {
+            Some(l) => format!(
+                " + {} light-traced particles ({} batches, {:.2} s; the paths out of the path tracer's reach)",
+                l.particles, l.batches, l.seconds
+            ),
+            None if args.no_light_trace => " (light tracing off)".into(),
+            None => " (no light tracing: no point light with a specular object)".into(),
+        },
         outcome.elapsed.as_secs_f64(),
         args.seed,
         std_error_text,
@@ -207,13 +223,15 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
     Ok(())
 }
 
+/// `reference_light`: a `glimpse reference` run, with its light tracing (`None` inside: none).
 fn run_render(
     args: RenderArgs,
-    reference_run: bool,
+    reference_light: Option<Option<glimpse::systems::light_tracing::LightTraceSettings>>,
     quiet: bool,
     timings: &Timings,
 ) -> Result<(glimpse::pipeline::RenderOutcome, PathBuf)> {
     let wall = Instant::now();
+    let reference_run = reference_light.is_some();
     if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
         bail!("--time must be a positive number of seconds");
     }
@@ -311,6 +329,7 @@ fn run_render(
         segmenter: Default::default(),
         reference,
         reference_run,
+        light_trace: reference_light.flatten(),
     };
     if let glimpse::components::Method::Incremental(preset) = args.method {
         job.photons = Some(
@@ -1087,11 +1106,13 @@ fn component_summary(
     budget: bool,
 ) -> Vec<String> {
     use glimpse::incremental::ComponentStatus;
-    let mut by: std::collections::BTreeMap<ComponentStatus, Vec<u32>> = Default::default();
+    use glimpse::systems::components::Renderer;
+    let mut by: std::collections::BTreeMap<(ComponentStatus, Renderer), Vec<u32>> =
+        Default::default();
     let mut missing = Vec::new();
     for (id, _, _, r) in components {
         match r {
-            Some(r) => by.entry(r.status).or_default().push(*id),
+            Some(r) => by.entry((r.status, r.renderer)).or_default().push(*id),
             None => missing.push(*id),
         }
     }
@@ -1105,12 +1126,12 @@ fn component_summary(
     let rendered: usize = by.values().map(Vec::len).sum();
     let finished: usize = by
         .iter()
-        .filter(|(s, _)| s.is_finished())
+        .filter(|((s, _), _)| s.is_finished())
         .map(|(_, v)| v.len())
         .sum();
     let counts: Vec<String> = by
         .iter()
-        .map(|(s, v)| format!("{} {s}", v.len()))
+        .map(|((s, r), v)| format!("{} {s}{}", v.len(), r.tag()))
         .chain((!missing.is_empty()).then(|| format!("{} not rendered", missing.len())))
         .collect();
     let mut out = vec![format!(
@@ -1125,14 +1146,14 @@ fn component_summary(
     if finished == components.len() {
         return out;
     }
-    for (s, ids) in &by {
+    for ((s, r), ids) in &by {
         let note = match s {
             ComponentStatus::CappedTime if budget => {
                 " (out of its budget share: blended with its approximation)"
             }
             _ => "",
         };
-        out.push(format!("  {s}{note}: {}", list(ids)));
+        out.push(format!("  {s}{}{note}: {}", r.tag(), list(ids)));
     }
     if !missing.is_empty() {
         out.push(format!(

@@ -160,6 +160,36 @@ pub fn reference_attributes(
     a
 }
 
+/// The header attributes of a reference's light-traced part: `referenceLightParticles` (text:
+/// it may pass 2³¹), `referenceLightBatches`, `referenceLightSeconds`, and
+/// `referenceLightPaths` saying which paths it holds; a reference without one says so
+/// (`referenceLightParticles` 0).
+pub fn light_attributes(light: Option<&crate::lighttrace::LightImage>) -> Vec<(String, Attribute)> {
+    let (particles, batches, seconds) =
+        light.map_or((0, 0, 0.0), |l| (l.particles, l.batches, l.seconds));
+    vec![
+        (
+            "referenceLightParticles".into(),
+            Attribute::Text(particles.to_string()),
+        ),
+        (
+            "referenceLightBatches".into(),
+            Attribute::I32(batches as i32),
+        ),
+        (
+            "referenceLightSeconds".into(),
+            Attribute::F32(seconds as f32),
+        ),
+        (
+            "referenceLightPaths".into(),
+            Attribute::Text(LIGHT_PATHS.into()),
+        ),
+    ]
+}
+
+/// What a reference's light-traced part holds.
+pub const LIGHT_PATHS: &str = "light tracing of the paths out of the path tracer's reach: a point light, then a specular hit (L S ... [DG] E)";
+
 #[cfg(test)]
 mod tests {
     use super::*;

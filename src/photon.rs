@@ -377,6 +377,71 @@ struct PathPhotons {
     power: Vec3,
 }
 
+/// A particle leaving a light: the light entry, the power it carries (`Φ_light / pmf_light`,
+/// RGB, W), where it starts and its unit direction.
+#[derive(Clone, Copy, Debug)]
+pub struct Emission {
+    pub entry: usize,
+    pub power: Vec3,
+    pub origin: Vec3,
+    pub dir: Vec3,
+}
+
+/// Emits a particle as photon paths do (see the module docs): a light picked by power, a point
+/// on it uniform by area, a direction uniform on the sphere (point lights) or cosine-distributed
+/// about the front face (area lights). Draws one number and two pairs from `rng`, in that
+/// order. `None` when the scene has no light.
+#[inline]
+pub fn emit(scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emission> {
+    let (entry, pmf, _) = lights.pick(rng.next_f32())?;
+    let power = lights.power(entry) / pmf;
+    let u = rng.next_2d();
+    let u_dir = rng.next_2d();
+    let (origin, dir) = match lights.entries()[entry] {
+        LightRef::Point(i) => (
+            scene.point_lights[i as usize].position,
+            square_to_uniform_sphere(u_dir),
+        ),
+        LightRef::Triangle(t) => {
+            let tri = scene.triangle(t as usize);
+            let b = square_to_uniform_triangle(u);
+            let q = tri[0] * (1.0 - b.x - b.y) + tri[1] * b.x + tri[2] * b.y;
+            let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+            let d = Frame::from_normal(n).to_world(square_to_cosine_hemisphere(u_dir));
+            (offset_ray_origin(q, n), d)
+        }
+    };
+    Some(Emission {
+        entry,
+        power,
+        origin,
+        dir,
+    })
+}
+
+/// One bounce of a particle at a hit (`sh` its shading at `p`): samples the BSDF with
+/// [`TransportMode::Importance`] and plays Russian roulette with survival probability
+/// q = min(1, max component of [`Bsdf::reflectance_hint`](crate::bsdf::Bsdf::reflectance_hint)).
+/// Returns the factor the power is multiplied by (BSDF weight / q), the next ray's origin and
+/// direction; `None` when the path ends. Draws one number, one pair and one number from `rng`.
+#[inline]
+pub fn scatter(
+    bsdf: &crate::bsdf::Bsdf,
+    sh: &Shading,
+    p: Vec3,
+    rng: &mut SampleRng,
+) -> Option<(Vec3, Vec3, Vec3)> {
+    let u_lobe = rng.next_f32();
+    let u = rng.next_2d();
+    let u_rr = rng.next_f32();
+    let (bs, wi, wi_side) = sh.sample(bsdf, u_lobe, u, TransportMode::Importance)?;
+    let q = bsdf.reflectance_hint().max_element().min(1.0);
+    if u_rr >= q || q.is_nan() {
+        return None;
+    }
+    Some((bs.weight / q, sh.spawn(p, wi_side), wi))
+}
+
 /// Everything photon tracing reads.
 #[derive(Clone, Copy)]
 pub struct PhotonContext<'a> {
@@ -392,27 +457,17 @@ impl PhotonContext<'_> {
         let scene = self.scene;
         let mut rng = SampleRng::new(index as u32, (index >> 32) as u32, seed ^ PHOTON_SALT);
         let mut out = PathPhotons::default();
-        let Some((entry, pmf, _)) = self.lights.pick(rng.next_f32()) else {
+        let Some(Emission {
+            entry,
+            power: emitted,
+            mut origin,
+            mut dir,
+        }) = emit(scene, self.lights, &mut rng)
+        else {
             return out;
         };
-        let mut power = self.lights.power(entry) / pmf;
+        let mut power = emitted;
         out.power = power;
-        let u = rng.next_2d();
-        let u_dir = rng.next_2d();
-        let (mut origin, mut dir) = match self.lights.entries()[entry] {
-            LightRef::Point(i) => (
-                scene.point_lights[i as usize].position,
-                square_to_uniform_sphere(u_dir),
-            ),
-            LightRef::Triangle(t) => {
-                let tri = scene.triangle(t as usize);
-                let b = square_to_uniform_triangle(u);
-                let q = tri[0] * (1.0 - b.x - b.y) + tri[1] * b.x + tri[2] * b.y;
-                let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
-                let d = Frame::from_normal(n).to_world(square_to_cosine_hemisphere(u_dir));
-                (offset_ray_origin(q, n), d)
-            }
-        };
         let mut state = self
             .lpt
             .step(self.lpt.start(), Symbol::light(self.lights.light_id(entry)));
@@ -439,23 +494,15 @@ impl PhotonContext<'_> {
             parent = out.photons.len() as u32 - 1;
 
             let sh = Shading::new(&bsdf, &sp, wo);
-            let u_lobe = rng.next_f32();
-            let u = rng.next_2d();
-            let u_rr = rng.next_f32();
-            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Importance)
-            else {
+            let Some((weight, o, d)) = scatter(&bsdf, &sh, sp.p, &mut rng) else {
                 break;
             };
-            let q = bsdf.reflectance_hint().max_element().min(1.0);
-            if u_rr >= q || q.is_nan() {
-                break;
-            }
-            power *= bs.weight / q;
+            power *= weight;
             if power.max_element() <= 0.0 || !power.is_finite() {
                 break;
             }
-            origin = sh.spawn(sp.p, wi_side);
-            dir = wi;
+            origin = o;
+            dir = d;
         }
         out
     }

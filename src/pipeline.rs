@@ -113,6 +113,8 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     }
 
     let mut finish = Schedule::new(Finish);
+    configure_stages(&mut finish);
+    systems::light_tracing::add_systems(&mut finish);
     if write_outputs {
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
     }
@@ -176,6 +178,9 @@ pub struct RenderJob {
     pub reference: Option<crate::measure::ReferenceImage>,
     /// A `glimpse reference` run: the final EXR gets the reference attributes.
     pub reference_run: bool,
+    /// Light trace the paths out of the path tracer's reach after its last pass and add them
+    /// (`glimpse reference`; with `--method pt` only).
+    pub light_trace: Option<crate::systems::light_tracing::LightTraceSettings>,
 }
 
 impl RenderJob {
@@ -197,6 +202,7 @@ impl RenderJob {
             segmenter: Default::default(),
             reference: None,
             reference_run: false,
+            light_trace: None,
         }
     }
 
@@ -251,6 +257,9 @@ pub struct RenderOutcome {
     /// composite with the run's blur, then with the other of masked / seam-free on the same
     /// rendered parts (empty without such a border; the second is left out with `--blur none`).
     pub seams: Vec<crate::incremental::SeamStep>,
+    /// The light-traced part (out of the path tracer's reach) when the job light traced:
+    /// already added to `image`, `variance` and `lpt_layers`.
+    pub light: Option<crate::lighttrace::LightImage>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -323,6 +332,10 @@ fn build_world(job: &RenderJob) -> World {
     }
     if job.reference_run {
         world.insert_resource(crate::measure::ReferenceRun);
+    }
+    if let (Some(lt), Method::Pt) = (job.light_trace, job.settings.method) {
+        world.insert_resource(lt);
+        world.insert_resource(systems::light_tracing::LightTraced::default());
     }
     let write = job.output.is_some();
     world.insert_resource(OutputPlan::new(
@@ -523,8 +536,24 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         v.sort_by_key(|c| c.0);
         v
     };
+    let light = world
+        .get_resource::<systems::light_tracing::LightTraced>()
+        .and_then(|l| l.0.clone());
+    let (mut image, mut variance) = (image, variance);
+    if let Some(l) = &light {
+        for (i, v) in image.iter_mut().enumerate() {
+            *v += l.rgb[i];
+            variance[i] += l.variance[i];
+        }
+        for ((_, layer), add) in lpt_layers.iter_mut().zip(&l.per_type) {
+            for (v, a) in layer.iter_mut().zip(add) {
+                *v += *a;
+            }
+        }
+    }
     let progress = world.resource::<Progress>();
     Ok(RenderOutcome {
+        light,
         width: film.width,
         height: film.height,
         image,

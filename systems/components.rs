@@ -59,6 +59,39 @@ pub struct IncrementalSettings {
     pub budget: Option<f64>,
     /// The approximation the run starts from (§3.5, §6.3.3).
     pub approximation: ApproxKind,
+    /// How components out of the path tracer's reach are rendered (`--caustics`).
+    pub caustics: CausticsKind,
+    /// Particles per batch of a light-traced component (`--light-batch`).
+    pub light_batch: u64,
+}
+
+/// How a component whose light path type is out of the path tracer's reach is rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CausticsKind {
+    /// Light tracing restricted to the component's type and pixels, in batches, to the same
+    /// convergence test and caps as path-traced components (unbiased).
+    Light,
+    /// The photon map's per-pixel estimate (no rendering; biased, few photons).
+    Photon,
+}
+
+/// Which renderer made a component's values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Renderer {
+    PathTracing,
+    LightTracing,
+    PhotonMap,
+}
+
+impl Renderer {
+    /// The suffix the log and the summary add to a component's status (none for the path
+    /// tracer; `photon-map` is a status of its own).
+    pub fn tag(self) -> &'static str {
+        match self {
+            Self::PathTracing | Self::PhotonMap => "",
+            Self::LightTracing => " light-traced",
+        }
+    }
 }
 
 impl IncrementalSettings {
@@ -76,6 +109,8 @@ impl IncrementalSettings {
             blur_passes: crate::blur::DEFAULT_PASSES,
             budget: None,
             approximation: ApproxKind::Uniform,
+            caustics: CausticsKind::Light,
+            light_batch: crate::lighttrace::DEFAULT_BATCH,
         }
     }
 }
@@ -103,6 +138,7 @@ pub struct Rendered {
     pub caps: CapHits,
     /// How the render ended (the name the log and the summary use).
     pub status: ComponentStatus,
+    pub renderer: Renderer,
 }
 
 /// Per type, the finer segmentation DD05's priority compares against.
@@ -520,7 +556,9 @@ pub fn render_next_component(
     };
     let ty = &lpt.0.types()[c.def.lpt].name;
     progress.pass += 1;
-    let rendered = if photon_only.0[c.def.lpt] {
+    let photon_map = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Photon;
+    let light_traced = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Light;
+    let rendered = if photon_map {
         // Out of the path tracer's reach: the photon map's per-pixel estimate.
         let layer = &estimate.0[c.def.lpt];
         let values: Vec<Vec3> = c.def.pixels.iter().map(|&i| layer[i as usize]).collect();
@@ -539,6 +577,7 @@ pub fn render_next_component(
             fraction_converged: 1.0,
             caps: CapHits::default(),
             status: ComponentStatus::PhotonMap,
+            renderer: Renderer::PhotonMap,
         }
     } else {
         let ctx = RenderContext {
@@ -578,7 +617,41 @@ pub fn render_next_component(
             params.max_seconds = params.max_seconds.min(share);
         }
         let stop = || interrupt.is_set();
-        let r = render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop);
+        let r = if light_traced {
+            // Out of the path tracer's reach: light tracing of the type into its pixels.
+            crate::lighttrace::LightTracer::new(
+                &data.scene,
+                &data.accel,
+                &data.lights,
+                &film.camera,
+                &lpt.0,
+                run.path,
+                crate::lighttrace::Paths::OutOfReach,
+            )
+            .render_component(
+                &c.def,
+                &threshold,
+                &params,
+                run.seed,
+                settings.light_batch,
+                &stop,
+            )
+        } else {
+            render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop)
+        };
+        let renderer = if light_traced {
+            Renderer::LightTracing
+        } else {
+            Renderer::PathTracing
+        };
+        let (samples, unit) = if light_traced {
+            (
+                format!("{} batches × {}", r.spp, settings.light_batch),
+                "particles",
+            )
+        } else {
+            (r.spp.to_string(), "spp")
+        };
         let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
         composite.0.add(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
@@ -588,9 +661,9 @@ pub fn render_next_component(
         // One status name (converged / capped-spp / capped-time / interrupted); a budgeted
         // component out of time is blended with its approximation.
         let state = if blended {
-            format!("{status} blended")
+            format!("{status} blended{}", renderer.tag())
         } else {
-            status.to_string()
+            format!("{status}{}", renderer.tag())
         };
         if !r.converged && !r.caps.interrupted {
             let last_round = if r.passing_rounds > 0 {
@@ -610,18 +683,17 @@ pub fn render_next_component(
                 _ => format!("the {} spp cap", params.max_spp),
             };
             tracing::warn!(
-                "component {} ({ty}, {} px) {status}: stopped by {cap} at {} spp with {:.0}% of its pixels under threshold{last_round}",
+                "component {} ({ty}, {} px) {status}{}: stopped by {cap} at {samples} {unit} with {:.0}% of its pixels under threshold{last_round}",
                 c.id,
                 c.def.pixels.len(),
-                r.spp,
+                renderer.tag(),
                 100.0 * r.fraction_converged
             );
         }
         last.0 = Some(format!(
-            "{} {ty} {} px {} spp {:.3} s {state}",
+            "{} {ty} {} px {samples} {unit} {:.3} s {state}",
             c.id,
             c.def.pixels.len(),
-            r.spp,
             r.seconds
         ));
         Rendered {
@@ -632,6 +704,7 @@ pub fn render_next_component(
             fraction_converged: r.fraction_converged,
             caps: r.caps,
             status,
+            renderer,
         }
     };
     commands.entity(entity).insert(rendered);

@@ -3,6 +3,7 @@
 
 pub mod components;
 pub mod estimation;
+pub mod light_tracing;
 pub mod output;
 pub mod path_tracing;
 pub mod photon_shooting;

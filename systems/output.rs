@@ -12,9 +12,10 @@ use crate::{
         Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings, SampleStats,
     },
     image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
+    lighttrace::LightImage,
     measure::{ImageError, ReferenceImage, ReferenceRun},
     pipeline::{OutputErrors, PipelineSystems},
-    systems::pixels::gather,
+    systems::{light_tracing::LightTraced, pixels::gather},
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
@@ -45,16 +46,25 @@ pub fn current_image(
     progress: &Progress,
     lpt: Option<&LptTypes>,
     pixels: &OutputPixels,
+    light: Option<&LightImage>,
 ) -> (ChannelImage, Vec<Vec3>) {
     let stats = gather(film, pixels.iter().map(|(p, s, _)| (*p, *s)));
-    let rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
-    let variance: Vec<f32> = stats
+    let mut rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
+    let mut variance: Vec<f32> = stats
         .iter()
         .map(|s| {
             let v = s.variance_of_mean();
             if v.is_finite() { v } else { 0.0 }
         })
         .collect();
+    // The light-traced part (a reference's out-of-reach paths): an independent estimate,
+    // so the variances add.
+    if let Some(l) = light {
+        for (i, (c, v)) in rgb.iter_mut().zip(&mut variance).enumerate() {
+            *c += l.rgb[i];
+            *v += l.variance[i];
+        }
+    }
     let mut img = ChannelImage::new(film.width as usize, film.height as usize);
     img.push_rgb("", &rgb);
     img.push_channel("variance", variance);
@@ -65,6 +75,9 @@ pub fn current_image(
             let i = (p.y * film.width + p.x) as usize;
             for (t, layer) in layers.iter_mut().enumerate() {
                 layer[i] = l.mean(t, s.count);
+                if let Some(light) = light {
+                    layer[i] += light.per_type[t][i];
+                }
             }
         }
         if pixels.iter().any(|(_, _, l)| l.is_some()) {
@@ -142,7 +155,7 @@ pub fn write_intermediate(
     }
     plan.step += 1;
     let path = plan.step_path(plan.step, "exr");
-    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels);
+    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
     if let Err(e) = write_image_pair(&path, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
     }
@@ -191,7 +204,9 @@ pub fn write_final(
     pixels: OutputPixels,
     composite: Option<ResMut<crate::systems::components::CompositeImage>>,
     (reference, reference_run): (Option<Res<ReferenceImage>>, Option<Res<ReferenceRun>>),
+    light: Option<Res<LightTraced>>,
 ) {
+    let light = light.as_ref().and_then(|l| l.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
     let (mut img, rgb) = match composite {
         Some(mut c) => crate::systems::components::composite_image(
@@ -201,17 +216,24 @@ pub fn write_final(
             progress.pass,
             &mut c.0,
         ),
-        None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels),
+        None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, light),
     };
     if reference_run.is_some() {
         let stats = gather(&film, pixels.iter().map(|(p, s, _)| (*p, *s)));
-        let variance: Vec<f32> = stats.iter().map(SampleStats::variance_of_mean).collect();
+        let mut variance: Vec<f32> = stats.iter().map(SampleStats::variance_of_mean).collect();
+        if let Some(l) = light {
+            for (v, lv) in variance.iter_mut().zip(&l.variance) {
+                *v += lv;
+            }
+        }
         img.attributes.extend(crate::measure::reference_attributes(
             progress.spp_done,
             seconds,
             settings.seed,
             crate::measure::relative_std_error(&rgb, &variance),
         ));
+        img.attributes
+            .extend(crate::measure::light_attributes(light));
     }
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
         errors.0.push(format!("{e:#}"));

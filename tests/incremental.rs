@@ -95,6 +95,75 @@ fn incremental_runs_are_deterministic_and_render_every_component() {
     });
 }
 
+/// With a point light and a glass egg, the caustic types are out of the path tracer's reach:
+/// by default their components are light traced (and say so), with `--caustics photon` they
+/// come from the photon map; either way the run is bit-identical with 1 and 2 threads.
+#[test]
+fn light_traced_caustic_components_are_deterministic() {
+    use glimpse::systems::components::{CausticsKind, Renderer};
+    let go = |caustics, threads| {
+        let scene =
+            load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-egg.gltf"))
+                .unwrap();
+        let mut photons = PhotonSettings::for_scene(&scene, 0);
+        photons.photons = 4000;
+        photons.k = 40;
+        let kind = PresetKind::Vc;
+        let mut job = RenderJob::new(
+            Arc::new(scene),
+            20,
+            20,
+            RenderSettings::new(
+                Method::Incremental(Preset {
+                    kind,
+                    adaptive: false,
+                }),
+                1,
+                3,
+            ),
+        );
+        job.photons = Some(photons);
+        let mut s = IncrementalSettings::for_preset(kind);
+        s.convergence.max_spp = 16;
+        s.convergence.max_seconds = 1e9;
+        s.caustics = caustics;
+        s.light_batch = 2048;
+        job.incremental = Some(s);
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| render(job))
+            .unwrap()
+    };
+    for (caustics, renderer) in [
+        (CausticsKind::Light, Renderer::LightTracing),
+        (CausticsKind::Photon, Renderer::PhotonMap),
+    ] {
+        let (a, b) = (go(caustics, 1), go(caustics, 2));
+        assert_eq!(
+            a.image, b.image,
+            "{caustics:?}: depends on the thread count"
+        );
+        let by = |o: &RenderOutcome, r| {
+            o.components
+                .iter()
+                .filter(|c| c.3.is_some_and(|x| x.renderer == r))
+                .count()
+        };
+        assert!(
+            by(&a, renderer) > 0,
+            "{caustics:?}: no {renderer:?} component"
+        );
+        assert!(by(&a, Renderer::PathTracing) > 0);
+        let other = match renderer {
+            Renderer::LightTracing => Renderer::PhotonMap,
+            _ => Renderer::LightTracing,
+        };
+        assert_eq!(by(&a, other), 0);
+    }
+}
+
 /// The photon approximations (thesis §6.3.3, with references and lean) start from an image
 /// with the uniform approximation's energy (each region keeps its mean; the final blur moves
 /// a little across cells), differ from it, and are deterministic whatever the thread count.

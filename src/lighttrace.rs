@@ -1,0 +1,549 @@
+//! Light tracing: particles from the lights, connected to the pinhole camera at every D/G hit,
+//! for the light paths the path tracer cannot sample (issue 5).
+//!
+//! **What is out of the path tracer's reach.** The path tracer builds a path from the eye and
+//! closes it either by next-event estimation at a D/G vertex (the vertex after the light is
+//! then D/G) or by a BSDF-sampled ray hitting an area light. A path whose light is a *delta*
+//! (point) light and whose first hit after the light is specular (`L S…`) is produced by
+//! neither. [`out_of_reach`] is that predicate; with [`Paths::OutOfReach`] the light tracer books
+//! exactly those paths, so path tracing + light tracing count every path at most once. Paths
+//! `L S … S E` (their last vertex before the eye specular, e.g. a caustic seen in a mirror)
+//! are out of both: light tracing connects to the camera only at D/G vertices.
+//!
+//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`]). [`Paths::OutOfReach`]
+//! emits only from point lights and only into the bounding cones of the specular objects (the
+//! cone of directions from the light that meet the object's bounding sphere): no out-of-reach
+//! path starts outside them. A light is picked with probability ∝ mean intensity × the sum of
+//! its cones' solid angles, a cone by its solid angle, a direction uniformly inside it, so the
+//! direction pdf is `Σ_{cones c ∋ ω} 1 / Σ_c Ω_c` (overlapping cones are a mixture). A light
+//! inside a bounding sphere emits over the whole sphere. Particles whose first hit is not S are
+//! dropped. Bounces follow [`photon::scatter`] (importance transport, Russian roulette).
+//!
+//! **The splat (camera importance).** A pixel of the path tracer averages radiance over its
+//! box on the image plane at distance 1, so its importance per unit solid angle is
+//! `W = 1 / (A_pixel cos³θ)` (θ to the view axis; `dω = cos³θ dA_plane`) — pbrt's pinhole
+//! `We = 1 / (A_film cos⁴θ)` with the pixel filter folded in and without the lens-side cosine.
+//! A particle of power β arriving at `x` from `ω_l` adds
+//! `β · f(ω_c, ω_l) · |cos θ_x| / d² · W` to the pixel `x` projects into, `ω_c` towards the
+//! camera at distance d, when `x` sees the camera.
+//!
+//! **Determinism.** Particle `i` draws its numbers from `SampleRng::new(i, i >> 32, seed ^
+//! LIGHT_SALT)`; particles are traced in fixed chunks in parallel and their splats summed in
+//! particle order, so images are bit-identical whatever the thread count. Batches of equal size
+//! give each pixel independent estimates: the mean and the variance of the mean come from the
+//! batch means.
+
+use std::time::Instant;
+
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+use crate::{
+    accel::Accel,
+    bsdf::TransportMode,
+    camera::RasterCamera,
+    component::ComponentDef,
+    components::SampleStats,
+    geometry::SurfacePoint,
+    incremental::{ComponentRender, ConvergenceParams, PixelSums, component_seed, render_rounds},
+    integrator::{PathParams, Shading},
+    lights::{LightRef, Lights},
+    lpt::{LptSet, Symbol},
+    photon::{Emission, emit, scatter},
+    sampling::{Distribution1D, Frame, SampleRng},
+    scene::{Scene, SurfaceKind},
+};
+
+/// Mixed into the seed of light-traced particles ("lighttrc"): their numbers are never those
+/// of photons or eye samples.
+pub const LIGHT_SALT: u64 = 0x6c69_6768_7474_7263;
+
+/// Particles traced per parallel work item; fixed so the split does not depend on the thread
+/// count.
+const CHUNK: u64 = 1024;
+
+/// Longest particle path (surface hits), as for photons.
+const MAX_VERTICES: u32 = 64;
+
+/// Connection rays stop this fraction short of the camera.
+const SHADOW_EPSILON: f32 = 1e-4;
+
+/// Particles per batch of a light-traced component (`--light-batch`).
+pub const DEFAULT_BATCH: u64 = 1 << 16;
+
+/// Whether a path whose light is `light` and whose first hit after it is of kind `first` is out
+/// of the path tracer's reach (see the module docs): a point light followed by a specular hit.
+#[inline]
+pub fn out_of_reach(light: LightRef, first: SurfaceKind) -> bool {
+    matches!(light, LightRef::Point(_)) && first == SurfaceKind::Specular
+}
+
+/// Which paths a light tracer books.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Paths {
+    /// Only the paths [`out_of_reach`] of the path tracer (emission into the specular cones).
+    OutOfReach,
+    /// Every path whose last vertex before the eye is D/G (emission as photons): for checks.
+    All,
+}
+
+/// One contribution of a particle to the image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Splat {
+    /// Image pixel (row-major).
+    pub pixel: u32,
+    /// Light path type of the whole path (`u32::MAX` if it matches none).
+    pub ty: u32,
+    /// Object of the vertex the camera sees.
+    pub object: u32,
+    /// Pixel value this particle adds (already divided by nothing: the estimate of a batch of N
+    /// particles is the sum of its splats / N).
+    pub value: Vec3,
+}
+
+/// A cone of directions from a point light.
+#[derive(Clone, Copy, Debug)]
+struct Cone {
+    axis: Vec3,
+    cos_max: f32,
+    solid_angle: f32,
+}
+
+/// Per point light, the cones it emits into under [`Paths::OutOfReach`].
+#[derive(Clone, Debug)]
+struct ConeEmitter {
+    /// Light entry ([`Lights::entries`]) and cones of each point light with some cone.
+    lights: Vec<(usize, Vec<Cone>, f32)>,
+    pick: Option<Distribution1D>,
+}
+
+/// Bounding spheres (centre, radius) of the specular objects.
+fn specular_spheres(scene: &Scene) -> Vec<(Vec3, f32)> {
+    scene
+        .objects
+        .iter()
+        .filter(|o| scene.materials[o.material as usize].bsdf.kind() == SurfaceKind::Specular)
+        .filter(|o| o.triangle_count > 0)
+        .map(|o| {
+            let tris = o.first_triangle as usize..(o.first_triangle + o.triangle_count) as usize;
+            let (lo, hi) = tris.clone().flat_map(|t| scene.triangle(t)).fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(p), hi.max(p)),
+            );
+            let c = 0.5 * (lo + hi);
+            let r = tris
+                .flat_map(|t| scene.triangle(t))
+                .map(|p| (p - c).length())
+                .fold(0.0f32, f32::max);
+            // A little margin for rounding.
+            (c, r * (1.0 + 1e-4) + 1e-6)
+        })
+        .collect()
+}
+
+impl ConeEmitter {
+    fn new(scene: &Scene, lights: &Lights) -> Self {
+        let spheres = specular_spheres(scene);
+        let mut out = Vec::new();
+        for (entry, l) in lights.entries().iter().enumerate() {
+            let LightRef::Point(i) = *l else { continue };
+            let p = scene.point_lights[i as usize].position;
+            let mut cones = Vec::new();
+            for &(c, r) in &spheres {
+                let d = c - p;
+                let dist = d.length();
+                if dist <= r {
+                    // Inside the sphere: every direction.
+                    cones = vec![Cone {
+                        axis: Vec3::Z,
+                        cos_max: -1.0,
+                        solid_angle: 4.0 * std::f32::consts::PI,
+                    }];
+                    break;
+                }
+                let sin = r / dist;
+                let cos_max = (1.0 - sin * sin).max(0.0).sqrt();
+                cones.push(Cone {
+                    axis: d / dist,
+                    cos_max,
+                    solid_angle: 2.0 * std::f32::consts::PI * (1.0 - cos_max),
+                });
+            }
+            let total: f32 = cones.iter().map(|c| c.solid_angle).sum();
+            let intensity = scene.point_lights[i as usize].intensity.element_sum() / 3.0;
+            if total > 0.0 && intensity > 0.0 {
+                out.push((entry, cones, total));
+            }
+        }
+        let weights: Vec<f32> = out
+            .iter()
+            .map(|(e, _, total)| {
+                let LightRef::Point(i) = lights.entries()[*e] else {
+                    unreachable!("only point lights have cones")
+                };
+                scene.point_lights[i as usize].intensity.element_sum() / 3.0 * total
+            })
+            .collect();
+        Self {
+            pick: Distribution1D::new(&weights),
+            lights: out,
+        }
+    }
+
+    /// A particle leaving a point light into its cones.
+    #[inline]
+    fn emit(&self, scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emission> {
+        let (k, pmf, _) = self.pick.as_ref()?.sample(rng.next_f32());
+        let (entry, cones, total) = &self.lights[k];
+        let LightRef::Point(i) = lights.entries()[*entry] else {
+            return None;
+        };
+        let light = &scene.point_lights[i as usize];
+        // A cone by solid angle, a direction uniformly in it.
+        let u = rng.next_f32() * total;
+        let mut acc = 0.0;
+        let mut cone = cones[cones.len() - 1];
+        for c in cones {
+            acc += c.solid_angle;
+            if u < acc {
+                cone = *c;
+                break;
+            }
+        }
+        let u = rng.next_2d();
+        let cos = 1.0 - u.x * (1.0 - cone.cos_max);
+        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        let phi = 2.0 * std::f32::consts::PI * u.y;
+        let dir = Frame::from_normal(cone.axis)
+            .to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos))
+            .normalize();
+        // The mixture pdf: every cone containing the direction contributes.
+        let inside = cones
+            .iter()
+            .filter(|c| c.cos_max <= -1.0 || dir.dot(c.axis) >= c.cos_max)
+            .count()
+            .max(1);
+        let pdf = inside as f32 / total;
+        Some(Emission {
+            entry: *entry,
+            power: light.intensity / (pmf * pdf),
+            origin: light.position,
+            dir,
+        })
+    }
+}
+
+/// Everything a light tracer reads; cheap to share between threads.
+pub struct LightTracer<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a Accel,
+    pub lights: &'a Lights,
+    pub camera: &'a RasterCamera,
+    pub lpt: &'a LptSet,
+    pub params: PathParams,
+    pub paths: Paths,
+    cones: ConeEmitter,
+    /// Area of one pixel on the image plane at distance 1.
+    pixel_area: f32,
+}
+
+/// The light-traced image of [`LightTracer::render_image`].
+#[derive(Clone, Debug)]
+pub struct LightImage {
+    pub width: u32,
+    pub height: u32,
+    /// Per pixel, the mean over batches.
+    pub rgb: Vec<Vec3>,
+    /// Per pixel, the variance of the mean luminance (from the batch means).
+    pub variance: Vec<f32>,
+    /// Per light path type, the mean contribution (sums to `rgb` when every path has a type).
+    pub per_type: Vec<Vec<Vec3>>,
+    pub particles: u64,
+    pub batches: u32,
+    pub seconds: f64,
+}
+
+impl<'a> LightTracer<'a> {
+    pub fn new(
+        scene: &'a Scene,
+        accel: &'a Accel,
+        lights: &'a Lights,
+        camera: &'a RasterCamera,
+        lpt: &'a LptSet,
+        params: PathParams,
+        paths: Paths,
+    ) -> Self {
+        let film_area = 4.0 * camera.right.length() * camera.up.length();
+        Self {
+            scene,
+            accel,
+            lights,
+            camera,
+            lpt,
+            params,
+            paths,
+            cones: ConeEmitter::new(scene, lights),
+            pixel_area: film_area / (camera.width as f32 * camera.height as f32),
+        }
+    }
+
+    /// Whether any particle can contribute (with [`Paths::OutOfReach`]: a point light and a
+    /// specular object).
+    pub fn can_contribute(&self) -> bool {
+        match self.paths {
+            Paths::All => !self.lights.is_empty(),
+            Paths::OutOfReach => self.cones.pick.is_some(),
+        }
+    }
+
+    /// Traces particle `index` and calls `splat` for every contribution it books.
+    pub fn trace(&self, index: u64, seed: u64, splat: &mut impl FnMut(Splat)) {
+        let scene = self.scene;
+        let lpt = self.lpt;
+        let mut rng = SampleRng::new(index as u32, (index >> 32) as u32, seed ^ LIGHT_SALT);
+        let emission = match self.paths {
+            Paths::All => emit(scene, self.lights, &mut rng),
+            Paths::OutOfReach => self.cones.emit(scene, self.lights, &mut rng),
+        };
+        let Some(Emission {
+            entry,
+            power,
+            mut origin,
+            mut dir,
+        }) = emission
+        else {
+            return;
+        };
+        let light = self.lights.entries()[entry];
+        let mut beta = power;
+        let mut state = lpt.step(lpt.start(), Symbol::light(self.lights.light_id(entry)));
+        // Segments from the camera: a vertex k connects with k + 1 segments.
+        let max_segments = if self.params.max_depth < 0 {
+            u32::MAX
+        } else {
+            self.params.max_depth as u32
+        };
+        let mut counted = self.paths == Paths::All;
+        for k in 1..=MAX_VERTICES {
+            if k.saturating_add(1) > max_segments {
+                break;
+            }
+            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
+                break;
+            };
+            let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
+            let bsdf = scene.materials[sp.material as usize].bsdf;
+            let kind = bsdf.kind();
+            if k == 1 && out_of_reach(light, kind) {
+                counted = true;
+            }
+            if !counted {
+                break; // reachable by the path tracer, whatever follows
+            }
+            state = lpt.step(state, Symbol::surface(kind, sp.object));
+            let wo = -dir;
+            let sh = Shading::new(&bsdf, &sp, wo);
+            if !bsdf.is_delta()
+                && let Some((pixel, value)) = self.connect(&bsdf, &sh, &sp, beta)
+            {
+                let ty = lpt.matched(lpt.step(state, Symbol::EYE));
+                splat(Splat {
+                    pixel,
+                    ty: ty.map_or(u32::MAX, |t| t as u32),
+                    object: sp.object,
+                    value,
+                });
+            }
+            let Some((weight, o, d)) = scatter(&bsdf, &sh, sp.p, &mut rng) else {
+                break;
+            };
+            beta *= weight;
+            if beta.max_element() <= 0.0 || !beta.is_finite() {
+                break;
+            }
+            origin = o;
+            dir = d;
+        }
+    }
+
+    /// The connection of a particle (power `beta`) at a non-delta hit to the camera: the pixel
+    /// and the value it adds, if the camera sees the point.
+    #[inline]
+    fn connect(
+        &self,
+        bsdf: &crate::bsdf::Bsdf,
+        sh: &Shading,
+        sp: &SurfacePoint,
+        beta: Vec3,
+    ) -> Option<(u32, Vec3)> {
+        let cam = self.camera;
+        let to_cam = cam.origin - sp.p;
+        let dist2 = to_cam.length_squared();
+        if dist2 <= 0.0 {
+            return None;
+        }
+        let wc = to_cam / dist2.sqrt();
+        let cos_cam = -wc.dot(cam.forward);
+        if cos_cam <= 0.0 {
+            return None;
+        }
+        // Where the ray from the camera through the point meets the image plane.
+        let on_plane = -wc / cos_cam;
+        let sx = on_plane.dot(cam.right) / cam.right.length_squared();
+        let sy = on_plane.dot(cam.up) / cam.up.length_squared();
+        let x = (sx + 1.0) * 0.5 * cam.width as f32;
+        let y = (1.0 - sy) * 0.5 * cam.height as f32;
+        if !(x >= 0.0 && y >= 0.0 && x < cam.width as f32 && y < cam.height as f32) {
+            return None;
+        }
+        let (px, py) = (
+            (x as u32).min(cam.width - 1),
+            (y as u32).min(cam.height - 1),
+        );
+        // The camera must be on the side the particle arrived from (D/G only reflect).
+        let side = wc.dot(sh.ng);
+        if side * sh.wo_side <= 0.0 {
+            return None;
+        }
+        let wc_local = sh.frame.to_local(wc);
+        let f = bsdf.eval(wc_local, sh.wo_local, TransportMode::Radiance);
+        if f.max_element() <= 0.0 {
+            return None;
+        }
+        let o = sh.spawn(sp.p, side);
+        let d = cam.origin - o;
+        let dist = d.length();
+        if self
+            .accel
+            .occluded(o, d / dist, dist * (1.0 - SHADOW_EPSILON))
+        {
+            return None;
+        }
+        let importance = 1.0 / (self.pixel_area * cos_cam * cos_cam * cos_cam);
+        let value = beta * f * (wc_local.z.abs() / dist2 * importance);
+        Some((py * cam.width + px, value))
+    }
+
+    /// The splats of particles `first..first + n`, in particle order (traced in parallel).
+    pub fn splats(&self, first: u64, n: u64, seed: u64) -> Vec<Splat> {
+        let chunks: Vec<u64> = (first..first + n).step_by(CHUNK as usize).collect();
+        let traced: Vec<Vec<Splat>> = chunks
+            .par_iter()
+            .map(|&c| {
+                let mut out = Vec::new();
+                for i in c..(c + CHUNK).min(first + n) {
+                    self.trace(i, seed, &mut |s| out.push(s));
+                }
+                out
+            })
+            .collect();
+        traced.into_iter().flatten().collect()
+    }
+
+    /// The whole image from `batches` batches of `per_batch` particles (a reference's light
+    /// part); `stop` is polled between batches (the batches done so far are kept).
+    pub fn render_image(
+        &self,
+        per_batch: u64,
+        batches: u32,
+        seed: u64,
+        stop: &dyn Fn() -> bool,
+    ) -> LightImage {
+        let t0 = Instant::now();
+        let (w, h) = (self.camera.width, self.camera.height);
+        let n = (w * h) as usize;
+        let types = self.lpt.len();
+        let mut stats = vec![SampleStats::default(); n];
+        let mut per_type = vec![vec![DVec3::ZERO; n]; types];
+        let mut batch = vec![DVec3::ZERO; n];
+        let mut done = 0u32;
+        let per_batch = per_batch.max(1);
+        while done < batches && self.can_contribute() {
+            let first = u64::from(done) * per_batch;
+            batch.fill(DVec3::ZERO);
+            for s in self.splats(first, per_batch, seed) {
+                let v = s.value.as_dvec3();
+                batch[s.pixel as usize] += v;
+                if let Some(t) = per_type.get_mut(s.ty as usize) {
+                    t[s.pixel as usize] += v;
+                }
+            }
+            let scale = 1.0 / per_batch as f64;
+            stats
+                .par_iter_mut()
+                .zip(&batch)
+                .for_each(|(s, b)| s.add((*b * scale).as_vec3()));
+            done += 1;
+            if stop() {
+                break;
+            }
+        }
+        let total = (u64::from(done) * per_batch).max(1) as f64;
+        LightImage {
+            width: w,
+            height: h,
+            rgb: stats.iter().map(SampleStats::mean).collect(),
+            variance: stats
+                .iter()
+                .map(|s| {
+                    let v = s.variance_of_mean();
+                    if v.is_finite() { v } else { 0.0 }
+                })
+                .collect(),
+            per_type: per_type
+                .into_iter()
+                .map(|l| l.into_iter().map(|v| (v / total).as_vec3()).collect())
+                .collect(),
+            particles: u64::from(done) * per_batch,
+            batches: done,
+            seconds: t0.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Renders component `c` (its type and pixels only; its object when given) by light
+    /// tracing in batches of `per_batch` particles: every batch is one "sample" of each of the
+    /// component's pixels, and the rounds, the convergence test and the caps are those of
+    /// [`crate::incremental::render_component`] with batches in place of samples per pixel.
+    #[allow(clippy::too_many_arguments)] // the component render's inputs plus the batch size
+    pub fn render_component(
+        &self,
+        c: &ComponentDef,
+        threshold: &[f32],
+        params: &ConvergenceParams,
+        seed: u64,
+        per_batch: u64,
+        stop: &dyn Fn() -> bool,
+    ) -> ComponentRender {
+        let seed = component_seed(seed, c);
+        let n = (self.camera.width * self.camera.height) as usize;
+        let mut slot = vec![u32::MAX; n];
+        for (k, &i) in c.pixels.iter().enumerate() {
+            slot[i as usize] = k as u32;
+        }
+        let per_batch = per_batch.max(1);
+        let mut batch = vec![DVec3::ZERO; c.pixels.len()];
+        let ty = c.lpt as u32;
+        render_rounds(
+            c,
+            threshold,
+            params,
+            stop,
+            |first: u32, count: u32, sums: &mut [PixelSums]| {
+                for b in first..first + count {
+                    batch.fill(DVec3::ZERO);
+                    let start = u64::from(b) * per_batch;
+                    for s in self.splats(start, per_batch, seed) {
+                        let k = slot[s.pixel as usize];
+                        if k != u32::MAX && s.ty == ty && c.object.is_none_or(|o| o == s.object) {
+                            batch[k as usize] += s.value.as_dvec3();
+                        }
+                    }
+                    let scale = 1.0 / per_batch as f64;
+                    sums.par_iter_mut()
+                        .zip(&batch)
+                        .for_each(|(s, v)| s.add((*v * scale).as_vec3()));
+                }
+            },
+        )
+    }
+}

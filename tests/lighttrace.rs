@@ -1,0 +1,415 @@
+//! Light tracing (issue 5) against known answers: the splat's camera importance on direct
+//! light (restriction lifted), the mirror caustic from the mirror image of the light, path
+//! tracing + light tracing counting every path once, and determinism across thread counts.
+
+mod common;
+
+use std::sync::Arc;
+
+use glam::{Mat4, Vec2, Vec3};
+use glimpse::{
+    accel::Accel,
+    bsdf::Bsdf,
+    camera::RasterCamera,
+    components::{Method, RenderSettings, luminance},
+    geometry::SurfacePoint,
+    integrator::PathParams,
+    lights::{LightRef, Lights},
+    lighttrace::{LightImage, LightTracer, Paths, out_of_reach},
+    lpt::LptSet,
+    pipeline::{RenderJob, render},
+    scene::{Camera, LoadReport, Material, Object, PointLight, Scene, SurfaceKind},
+};
+
+const SIZE: u32 = 16;
+const LIGHT: Vec3 = Vec3::new(0.1, 0.5, -0.3);
+const INTENSITY: f32 = 2.0;
+const ALBEDO: f32 = 0.5;
+const REFLECTANCE: f32 = 0.8;
+/// The mirror: the rectangle x ∈ [−0.5, 0.5], y ∈ [0.05, 0.6] of the plane z = −1.
+const MIRROR: (f32, f32, f32, f32) = (-0.5, 0.5, 0.05, 0.6);
+
+/// A diffuse floor (y = 0, object 0) with a small mirror standing behind it (z = −1, object 1),
+/// a point light between them, and a camera that looks down at the floor only.
+fn mirror_scene() -> Scene {
+    let quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3| [a, b, c, a, c, d];
+    let floor = quad(
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+    );
+    let (x0, x1, y0, y1) = MIRROR;
+    let mirror = quad(
+        Vec3::new(x0, y0, -1.0),
+        Vec3::new(x1, y0, -1.0),
+        Vec3::new(x1, y1, -1.0),
+        Vec3::new(x0, y1, -1.0),
+    );
+    let mut positions = Vec::new();
+    positions.extend(floor);
+    positions.extend(mirror);
+    let mut normals = vec![Vec3::Y; 6];
+    normals.extend([Vec3::Z; 6]);
+    let eye = Vec3::new(0.0, 2.2, 0.9);
+    let target = Vec3::new(0.0, 0.0, -0.1);
+    let forward = (target - eye).normalize();
+    let right = forward.cross(Vec3::Y).normalize();
+    let up = right.cross(forward);
+    let view = Mat4::from_cols(
+        right.extend(0.0),
+        up.extend(0.0),
+        (-forward).extend(0.0),
+        eye.extend(1.0),
+    );
+    Scene {
+        name: "mirror".into(),
+        source: "<code>".into(),
+        positions,
+        normals,
+        triangle_object: vec![0, 0, 1, 1],
+        objects: (0..2)
+            .map(|o| Object {
+                name: ["floor", "mirror"][o].into(),
+                material: o as u32,
+                node: o,
+                first_triangle: 2 * o as u32,
+                triangle_count: 2,
+                area: 1.0,
+            })
+            .collect(),
+        materials: vec![
+            Material {
+                name: "grey".into(),
+                bsdf: Bsdf::Diffuse {
+                    albedo: Vec3::splat(ALBEDO),
+                },
+                emission: Vec3::ZERO,
+            },
+            Material {
+                name: "mirror".into(),
+                bsdf: Bsdf::Mirror {
+                    reflectance: Vec3::splat(REFLECTANCE),
+                },
+                emission: Vec3::ZERO,
+            },
+        ],
+        point_lights: vec![PointLight {
+            name: "light".into(),
+            position: LIGHT,
+            intensity: Vec3::splat(INTENSITY),
+        }],
+        camera: Camera {
+            name: "cam".into(),
+            world_from_camera: view,
+            yfov: 0.6,
+            aspect_ratio: None,
+        },
+        default_resolution: Some((SIZE, SIZE)),
+        bounds_min: Vec3::new(-1.0, 0.0, -1.0),
+        bounds_max: Vec3::new(1.0, 0.6, 1.0),
+        report: LoadReport::default(),
+    }
+}
+
+/// Direct light on the floor at `x`: ρ/π · I cos θ / d².
+fn direct(x: Vec3) -> f64 {
+    let d = LIGHT - x;
+    let cos = d.normalize().y;
+    f64::from(ALBEDO / std::f32::consts::PI * INTENSITY * cos / d.length_squared())
+}
+
+/// The mirror caustic at floor point `x` (L S D E): the light's mirror image `P'` lights `x`
+/// through the mirror rectangle, `R ρ/π · I cos θ' / |x − P'|²`; `None` when the line to `P'`
+/// misses the mirror (0).
+fn caustic(x: Vec3) -> Option<f64> {
+    let image = Vec3::new(LIGHT.x, LIGHT.y, -2.0 - LIGHT.z);
+    let t = (-1.0 - x.z) / (image.z - x.z);
+    let q = x + (image - x) * t;
+    let (x0, x1, y0, y1) = MIRROR;
+    if !(q.x > x0 && q.x < x1 && q.y > y0 && q.y < y1) {
+        return None;
+    }
+    let d = image - x;
+    let cos = d.normalize().y;
+    Some(f64::from(
+        REFLECTANCE * ALBEDO / std::f32::consts::PI * INTENSITY * cos / d.length_squared(),
+    ))
+}
+
+/// Per pixel, the analytic value over its footprint (8×8 points, the box filter), or `None`
+/// when a point misses the floor or the value is discontinuous inside the pixel (a caustic
+/// edge: the midpoint rule would not be its mean).
+fn analytic(scene: &Scene, f: impl Fn(Vec3) -> Option<f64>) -> Vec<Option<f64>> {
+    let accel = Accel::build(scene);
+    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
+    let mut out = Vec::new();
+    for y in 0..SIZE {
+        for x in 0..SIZE {
+            let mut values = Vec::new();
+            for sy in 0..8 {
+                for sx in 0..8 {
+                    let u = Vec2::new((sx as f32 + 0.5) / 8.0, (sy as f32 + 0.5) / 8.0);
+                    let d = cam.ray_direction(x, y, u);
+                    let hit = accel.intersect(cam.origin, d, f32::INFINITY);
+                    let sp = hit.map(|h| SurfacePoint::from_hit(scene, &h, cam.origin, d));
+                    values.push(sp.filter(|sp| sp.object == 0).map(|sp| f(sp.p)));
+                }
+            }
+            let all_some = values.iter().all(|v| matches!(v, Some(Some(_))));
+            let all_none = values.iter().all(|v| matches!(v, Some(None)));
+            out.push(if all_some {
+                Some(values.iter().map(|v| v.unwrap().unwrap()).sum::<f64>() / 64.0)
+            } else if all_none {
+                Some(0.0)
+            } else {
+                None
+            });
+        }
+    }
+    out
+}
+
+fn light_image(scene: &Scene, max_depth: i32, paths: Paths, batches: u32, seed: u64) -> LightImage {
+    let accel = Accel::build(scene);
+    let lights = Lights::new(scene);
+    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
+    let lpt = LptSet::thesis_default();
+    let params = PathParams {
+        max_depth,
+        ..PathParams::default()
+    };
+    let tracer = LightTracer::new(scene, &accel, &lights, &cam, &lpt, params, paths);
+    tracer.render_image(20_000, batches, seed, &|| false)
+}
+
+/// Per pixel z-scores of `image` against `expected` (pixels with a value and a positive
+/// variance), asserting no |z| above 5.5, a mean z² near 1, and no bias over the whole image
+/// (the summed difference within 4 standard errors of its sum). Returns the pixels checked.
+fn z_test(what: &str, rgb: &[Vec3], variance: &[f32], expected: &[Option<f64>]) -> usize {
+    let (mut n, mut z2, mut diff, mut var) = (0usize, 0.0f64, 0.0f64, 0.0f64);
+    for (i, e) in expected.iter().enumerate() {
+        let Some(e) = e else { continue };
+        let v = f64::from(variance[i]);
+        let y = f64::from(luminance(rgb[i]));
+        if v <= 0.0 {
+            assert!(
+                (y - e).abs() <= 1e-6 * e.abs().max(1e-3),
+                "{what} pixel {i}: {y} vs {e}"
+            );
+            continue;
+        }
+        let z = (y - e) / v.sqrt();
+        assert!(z.abs() < 5.5, "{what} pixel {i}: {y} vs {e} (z = {z:.2})");
+        z2 += z * z;
+        diff += y - e;
+        var += v;
+        n += 1;
+    }
+    let mean_z2 = z2 / n as f64;
+    assert!(
+        (0.5..1.6).contains(&mean_z2),
+        "{what}: mean z² {mean_z2:.3} over {n} pixels"
+    );
+    let bias = diff / var.sqrt();
+    assert!(bias.abs() < 4.0, "{what}: summed difference {bias:.2} σ");
+    n
+}
+
+/// With the restriction lifted and paths of two segments (L D E), the light tracer's image is
+/// the direct light ρ/π · I cos θ / d² per pixel: validates the camera importance and the splat.
+#[test]
+fn light_tracing_direct_light_matches_the_analytic_answer() {
+    let scene = mirror_scene();
+    let expected = analytic(&scene, |x| Some(direct(x)));
+    let img = light_image(&scene, 2, Paths::All, 64, 5);
+    let n = z_test("direct", &img.rgb, &img.variance, &expected);
+    assert!(n > 200, "only {n} floor pixels checked");
+    // Every contribution is L D E, the type `direct`.
+    let lpt = LptSet::thesis_default();
+    let d = lpt.index_of("direct").unwrap();
+    for (t, layer) in img.per_type.iter().enumerate() {
+        for (i, v) in layer.iter().enumerate() {
+            if t == d {
+                assert!((*v - img.rgb[i]).abs().max_element() <= 1e-5 * img.rgb[i].max_element());
+            } else {
+                assert_eq!(*v, Vec3::ZERO, "type {t} pixel {i}");
+            }
+        }
+    }
+}
+
+/// Restricted to the out-of-reach paths and three segments, the light tracer's image is the
+/// mirror caustic L S D E: the light's mirror image seen through the mirror rectangle; its
+/// every contribution is of type `caustic`, and the path tracer's caustic layer is empty.
+#[test]
+fn out_of_reach_light_tracing_is_the_mirror_caustic() {
+    let scene = mirror_scene();
+    let expected = analytic(&scene, caustic);
+    let lit = expected
+        .iter()
+        .filter(|e| e.is_some_and(|v| v > 0.0))
+        .count();
+    assert!(lit > 30, "the caustic covers {lit} pixels");
+    let img = light_image(&scene, 3, Paths::OutOfReach, 64, 7);
+    z_test("caustic", &img.rgb, &img.variance, &expected);
+    let lpt = LptSet::thesis_default();
+    let c = lpt.index_of("caustic").unwrap();
+    for (t, layer) in img.per_type.iter().enumerate() {
+        if t != c {
+            assert!(layer.iter().all(|v| *v == Vec3::ZERO), "type {t}");
+        }
+    }
+    // The path tracer never produces L S…: its caustic layer is exactly zero.
+    let mut job = RenderJob::new(
+        Arc::new(scene),
+        SIZE,
+        SIZE,
+        RenderSettings {
+            path: PathParams {
+                max_depth: 3,
+                ..PathParams::default()
+            },
+            ..RenderSettings::new(Method::Pt, 16, 3)
+        },
+    );
+    job.lpt = Some(Arc::new(lpt));
+    let pt = render(job).unwrap();
+    let (_, layer) = pt.lpt_layers.iter().find(|(n, _)| n == "caustic").unwrap();
+    assert!(layer.iter().all(|v| *v == Vec3::ZERO));
+    let (_, layer) = pt.lpt_layers.iter().find(|(n, _)| n == "direct").unwrap();
+    assert!(layer.iter().any(|v| v.max_element() > 0.0));
+}
+
+/// Path tracing + out-of-reach light tracing = every path, once: on pixels that see only the
+/// floor (every path ends … D E), PT + LT(out of reach) matches LT with the restriction lifted
+/// (which books every such path) within noise, at four segments (L S D E, L D D E, L S D D E, …
+/// all present). Counting a path twice would add the whole direct light again.
+#[test]
+fn path_tracing_and_light_tracing_count_every_path_once() {
+    let scene = mirror_scene();
+    let floor_only = analytic(&scene, |_| Some(0.0));
+    let pt = common::render_scene(scene.clone(), SIZE, SIZE, 512, 4, 11);
+    let lt = light_image(&scene, 4, Paths::OutOfReach, 64, 13);
+    let all = light_image(&scene, 4, Paths::All, 64, 17);
+    let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
+    let var: Vec<f32> = (0..sum.len())
+        .map(|i| pt.variance[i] + lt.variance[i] + all.variance[i])
+        .collect();
+    let expected: Vec<Option<f64>> = floor_only
+        .iter()
+        .enumerate()
+        .map(|(i, e)| e.map(|_| f64::from(luminance(all.rgb[i]))))
+        .collect();
+    let n = z_test("pt + lt vs all", &sum, &var, &expected);
+    assert!(n > 200);
+    // The out-of-reach part is a visible share of the image (else the test proves little).
+    let share: f64 = lt.rgb.iter().map(|c| f64::from(luminance(*c))).sum::<f64>()
+        / all
+            .rgb
+            .iter()
+            .map(|c| f64::from(luminance(*c)))
+            .sum::<f64>();
+    assert!(share > 0.02, "out-of-reach share {share}");
+}
+
+/// The predicate: only a point light followed by a specular hit is out of reach.
+#[test]
+fn out_of_reach_is_a_point_light_then_specular() {
+    for light in [LightRef::Point(0), LightRef::Triangle(0)] {
+        for kind in [
+            SurfaceKind::Diffuse,
+            SurfaceKind::Glossy,
+            SurfaceKind::Specular,
+        ] {
+            assert_eq!(
+                out_of_reach(light, kind),
+                matches!(light, LightRef::Point(_)) && kind == SurfaceKind::Specular
+            );
+        }
+    }
+}
+
+/// The image does not depend on the number of threads, to the bit.
+#[test]
+fn light_tracing_is_deterministic_across_thread_counts() {
+    let scene = mirror_scene();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| light_image(&scene, -1, Paths::OutOfReach, 4, 3))
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.rgb, b.rgb);
+    assert_eq!(a.variance, b.variance);
+    assert_eq!(a.per_type, b.per_type);
+    assert!(a.rgb.iter().any(|c| c.max_element() > 0.0));
+}
+
+/// A light-traced component (the caustic type over a block of pixels, batches as samples)
+/// has the mean of the reference's light-traced caustic layer within noise, and stops by the
+/// convergence test: a generous threshold converges after the minimum rounds, a zero one runs
+/// to the batch cap.
+#[test]
+fn light_traced_component_matches_the_reference_layer() {
+    use glimpse::{component::ComponentDef, incremental::ConvergenceParams};
+    let scene = mirror_scene();
+    let accel = Accel::build(&scene);
+    let lights = Lights::new(&scene);
+    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
+    let lpt = LptSet::thesis_default();
+    let params = PathParams {
+        max_depth: 3,
+        ..PathParams::default()
+    };
+    let tracer = LightTracer::new(
+        &scene,
+        &accel,
+        &lights,
+        &cam,
+        &lpt,
+        params,
+        Paths::OutOfReach,
+    );
+    let caustic_type = lpt.index_of("caustic").unwrap();
+    // The lower half of the image.
+    let pixels: Vec<u32> = (SIZE * SIZE / 2..SIZE * SIZE).collect();
+    let def = ComponentDef {
+        lpt: caustic_type,
+        object: None,
+        pixels: pixels.clone(),
+        mean: Vec3::ZERO,
+        energy: 0.0,
+    };
+    let conv = ConvergenceParams {
+        min_spp: 8,
+        max_spp: 64,
+        max_seconds: 1e9,
+        ..ConvergenceParams::default()
+    };
+    let zero = vec![0.0f32; (SIZE * SIZE) as usize];
+    let r = tracer.render_component(&def, &zero, &conv, 21, 20_000, &|| false);
+    assert_eq!(r.spp, 64, "a zero threshold runs to the cap");
+    assert!(r.caps.samples && !r.converged);
+    let reference = light_image(&scene, 3, Paths::OutOfReach, 64, 23);
+    let layer = &reference.per_type[caustic_type];
+    let mut rgb = vec![Vec3::ZERO; (SIZE * SIZE) as usize];
+    let mut var = vec![0.0f32; rgb.len()];
+    let mut expected = vec![None; rgb.len()];
+    for (s, &i) in r.sums.iter().zip(&pixels) {
+        let i = i as usize;
+        rgb[i] = s.mean();
+        var[i] = s.variance_of_mean() as f32 + reference.variance[i];
+        expected[i] = Some(f64::from(luminance(layer[i])));
+    }
+    let n = z_test("component vs reference layer", &rgb, &var, &expected);
+    assert!(n > 30, "{n} lit pixels");
+    // Outside the component nothing was booked (rgb stays zero there by construction); a
+    // generous threshold converges in the two stable rounds from min_spp: 4 + 4 + 8 batches.
+    let huge = vec![1e9f32; (SIZE * SIZE) as usize];
+    let r = tracer.render_component(&def, &huge, &conv, 21, 2_000, &|| false);
+    assert!(r.converged);
+    assert_eq!(r.spp, 16);
+}
