@@ -205,9 +205,46 @@ pub struct ComponentRender {
     /// the round a cap stopped passed).
     pub passing_rounds: u32,
     pub caps: CapHits,
+    /// A light-traced second part of the same pixels (a type partly out of the path tracer's
+    /// reach: its `L S…` paths), an independent estimate added to `sums`' means.
+    pub light_part: Option<Box<ComponentRender>>,
 }
 
 impl ComponentRender {
+    /// Per pixel (order of the component's pixels): the mean and the variance of the mean
+    /// luminance (∞ below two samples), the light part's added.
+    pub fn pixel_values(&self) -> Vec<(Vec3, f64)> {
+        let mut v: Vec<(Vec3, f64)> = self
+            .sums
+            .iter()
+            .map(|s| (s.mean(), s.variance_of_mean()))
+            .collect();
+        if let Some(l) = &self.light_part {
+            for ((m, var), s) in v.iter_mut().zip(&l.sums) {
+                *m += s.mean();
+                *var += s.variance_of_mean();
+            }
+        }
+        v
+    }
+
+    /// Joins a path-traced render and a light-traced one of the same pixels: converged when
+    /// both are, the caps of either, the seconds of both; `spp`, `rounds` and the samples are
+    /// the path tracer's.
+    pub fn with_light_part(mut self, light: ComponentRender) -> Self {
+        self.converged &= light.converged;
+        self.fraction_converged = self.fraction_converged.min(light.fraction_converged);
+        self.passing_rounds = self.passing_rounds.min(light.passing_rounds);
+        self.caps = CapHits {
+            samples: self.caps.samples || light.caps.samples,
+            time: self.caps.time || light.caps.time,
+            interrupted: self.caps.interrupted || light.caps.interrupted,
+        };
+        self.seconds += light.seconds;
+        self.light_part = Some(Box::new(light));
+        self
+    }
+
     /// How the render ended.
     pub fn status(&self) -> ComponentStatus {
         ComponentStatus::of(self.converged, self.caps)
@@ -330,6 +367,7 @@ pub fn render_rounds(
         fraction_converged: fraction,
         passing_rounds: stable,
         caps,
+        light_part: None,
     }
 }
 
@@ -427,10 +465,9 @@ impl Composite {
     /// `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7).
     pub fn add(&mut self, c: &ComponentDef, render: &ComponentRender, blend: Option<&[f32]>) {
         let t = c.lpt;
-        for (s, &i) in render.sums.iter().zip(&c.pixels) {
+        for ((mean, raw), &i) in render.pixel_values().into_iter().zip(&c.pixels) {
             let i = i as usize;
-            let mut v = s.mean();
-            let raw = s.variance_of_mean();
+            let mut v = mean;
             let mut var = if raw.is_finite() { raw } else { 0.0 };
             if let Some(tau) = blend {
                 let w = blend_weight(f64::from(tau[i]), raw);
@@ -656,6 +693,7 @@ mod tests {
             fraction_converged: 0.0,
             passing_rounds: 0,
             caps,
+            light_part: None,
         };
         comp.add(&def, &render, tau.as_ref().map(std::slice::from_ref));
         let (img, var) = comp.image();

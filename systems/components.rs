@@ -80,6 +80,8 @@ pub enum CausticsKind {
 pub enum Renderer {
     PathTracing,
     LightTracing,
+    /// Path traced, plus light tracing of the type's out-of-reach paths.
+    Both,
     PhotonMap,
 }
 
@@ -90,6 +92,7 @@ impl Renderer {
         match self {
             Self::PathTracing | Self::PhotonMap => "",
             Self::LightTracing => " light-traced",
+            Self::Both => " +light-traced",
         }
     }
 }
@@ -163,6 +166,38 @@ pub struct EstimateLayers(pub Vec<Vec<Vec3>>);
 /// a type made only of such paths is rendered from the photon map instead.
 #[derive(Resource, Clone, Debug)]
 pub struct PhotonOnly(pub Vec<bool>);
+
+/// Per type: whether some of its paths, but not all, are out of the path tracer's reach (a
+/// point light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`). With `--caustics
+/// light` its components are path traced and light traced, the two parts added.
+#[derive(Resource, Clone, Debug)]
+pub struct PartlyOutOfReach(pub Vec<bool>);
+
+/// [`PartlyOutOfReach`] for `scene`: a type that is not [`photon_only_types`] and that a point
+/// light followed by a specular hit on some object can start.
+pub fn partly_out_of_reach_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
+    use crate::{lights::LightRef, lpt::Symbol, scene::SurfaceKind};
+    let lights = &data.lights;
+    let scene = &data.scene;
+    let only = photon_only_types(data, lpt);
+    (0..lpt.len())
+        .map(|ty| {
+            !only[ty]
+                && lights.entries().iter().enumerate().any(|(i, l)| {
+                    let s = lpt.step(lpt.start(), Symbol::light(lights.light_id(i)));
+                    matches!(l, LightRef::Point(_))
+                        && scene.objects.iter().enumerate().any(|(o, obj)| {
+                            scene.materials[obj.material as usize].bsdf.kind()
+                                == SurfaceKind::Specular
+                                && lpt.can_match(
+                                    lpt.step(s, Symbol::surface(SurfaceKind::Specular, o as u32)),
+                                    ty,
+                                )
+                        })
+                })
+        })
+        .collect()
+}
 
 /// [`PhotonOnly`] for `scene`'s lights: a type is reachable by the path tracer when an area
 /// light can start it, or a point light followed by a D or G hit on some object.
@@ -366,6 +401,7 @@ pub fn form_components(
     );
     commands.insert_resource(CompositeImage(composite));
     commands.insert_resource(PhotonOnly(photon_only_types(&data, &lpt.0)));
+    commands.insert_resource(PartlyOutOfReach(partly_out_of_reach_types(&data, &lpt.0)));
     commands.insert_resource(EstimateLayers(layers));
     commands.insert_resource(FinerLabels(finer));
     commands.insert_resource(Costs(CostModel::new(types)));
@@ -543,7 +579,7 @@ pub fn render_next_component(
     mut composite: ResMut<CompositeImage>,
     mut costs: ResMut<Costs>,
     mut last: ResMut<LastStep>,
-    (photon_only, estimate): (Res<PhotonOnly>, Res<EstimateLayers>),
+    (photon_only, partly, estimate): (Res<PhotonOnly>, Res<PartlyOutOfReach>, Res<EstimateLayers>),
     components: Query<(Entity, &LightComponent, &Priority), Without<Rendered>>,
 ) {
     let next = components
@@ -558,6 +594,7 @@ pub fn render_next_component(
     progress.pass += 1;
     let photon_map = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Photon;
     let light_traced = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Light;
+    let both = partly.0[c.def.lpt] && settings.caustics == CausticsKind::Light;
     let rendered = if photon_map {
         // Out of the path tracer's reach: the photon map's per-pixel estimate.
         let layer = &estimate.0[c.def.lpt];
@@ -617,8 +654,7 @@ pub fn render_next_component(
             params.max_seconds = params.max_seconds.min(share);
         }
         let stop = || interrupt.is_set();
-        let r = if light_traced {
-            // Out of the path tracer's reach: light tracing of the type into its pixels.
+        let tracer = || {
             crate::lighttrace::LightTracer::new(
                 &data.scene,
                 &data.accel,
@@ -628,7 +664,10 @@ pub fn render_next_component(
                 run.path,
                 crate::lighttrace::Paths::OutOfReach,
             )
-            .render_component(
+        };
+        let r = if light_traced {
+            // Out of the path tracer's reach: light tracing of the type into its pixels.
+            tracer().render_component(
                 &c.def,
                 &threshold,
                 &params,
@@ -636,11 +675,32 @@ pub fn render_next_component(
                 settings.light_batch,
                 &stop,
             )
+        } else if both {
+            // Partly out of reach: both renderers, each to the threshold / √2 (the two
+            // independent errors add).
+            let half: Vec<f32> = threshold
+                .iter()
+                .map(|t| t * std::f32::consts::FRAC_1_SQRT_2)
+                .collect();
+            let pt = render_component(&ctx, &lpt.0, &c.def, &half, &params, run.seed, &stop);
+            let mut light_params = params;
+            light_params.max_seconds = (params.max_seconds - pt.seconds).max(0.0);
+            let lt = tracer().render_component(
+                &c.def,
+                &half,
+                &light_params,
+                run.seed,
+                settings.light_batch,
+                &stop,
+            );
+            pt.with_light_part(lt)
         } else {
             render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop)
         };
         let renderer = if light_traced {
             Renderer::LightTracing
+        } else if both {
+            Renderer::Both
         } else {
             Renderer::PathTracing
         };
@@ -648,6 +708,14 @@ pub fn render_next_component(
             (
                 format!("{} batches × {}", r.spp, settings.light_batch),
                 "particles",
+            )
+        } else if let Some(l) = &r.light_part {
+            (
+                format!(
+                    "{} spp + {} batches × {} particles",
+                    r.spp, l.spp, settings.light_batch
+                ),
+                "(path + light traced)",
             )
         } else {
             (r.spp.to_string(), "spp")

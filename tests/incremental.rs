@@ -161,7 +161,43 @@ fn light_traced_caustic_components_are_deterministic() {
             _ => Renderer::LightTracing,
         };
         assert_eq!(by(&a, other), 0);
+        // multi-diffuse and diffuse-caustic hold L S… paths too: path + light traced.
+        let both = by(&a, Renderer::Both);
+        match caustics {
+            CausticsKind::Light => assert!(both > 0, "no path + light traced component"),
+            CausticsKind::Photon => assert_eq!(both, 0),
+        }
     }
+}
+
+/// Which thesis types a point light and a glass egg put (partly) out of the path tracer's
+/// reach: all of `caustic` (and of the empty `emitter`: a point light is never seen), part
+/// of `multi-diffuse` (L S D D E) and `diffuse-caustic` (L S D S D E); none of `direct` and
+/// `indirect`, whose paths start L D.
+#[test]
+fn out_of_reach_types_of_the_glass_egg() {
+    use glimpse::systems::components::{partly_out_of_reach_types, photon_only_types};
+    let scene =
+        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-egg.gltf")).unwrap();
+    assert_eq!(scene.point_lights.len(), 2);
+    let data = glimpse::pipeline::prepare_scene(Arc::new(scene));
+    let lpt = glimpse::lpt::LptSet::thesis_default();
+    let names = |flags: Vec<bool>| -> Vec<String> {
+        flags
+            .iter()
+            .zip(lpt.types())
+            .filter(|(f, _)| **f)
+            .map(|(_, t)| t.name.clone())
+            .collect()
+    };
+    assert_eq!(
+        names(photon_only_types(&data, &lpt)),
+        ["emitter", "caustic"]
+    );
+    assert_eq!(
+        names(partly_out_of_reach_types(&data, &lpt)),
+        ["multi-diffuse", "diffuse-caustic"]
+    );
 }
 
 /// The photon approximations (thesis §6.3.3, with references and lean) start from an image

@@ -1,7 +1,9 @@
 #!/bin/bash
 # Regenerates the figures of RESULTS.md (never run by CI; ~35 min on a 2-core machine):
 #   benches/results/run.sh [OUT_DIR]        (default out/results)
-# 1. a converged path-traced reference per scene (`glimpse reference`, 1024 spp),
+# 1. a converged reference per scene (`glimpse reference`, 1024 spp path traced, plus as many
+#    light-traced particles for the point-light caustics the path tracer cannot sample;
+#    `--no-light-trace` gives the path-traced-only reference of earlier results),
 # 2. error against time for progressive path tracing, OM, VB+AB and VC+AB (RUN_SECONDS each),
 #    and progressive path tracing denoised by OIDN at every pass (benches/oidn, if installed),
 # 3. preprocessing per system for OM, VB, VB+AB, VC+AB (three runs each, stopped after the
