@@ -59,6 +59,42 @@ pub struct IncrementalSettings {
     pub budget: Option<f64>,
     /// The approximation the run starts from (§3.5, §6.3.3).
     pub approximation: ApproxKind,
+    /// How components out of the path tracer's reach are rendered (`--caustics`).
+    pub caustics: CausticsKind,
+    /// Particles per batch of a light-traced component (`--light-batch`).
+    pub light_batch: u64,
+}
+
+/// How a component whose light path type is out of the path tracer's reach is rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CausticsKind {
+    /// Light tracing restricted to the component's type and pixels, in batches, to the same
+    /// convergence test and caps as path-traced components (unbiased).
+    Light,
+    /// The photon map's per-pixel estimate (no rendering; biased, few photons).
+    Photon,
+}
+
+/// Which renderer made a component's values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Renderer {
+    PathTracing,
+    LightTracing,
+    /// Path traced, plus light tracing of the type's out-of-reach paths.
+    Both,
+    PhotonMap,
+}
+
+impl Renderer {
+    /// The suffix the log and the summary add to a component's status (none for the path
+    /// tracer; `photon-map` is a status of its own).
+    pub fn tag(self) -> &'static str {
+        match self {
+            Self::PathTracing | Self::PhotonMap => "",
+            Self::LightTracing => " light-traced",
+            Self::Both => " +light-traced",
+        }
+    }
 }
 
 impl IncrementalSettings {
@@ -76,6 +112,8 @@ impl IncrementalSettings {
             blur_passes: crate::blur::DEFAULT_PASSES,
             budget: None,
             approximation: ApproxKind::Uniform,
+            caustics: CausticsKind::Light,
+            light_batch: crate::lighttrace::DEFAULT_BATCH,
         }
     }
 }
@@ -103,6 +141,7 @@ pub struct Rendered {
     pub caps: CapHits,
     /// How the render ended (the name the log and the summary use).
     pub status: ComponentStatus,
+    pub renderer: Renderer,
 }
 
 /// Per type, the finer segmentation DD05's priority compares against.
@@ -127,6 +166,38 @@ pub struct EstimateLayers(pub Vec<Vec<Vec3>>);
 /// a type made only of such paths is rendered from the photon map instead.
 #[derive(Resource, Clone, Debug)]
 pub struct PhotonOnly(pub Vec<bool>);
+
+/// Per type: whether some of its paths, but not all, are out of the path tracer's reach (a
+/// point light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`). With `--caustics
+/// light` its components are path traced and light traced, the two parts added.
+#[derive(Resource, Clone, Debug)]
+pub struct PartlyOutOfReach(pub Vec<bool>);
+
+/// [`PartlyOutOfReach`] for `scene`: a type that is not [`photon_only_types`] and that a point
+/// light followed by a specular hit on some object can start.
+pub fn partly_out_of_reach_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
+    use crate::{lights::LightRef, lpt::Symbol, scene::SurfaceKind};
+    let lights = &data.lights;
+    let scene = &data.scene;
+    let only = photon_only_types(data, lpt);
+    (0..lpt.len())
+        .map(|ty| {
+            !only[ty]
+                && lights.entries().iter().enumerate().any(|(i, l)| {
+                    let s = lpt.step(lpt.start(), Symbol::light(lights.light_id(i)));
+                    matches!(l, LightRef::Point(_))
+                        && scene.objects.iter().enumerate().any(|(o, obj)| {
+                            scene.materials[obj.material as usize].bsdf.kind()
+                                == SurfaceKind::Specular
+                                && lpt.can_match(
+                                    lpt.step(s, Symbol::surface(SurfaceKind::Specular, o as u32)),
+                                    ty,
+                                )
+                        })
+                })
+        })
+        .collect()
+}
 
 /// [`PhotonOnly`] for `scene`'s lights: a type is reachable by the path tracer when an area
 /// light can start it, or a point light followed by a D or G hit on some object.
@@ -330,6 +401,7 @@ pub fn form_components(
     );
     commands.insert_resource(CompositeImage(composite));
     commands.insert_resource(PhotonOnly(photon_only_types(&data, &lpt.0)));
+    commands.insert_resource(PartlyOutOfReach(partly_out_of_reach_types(&data, &lpt.0)));
     commands.insert_resource(EstimateLayers(layers));
     commands.insert_resource(FinerLabels(finer));
     commands.insert_resource(Costs(CostModel::new(types)));
@@ -511,7 +583,7 @@ pub fn render_next_component(
     mut composite: ResMut<CompositeImage>,
     mut costs: ResMut<Costs>,
     mut last: ResMut<LastStep>,
-    (photon_only, estimate): (Res<PhotonOnly>, Res<EstimateLayers>),
+    (photon_only, partly, estimate): (Res<PhotonOnly>, Res<PartlyOutOfReach>, Res<EstimateLayers>),
     components: Query<(Entity, &LightComponent, &Priority), Without<Rendered>>,
 ) {
     let next = components
@@ -524,7 +596,10 @@ pub fn render_next_component(
     };
     let ty = &lpt.0.types()[c.def.lpt].name;
     progress.pass += 1;
-    let rendered = if photon_only.0[c.def.lpt] {
+    let photon_map = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Photon;
+    let light_traced = photon_only.0[c.def.lpt] && settings.caustics == CausticsKind::Light;
+    let both = partly.0[c.def.lpt] && settings.caustics == CausticsKind::Light;
+    let rendered = if photon_map {
         // Out of the path tracer's reach: the photon map's per-pixel estimate.
         let layer = &estimate.0[c.def.lpt];
         let values: Vec<Vec3> = c.def.pixels.iter().map(|&i| layer[i as usize]).collect();
@@ -543,6 +618,7 @@ pub fn render_next_component(
             fraction_converged: 1.0,
             caps: CapHits::default(),
             status: ComponentStatus::PhotonMap,
+            renderer: Renderer::PhotonMap,
         }
     } else {
         let ctx = RenderContext {
@@ -582,7 +658,72 @@ pub fn render_next_component(
             params.max_seconds = params.max_seconds.min(share);
         }
         let stop = || interrupt.is_set();
-        let r = render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop);
+        let tracer = || {
+            crate::lighttrace::LightTracer::new(
+                &data.scene,
+                &data.accel,
+                &data.lights,
+                &film.camera,
+                &lpt.0,
+                run.path,
+                crate::lighttrace::Paths::OutOfReach,
+            )
+        };
+        let r = if light_traced {
+            // Out of the path tracer's reach: light tracing of the type into its pixels.
+            tracer().render_component(
+                &c.def,
+                &threshold,
+                &params,
+                run.seed,
+                settings.light_batch,
+                &stop,
+            )
+        } else if both {
+            // Partly out of reach: both renderers, each to the threshold / √2 (the two
+            // independent errors add).
+            let half: Vec<f32> = threshold
+                .iter()
+                .map(|t| t * std::f32::consts::FRAC_1_SQRT_2)
+                .collect();
+            let pt = render_component(&ctx, &lpt.0, &c.def, &half, &params, run.seed, &stop);
+            let mut light_params = params;
+            light_params.max_seconds = (params.max_seconds - pt.seconds).max(0.0);
+            let lt = tracer().render_component(
+                &c.def,
+                &half,
+                &light_params,
+                run.seed,
+                settings.light_batch,
+                &stop,
+            );
+            pt.with_light_part(lt)
+        } else {
+            render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop)
+        };
+        let renderer = if light_traced {
+            Renderer::LightTracing
+        } else if both {
+            Renderer::Both
+        } else {
+            Renderer::PathTracing
+        };
+        let (samples, unit) = if light_traced {
+            (
+                format!("{} batches × {}", r.spp, settings.light_batch),
+                "particles",
+            )
+        } else if let Some(l) = &r.light_part {
+            (
+                format!(
+                    "{} spp + {} batches × {} particles",
+                    r.spp, l.spp, settings.light_batch
+                ),
+                "(path + light traced)",
+            )
+        } else {
+            (r.spp.to_string(), "spp")
+        };
         let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
         composite.0.add(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
@@ -592,9 +733,9 @@ pub fn render_next_component(
         // One status name (converged / capped-spp / capped-time / interrupted); a budgeted
         // component out of time is blended with its approximation.
         let state = if blended {
-            format!("{status} blended")
+            format!("{status} blended{}", renderer.tag())
         } else {
-            status.to_string()
+            format!("{status}{}", renderer.tag())
         };
         if !r.converged && !r.caps.interrupted {
             let last_round = if r.passing_rounds > 0 {
@@ -614,18 +755,17 @@ pub fn render_next_component(
                 _ => format!("the {} spp cap", params.max_spp),
             };
             tracing::warn!(
-                "component {} ({ty}, {} px) {status}: stopped by {cap} at {} spp with {:.0}% of its pixels under threshold{last_round}",
+                "component {} ({ty}, {} px) {status}{}: stopped by {cap} at {samples} {unit} with {:.0}% of its pixels under threshold{last_round}",
                 c.id,
                 c.def.pixels.len(),
-                r.spp,
+                renderer.tag(),
                 100.0 * r.fraction_converged
             );
         }
         last.0 = Some(format!(
-            "{} {ty} {} px {} spp {:.3} s {state}",
+            "{} {ty} {} px {samples} {unit} {:.3} s {state}",
             c.id,
             c.def.pixels.len(),
-            r.spp,
             r.seconds
         ));
         Rendered {
@@ -636,6 +776,7 @@ pub fn render_next_component(
             fraction_converged: r.fraction_converged,
             caps: r.caps,
             status,
+            renderer,
         }
     };
     commands.entity(entity).insert(rendered);
