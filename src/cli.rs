@@ -628,6 +628,11 @@ pub struct SegmentArgs {
     /// size (switches off §5.6.3).
     #[arg(long)]
     pub no_adaptive_size: bool,
+    /// Mean shift: prune as the thesis states §5.6.3 — every small region of a pass at once,
+    /// importance from the region's own mean — instead of smallest first with the importance
+    /// of the region's core (which keeps caustic spots whose brightness ramps down to 0).
+    #[arg(long)]
+    pub thesis_pruning: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).
     #[arg(long)]
     pub no_rounding: bool,
@@ -659,7 +664,7 @@ impl SegmentArgs {
     /// The segmenter these arguments select; bad values are errors naming the flag.
     pub fn segmenter(&self) -> Result<crate::segment::Segmenter, String> {
         use crate::segment::{
-            Bandwidth, EdgeParams, MeanShiftParams, MinRegion, PyramidParams, Segmenter,
+            Bandwidth, EdgeParams, MeanShiftParams, MinRegion, PruneOrder, PyramidParams, Segmenter,
         };
         let positive = |name: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
@@ -694,6 +699,12 @@ impl SegmentArgs {
                 };
                 if self.no_near_zero {
                     p.near_zero = None;
+                }
+                if self.thesis_pruning {
+                    p.prune_order = PruneOrder::Passes;
+                    if let MinRegion::Adaptive(a) = &mut p.min_region {
+                        a.inherit_core = false;
+                    }
                 }
                 if self.no_adaptive_size && matches!(p.min_region, MinRegion::Adaptive(_)) {
                     p.min_region = MinRegion::Fixed(20);
@@ -765,7 +776,9 @@ pub struct SegmentCommandArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::segment::{MeanShiftParams, MinRegion, RoundingMode, Segmenter};
+    use crate::segment::{
+        AdaptiveMinRegion, MeanShiftParams, MinRegion, PruneOrder, RoundingMode, Segmenter,
+    };
 
     fn segmenter(args: &[&str]) -> Result<Segmenter, String> {
         let mut argv = vec!["glimpse", "segment", "in.exr"];
@@ -799,6 +812,14 @@ mod tests {
             ms(&["--no-adaptive-size"]),
             MeanShiftParams {
                 min_region: MinRegion::Fixed(20),
+                ..base
+            }
+        );
+        assert_eq!(
+            ms(&["--thesis-pruning"]),
+            MeanShiftParams {
+                min_region: MinRegion::Adaptive(AdaptiveMinRegion::THESIS),
+                prune_order: PruneOrder::Passes,
                 ..base
             }
         );

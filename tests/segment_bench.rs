@@ -247,3 +247,54 @@ fn report(method: &str, aris: &[f64]) {
     let min = aris.iter().copied().fold(1.0, f64::min);
     println!("  {method:22} mean {mean:.3} min {min:.3}");
 }
+
+/// The grid of the "ARI ≥ 0.9 where the noise is below the contrast" claim: one-step shapes
+/// (every edge exactly `contrast`, soft edges of blur 2), noise σ, hr = contrast / 2, four
+/// images per cell; per preset the median and minimum ARI.
+#[test]
+#[ignore = "quality grid: run by hand in release"]
+fn noise_contrast_grid() {
+    println!("| contrast | σ | hr | preset | ARI median | ARI min |");
+    println!("|---|---|---|---|---|---|");
+    for contrast in [0.1f32, 0.2, 0.4] {
+        for sigma in [0.005f32, 0.01, 0.02, 0.05, 0.1, 0.2] {
+            let hr = contrast / 2.0;
+            let images: Vec<Synthetic> = (1..=4)
+                .map(|seed| {
+                    synthetic::shapes(&ShapesSpec {
+                        one_step_edges: true,
+                        shapes: 12,
+                        contrast,
+                        noise_sigma: sigma,
+                        seed,
+                        ..Default::default()
+                    })
+                })
+                .collect();
+            for (preset, base) in [
+                ("edison", MeanShiftParams::edison()),
+                ("glimpse", MeanShiftParams::glimpse()),
+            ] {
+                let params = MeanShiftParams {
+                    bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+                    ..base
+                };
+                let mut aris: Vec<f64> = images
+                    .iter()
+                    .map(|s| {
+                        adjusted_rand_index(
+                            &segment_mean_shift(&s.image, None, &params).labels,
+                            &s.truth,
+                        )
+                    })
+                    .collect();
+                aris.sort_by(f64::total_cmp);
+                let median = 0.5 * (aris[1] + aris[2]);
+                println!(
+                    "| {contrast} | {sigma} | {hr} | {preset} | {median:.3} | {:.3} |",
+                    aris[0]
+                );
+            }
+        }
+    }
+}

@@ -478,3 +478,141 @@ fn connected_regions_fusion_and_pruning_in_isolation() {
         "equidistant: joins the larger neighbour"
     );
 }
+
+/// A caustic spot whose brightness ramps smoothly from 0.9 down to a floor of exactly 0
+/// (glass-egg's caustic type): at hr = 0.02 mean shift cuts the ramp into rings about a pixel
+/// wide, each far below its adaptive minimum. Pruning in passes with the region's own mean (the
+/// thesis as stated) merges chains of rings into the floor, and a merged spot would be judged
+/// by the mean of its whole ramp anyway; pruning smallest first joins the rings into a core,
+/// whose importance the spot inherits. With the defaults the spot — every region but the
+/// floor's — holds every pixel above half maximum and no floor pixel, and covers at least 35 %
+/// of the support (measured 0.42: the faint outer third of the ramp, below about a quarter of
+/// the peak, joins the floor); with either half of the fix switched off less than half of the
+/// pixels above half maximum stay apart from the floor (the thesis's pruning keeps 52 of 156:
+/// a blob around the peak).
+#[test]
+fn a_smooth_caustic_spot_on_a_zero_floor_stays_a_region() {
+    let s = synthetic::ramp_spot(128, 14.0, 0.9);
+    let glimpse = MeanShiftParams::glimpse();
+    let seg = segment_mean_shift(&s.image, None, &glimpse);
+    let labels = &seg.labels;
+    let floor = labels.at(0, 0);
+    assert_ne!(labels.at(64, 64), floor, "the peak is not the floor");
+    let (mut bright, mut bright_in, mut in_spot, mut floor_in, mut support) = (0, 0, 0, 0, 0);
+    for (i, &v) in s.image.data.iter().enumerate() {
+        let inside = labels.labels[i] != floor;
+        in_spot += usize::from(inside);
+        support += usize::from(v > 0.0);
+        if v > 0.45 {
+            bright += 1;
+            bright_in += usize::from(inside);
+        }
+        floor_in += usize::from(v == 0.0 && inside);
+    }
+    let iou = in_spot as f64 / support as f64; // the spot lies inside the support
+    println!(
+        "regions {} (connected {}, fused {}); spot {in_spot} px, half-max {bright_in}/{bright}, \
+         support {support}, IoU {iou:.3}, ARI {:.3}",
+        labels.count,
+        seg.connected_regions,
+        seg.fused_regions,
+        adjusted_rand_index(labels, &s.truth)
+    );
+    assert!(
+        seg.fused_regions > 10,
+        "the ramp is cut into rings ({})",
+        seg.fused_regions
+    );
+    assert!(labels.count <= 3, "floor, core and rim ({})", labels.count);
+    assert_eq!(floor_in, 0, "no floor pixel in the spot");
+    assert_eq!(
+        bright_in, bright,
+        "every pixel above half maximum in the spot"
+    );
+    assert!(iou >= 0.35, "IoU with the support {iou}");
+    // The old behaviour, and each half of the fix alone, lose the spot.
+    let thesis_pruning = MeanShiftParams {
+        min_region: MinRegion::Adaptive(AdaptiveMinRegion::THESIS),
+        prune_order: PruneOrder::Passes,
+        ..glimpse
+    };
+    let order_only = MeanShiftParams {
+        min_region: MinRegion::Adaptive(AdaptiveMinRegion::THESIS),
+        ..glimpse
+    };
+    let core_only = MeanShiftParams {
+        prune_order: PruneOrder::Passes,
+        ..glimpse
+    };
+    let kept = |params: &MeanShiftParams| {
+        let l = segment_mean_shift(&s.image, None, params).labels;
+        let floor = l.at(0, 0);
+        (0..l.len())
+            .filter(|&i| s.image.data[i] > 0.45 && l.labels[i] != floor)
+            .count()
+    };
+    let (old, core, order) = (kept(&thesis_pruning), kept(&core_only), kept(&order_only));
+    println!(
+        "half-max pixels kept of {bright}: thesis {old}, core only {core}, order only {order}"
+    );
+    assert!(old * 2 < bright, "thesis pruning keeps {old} of {bright}");
+    // On this image inherited cores alone suffice (core = 156); the order matters where a
+    // chain of rings reaches the floor in one pass before any core forms.
+    assert_eq!(core, bright, "passes with cores");
+    assert!(
+        order < bright,
+        "smallest first alone loses the rim ({order} of {bright})"
+    );
+}
+
+/// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
+/// shapes (every edge exactly `contrast`, blur 2), EDISON's pipeline with hr = contrast / 2.
+/// Every image with σ ≤ contrast / 5 scores ARI ≥ 0.9 (the BENCHMARKS grid: minimum 0.926);
+/// at σ = contrast / 2 (σ = hr) the noise scatters the modes across the window and the
+/// segmentation falls apart (medians 0.17–0.82 over four images), so the claim does not extend
+/// to every σ below the contrast.
+#[test]
+fn mean_shift_reaches_ari_0_9_when_the_noise_is_a_fifth_of_the_contrast() {
+    let shapes = |contrast: f32, sigma: f32, seed: u64| {
+        synthetic::shapes(&ShapesSpec {
+            one_step_edges: true,
+            shapes: 12,
+            contrast,
+            noise_sigma: sigma,
+            seed,
+            ..Default::default()
+        })
+    };
+    let ari = |s: &Synthetic, contrast: f32| {
+        adjusted_rand_index(
+            &segment_mean_shift(&s.image, None, &edison(contrast / 2.0)).labels,
+            &s.truth,
+        )
+    };
+    for (contrast, sigmas) in [
+        (0.1f32, &[0.005f32, 0.01, 0.02][..]),
+        (0.2, &[0.005, 0.01, 0.02][..]),
+        (0.4, &[0.005, 0.02, 0.05][..]),
+    ] {
+        for &sigma in sigmas {
+            assert!(sigma <= contrast / 5.0 + 1e-6);
+            for seed in 1..=4 {
+                let a = ari(&shapes(contrast, sigma, seed), contrast);
+                assert!(
+                    a >= 0.9,
+                    "contrast {contrast} σ {sigma} seed {seed}: ARI {a}"
+                );
+            }
+        }
+        // The condition is not idle: at σ = hr the median of the four images is below 0.9.
+        let mut noisy: Vec<f64> = (1..=4)
+            .map(|seed| ari(&shapes(contrast, contrast / 2.0, seed), contrast))
+            .collect();
+        noisy.sort_by(f64::total_cmp);
+        let median = 0.5 * (noisy[1] + noisy[2]);
+        assert!(
+            median < 0.9,
+            "contrast {contrast} σ = hr: median ARI {median}"
+        );
+    }
+}

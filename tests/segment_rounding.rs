@@ -240,3 +240,25 @@ fn refinement_splits_regions_at_object_borders() {
     );
     assert_eq!(seg.labels.count, 1);
 }
+
+/// A 6×6 region in a hole of another (a small caustic spot on a floor), radius 5: the floor's
+/// closing claims the whole spot. The thesis's rounding, floor first, deletes it; the symmetric
+/// rounding keeps a region claimed whole — rounding smooths borders, pruning chooses regions.
+#[test]
+fn symmetric_rounding_keeps_a_region_lying_in_a_hole() {
+    let (w, h) = (40, 40);
+    let spot = Labels::new(
+        w,
+        h,
+        (0..w * h)
+            .map(|i| u32::from((17..23).contains(&(i % w)) && (17..23).contains(&(i / w))))
+            .collect(),
+    );
+    let sequential = round_sequential(&spot, None, 5.0, &[0, 1]);
+    assert_eq!(
+        sequential.areas()[1],
+        0,
+        "the floor's closing fills the hole"
+    );
+    assert_eq!(round_symmetric(&spot, None, 5.0), spot);
+}

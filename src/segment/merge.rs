@@ -1,11 +1,15 @@
 //! From filtered modes to regions: connected regions of close modes, transitive fusion of close
 //! neighbouring regions, and pruning of small regions (fixed or thesis §5.6.3 adaptive size).
-//! Every step decides from the state at the start of a pass and joins through union–find, so the
-//! partition does not depend on how regions happen to be numbered.
+//! Connecting, fusion and pruning in passes decide from the state at the start of a pass and
+//! join through union–find; pruning smallest first orders its merges by (area, first pixel).
+//! Either way the partition does not depend on how regions happen to be numbered.
 
 use super::filter::Filtered;
 use super::image::Labels;
-use super::params::{MeanShiftParams, MinRegion};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::params::{MeanShiftParams, MinRegion, PruneOrder};
 use super::regions::{Adjacency, UnionFind, connected_components, scaled_dist2};
 
 /// ‖m / hr‖² / s² < ε: the thesis's "near zero" test (§5.6.2), `s` the pixel's or region's
@@ -108,8 +112,9 @@ impl RegionGraph {
         (self.scale_sum[r] / self.area[r].max(1) as f64) as f32
     }
 
-    /// Merges the sets of `sets`; new ids follow the smallest old id of each set.
-    fn contract(&mut self, sets: &mut UnionFind) {
+    /// Merges the sets of `sets`; new ids follow the smallest old id of each set. Returns the
+    /// new id of every old region.
+    fn contract(&mut self, sets: &mut UnionFind) -> Vec<u32> {
         let n = self.len();
         let c = self.channels;
         let mut map = vec![u32::MAX; n];
@@ -159,6 +164,7 @@ impl RegionGraph {
             adjacency,
             origin: std::mem::take(&mut self.origin),
         };
+        map
     }
 
     /// The label map of the current regions.
@@ -205,35 +211,62 @@ impl RegionGraph {
 
     /// Pruning on the graph (see [`prune_regions`]).
     pub(crate) fn prune(&mut self, inv_hr: &[f32], image_area: usize, params: &MeanShiftParams) {
-        let length = |m: &[f32]| m.iter().map(|v| v * v).sum::<f32>().sqrt();
         let lmax = (0..self.len())
             .map(|r| length(&self.mean(r)))
             .fold(0.0f32, f32::max);
+        let rule = Minimum::new(params.min_region, image_area, lmax);
+        // Cores start as the regions handed in that are large enough to be one.
+        let core: Vec<f32> = (0..self.len())
+            .map(|r| rule.core_of(self.area[r], &self.mean(r)))
+            .collect();
+        match params.prune_order {
+            PruneOrder::Passes => self.prune_in_passes(inv_hr, &rule, core),
+            PruneOrder::SmallestFirst => self.prune_smallest_first(inv_hr, &rule, core),
+        }
+    }
+
+    /// The neighbour of a region with mean `m` that it joins: closest in range, ties → the
+    /// larger, then the one whose first pixel comes first.
+    fn closest_neighbour(
+        m: &[f32],
+        neighbours: &[u32],
+        means: impl Fn(usize) -> Vec<f32>,
+        area: &[usize],
+        first_pixel: &[usize],
+        inv_hr: &[f32],
+    ) -> Option<usize> {
+        neighbours
+            .iter()
+            .map(|&q| {
+                let q = q as usize;
+                (scaled_dist2(m, &means(q), inv_hr), q)
+            })
+            .min_by(|&(da, a), &(db, b)| {
+                da.total_cmp(&db)
+                    .then(area[b].cmp(&area[a]))
+                    .then(first_pixel[a].cmp(&first_pixel[b]))
+            })
+            .map(|(_, q)| q)
+    }
+
+    /// [`PruneOrder::Passes`]: every small region of a pass chooses from the same statistics.
+    fn prune_in_passes(&mut self, inv_hr: &[f32], rule: &Minimum, mut core: Vec<f32>) {
         loop {
             let means: Vec<Vec<f32>> = (0..self.len()).map(|r| self.mean(r)).collect();
-            let minimum = |r: usize| -> f32 {
-                match params.min_region {
-                    MinRegion::None => 0.0,
-                    MinRegion::Fixed(m) => m as f32,
-                    MinRegion::Adaptive(a) => a.min_size(image_area, length(&means[r]), lmax),
-                }
-            };
             let mut sets = UnionFind::new(self.len());
             let mut joined = false;
             for r in 0..self.len() {
-                if self.area[r] as f32 >= minimum(r) {
+                if !rule.is_small(self.area[r], &means[r], core[r]) {
                     continue;
                 }
-                let best = self.adjacency[r]
-                    .iter()
-                    .map(|&q| q as usize)
-                    .min_by(|&a, &b| {
-                        let da = scaled_dist2(&means[r], &means[a], inv_hr);
-                        let db = scaled_dist2(&means[r], &means[b], inv_hr);
-                        da.total_cmp(&db)
-                            .then(self.area[b].cmp(&self.area[a]))
-                            .then(self.first_pixel[a].cmp(&self.first_pixel[b]))
-                    });
+                let best = Self::closest_neighbour(
+                    &means[r],
+                    &self.adjacency[r],
+                    |q| means[q].clone(),
+                    &self.area,
+                    &self.first_pixel,
+                    inv_hr,
+                );
                 if let Some(q) = best {
                     joined |= sets.union(r as u32, q as u32);
                 }
@@ -241,8 +274,154 @@ impl RegionGraph {
             if !joined {
                 return;
             }
+            let map = self.contract(&mut sets);
+            let mut merged = vec![0.0f32; self.len()];
+            for (r, &t) in map.iter().enumerate() {
+                merged[t as usize] = merged[t as usize].max(core[r]);
+            }
+            for (t, c) in merged.iter_mut().enumerate() {
+                *c = c.max(rule.core_of(self.area[t], &self.mean(t)));
+            }
+            core = merged;
+        }
+    }
+
+    /// [`PruneOrder::SmallestFirst`]: one merge at a time, smallest small region first, on a
+    /// working copy of the graph; the merges are then contracted in one go.
+    fn prune_smallest_first(&mut self, inv_hr: &[f32], rule: &Minimum, mut core: Vec<f32>) {
+        let n = self.len();
+        let c = self.channels;
+        let mut area = self.area.clone();
+        let mut sum = self.sum.clone();
+        let mut first_pixel = self.first_pixel.clone();
+        let mut adjacency = self.adjacency.clone();
+        let mut alive = vec![true; n];
+        let mean = |sum: &[f64], area: &[usize], r: usize| -> Vec<f32> {
+            let a = area[r].max(1) as f64;
+            sum[r * c..(r + 1) * c]
+                .iter()
+                .map(|&s| (s / a) as f32)
+                .collect()
+        };
+        // Min-heap on (area, first pixel): a total order that does not involve region ids.
+        let mut heap: BinaryHeap<Reverse<(usize, usize, u32)>> = (0..n)
+            .filter(|&r| rule.is_small(area[r], &mean(&sum, &area, r), core[r]))
+            .map(|r| Reverse((area[r], first_pixel[r], r as u32)))
+            .collect();
+        let mut sets = UnionFind::new(n);
+        let mut joined = false;
+        while let Some(Reverse((a, _, r))) = heap.pop() {
+            let r = r as usize;
+            if !alive[r] || area[r] != a {
+                continue; // merged away, or grown since it was queued
+            }
+            let m = mean(&sum, &area, r);
+            if !rule.is_small(a, &m, core[r]) {
+                continue;
+            }
+            let Some(q) = Self::closest_neighbour(
+                &m,
+                &adjacency[r],
+                |q| mean(&sum, &area, q),
+                &area,
+                &first_pixel,
+                inv_hr,
+            ) else {
+                continue;
+            };
+            joined |= sets.union(r as u32, q as u32);
+            // The slot with the longer neighbour list survives (cheaper; ids decide nothing).
+            let (keep, gone) = if adjacency[q].len() >= adjacency[r].len() {
+                (q, r)
+            } else {
+                (r, q)
+            };
+            area[keep] += area[gone];
+            for k in 0..c {
+                sum[keep * c + k] += sum[gone * c + k];
+            }
+            first_pixel[keep] = first_pixel[keep].min(first_pixel[gone]);
+            alive[gone] = false;
+            let gone_list = std::mem::take(&mut adjacency[gone]);
+            for &x in &gone_list {
+                let x = x as usize;
+                if x == keep {
+                    continue;
+                }
+                let list = &mut adjacency[x];
+                if let Ok(at) = list.binary_search(&(gone as u32)) {
+                    list.remove(at);
+                }
+                if let Err(at) = list.binary_search(&(keep as u32)) {
+                    list.insert(at, keep as u32);
+                }
+            }
+            let mut union: Vec<u32> = adjacency[keep]
+                .iter()
+                .chain(&gone_list)
+                .copied()
+                .filter(|&x| x as usize != keep && x as usize != gone)
+                .collect();
+            union.sort_unstable();
+            union.dedup();
+            adjacency[keep] = union;
+            let merged_mean = mean(&sum, &area, keep);
+            core[keep] = core[keep]
+                .max(core[gone])
+                .max(rule.core_of(area[keep], &merged_mean));
+            if rule.is_small(area[keep], &merged_mean, core[keep]) {
+                heap.push(Reverse((area[keep], first_pixel[keep], keep as u32)));
+            }
+        }
+        if joined {
             self.contract(&mut sets);
         }
+    }
+}
+
+/// Length of a range vector (the thesis's `L`).
+fn length(m: &[f32]) -> f32 {
+    m.iter().map(|v| v * v).sum::<f32>().sqrt()
+}
+
+/// The minimum-size rule of one pruning run: which regions are small, and which are cores
+/// ([`AdaptiveMinRegion::inherit_core`](super::AdaptiveMinRegion::inherit_core)).
+struct Minimum {
+    rule: MinRegion,
+    image_area: usize,
+    /// Longest mean mode among the regions handed to pruning, fixed during it.
+    lmax: f32,
+}
+
+impl Minimum {
+    fn new(rule: MinRegion, image_area: usize, lmax: f32) -> Self {
+        Self {
+            rule,
+            image_area,
+            lmax,
+        }
+    }
+
+    /// The core importance a region of `area` pixels and mean `m` contributes: its length when
+    /// cores are inherited and it has at least `M_field` pixels, else 0.
+    fn core_of(&self, area: usize, m: &[f32]) -> f32 {
+        match self.rule {
+            MinRegion::Adaptive(a) if a.inherit_core && area as f32 >= a.field(self.image_area) => {
+                length(m)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Whether a region of `area` pixels, mean `m` and core importance `core` is below its
+    /// minimum size.
+    fn is_small(&self, area: usize, m: &[f32], core: f32) -> bool {
+        let minimum = match self.rule {
+            MinRegion::None => 0.0,
+            MinRegion::Fixed(m) => m as f32,
+            MinRegion::Adaptive(a) => a.min_size(self.image_area, length(m).max(core), self.lmax),
+        };
+        (area as f32) < minimum
     }
 }
 
@@ -257,8 +436,10 @@ pub fn fuse_regions(labels: &Labels, filtered: &Filtered, params: &MeanShiftPara
 
 /// Pruning: every region smaller than its minimum size joins its neighbour closest in range
 /// (distance between mean modes in units of hr; ties → the larger neighbour, then the one whose
-/// first pixel comes first in raster order). All small regions of a pass choose from the same
-/// statistics; passes repeat until none is small (or it has no neighbour).
+/// first pixel comes first in raster order), until none is small (or it has no neighbour). With
+/// [`PruneOrder::Passes`] all small regions of a pass choose from the same statistics; with
+/// [`PruneOrder::SmallestFirst`] one region at a time, the smallest first, each choice seeing
+/// the merges before it.
 ///
 /// For [`MinRegion::Adaptive`], `Lmax` is the longest mean mode among the regions handed in
 /// (after fusion) and stays fixed during pruning, so the thresholds do not drift as regions merge.

@@ -42,8 +42,8 @@ pub use image::{Connectivity, Image, Labels, Rect};
 pub use mean_shift::{MeanShiftSegmentation, MeanShiftTimings, segment_mean_shift};
 pub use merge::{connect_modes, fuse_regions, prune_regions};
 pub use params::{
-    AdaptiveMinRegion, Bandwidth, Kernel, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON, Rounding,
-    RoundingMode, SpeedUp,
+    AdaptiveMinRegion, Bandwidth, Kernel, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
+    PruneOrder, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};

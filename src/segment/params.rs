@@ -114,11 +114,31 @@ pub struct AdaptiveMinRegion {
     pub c: f32,
     /// Shape parameter β (thesis: 5).
     pub beta: f32,
+    /// The region's `L` is the larger of its own mean's length and that of its *core*: the
+    /// brightest region of at least `M_field` pixels it was merged from during pruning. The
+    /// thesis (`false`) takes the region's mean alone, so a caustic whose brightness ramps from
+    /// its peak down to 0 is judged by the mean of the whole ramp, far below `Lmax` (which its
+    /// own peak sets), and needs many times the pixels of a flat caustic as bright as its core;
+    /// with `true`, merging a spot's fainter rim into its core never makes it less important.
+    /// Uniform regions are unaffected (core and region have the same mean). Only regions that
+    /// pruning merges have a core, so this matters with [`PruneOrder::SmallestFirst`], where
+    /// a spot's rings join into a core before anything joins them to the floor.
+    pub inherit_core: bool,
 }
 
 impl AdaptiveMinRegion {
-    /// The thesis's constants, C = 4 and β = 5.
-    pub const THESIS: Self = Self { c: 4.0, beta: 5.0 };
+    /// The thesis's constants, C = 4 and β = 5, `L` from the region's own mean.
+    pub const THESIS: Self = Self {
+        c: 4.0,
+        beta: 5.0,
+        inherit_core: false,
+    };
+
+    /// glimpse's default: the thesis's constants, `L` inherited from the region's core.
+    pub const GLIMPSE: Self = Self {
+        inherit_core: true,
+        ..Self::THESIS
+    };
 
     /// `M_field` for an image of `area` pixels.
     pub fn field(&self, area: usize) -> f32 {
@@ -137,6 +157,24 @@ impl AdaptiveMinRegion {
         let shape = ((self.beta * (1.0 - ratio)).exp() - 1.0) / (self.beta.exp() - 1.0);
         self.field(area) * (1.0 + (alpha - 1.0) * shape)
     }
+}
+
+/// The order in which pruning merges small regions into their neighbours.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PruneOrder {
+    /// Every small region of a pass chooses its neighbour from the statistics at the start of
+    /// the pass, all choices are joined at once (union–find), and passes repeat. A chain of
+    /// small regions — the one-pixel rings mean shift cuts a smooth ramp into at a small hr —
+    /// joins end to end in one pass into whatever its outermost ring chose, usually the floor.
+    #[default]
+    Passes,
+    /// One merge at a time: the smallest small region (ties: the one whose first pixel comes
+    /// first in raster order) joins its neighbour closest in range, and the merged region's
+    /// mean, size and minimum size are re-evaluated before the next choice. Small fragments
+    /// join their most similar neighbours before larger regions are considered, so the rings
+    /// of one ramp join each other before they join the floor. Depends only on areas, means
+    /// and first pixels — not on how regions are numbered.
+    SmallestFirst,
 }
 
 /// Which regions pruning merges away.
@@ -201,6 +239,8 @@ pub struct MeanShiftParams {
     pub near_zero: Option<f32>,
     /// Pruning of small regions into the neighbour closest in range (ties: the larger).
     pub min_region: MinRegion,
+    /// The order of pruning's merges.
+    pub prune_order: PruneOrder,
     /// Border rounding (§5.7), geometric borders held fixed.
     pub rounding: Option<Rounding>,
     /// Split regions at the borders of the geometric segmentation (SPEC §5 step 5).
@@ -229,6 +269,7 @@ impl MeanShiftParams {
             fuse_radius: 0.5,
             near_zero: None,
             min_region: MinRegion::Fixed(20),
+            prune_order: PruneOrder::Passes,
             rounding: None,
             refine_with_geometry: false,
         }
@@ -255,12 +296,16 @@ impl MeanShiftParams {
 
     /// glimpse's default: every refinement of [`thesis`](Self::thesis), but EDISON's merge
     /// radii (connect 0.1 hr, fuse 0.5 hr — merging within a full hr chained neighbouring
-    /// regions through the intermediate modes of soft edges on the synthetic set) and the
-    /// order-independent rounding.
+    /// regions through the intermediate modes of soft edges on the synthetic set), pruning
+    /// smallest first with the core's importance inherited (so a caustic spot whose brightness
+    /// ramps down to the floor stays a region: [`PruneOrder::SmallestFirst`],
+    /// [`AdaptiveMinRegion::inherit_core`]) and the order-independent rounding.
     pub fn glimpse() -> Self {
         Self {
             connect_radius: 0.1,
             fuse_radius: 0.5,
+            min_region: MinRegion::Adaptive(AdaptiveMinRegion::GLIMPSE),
+            prune_order: PruneOrder::SmallestFirst,
             rounding: Some(Rounding {
                 radius: 10.0,
                 mode: RoundingMode::Symmetric,

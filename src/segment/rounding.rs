@@ -10,8 +10,11 @@
 //! every contested pixel ([`round_sequential`]). [`round_symmetric`] computes all closings from
 //! the same input instead; a pixel claimed by other regions goes to the candidate (its own region
 //! or a claimant) that owns most pixels of its radius-n disc on its geometric label — ties keep
-//! the pixel's own region, then favour the region whose first pixel comes first in raster order.
-//! Every quantity in that rule is a property of the partition, not of the region numbering.
+//! the pixel's own region, then favour the region whose first pixel comes first in raster order
+//! — except that a region claimed whole (narrower than 2n and lying in holes of others, such as
+//! a small caustic spot on a floor) keeps its pixels: rounding smooths borders and
+//! leaves the choice of regions to pruning. Every quantity in these rules is a property of the
+//! partition, not of the region numbering.
 
 use std::collections::BTreeMap;
 
@@ -228,7 +231,7 @@ pub fn round_sequential(
 
 /// Order-independent rounding: every region's closing (radius `radius`) is computed from the
 /// same input map; a pixel claimed by other regions goes to the candidate owning most of its
-/// disc (see the module notes). Permuting region ids permutes the output ids and nothing else.
+/// disc, unless its whole region is claimed (see the module notes). Permuting region ids permutes the output ids and nothing else.
 /// Region ids are kept; `count` is unchanged.
 pub fn round_symmetric(labels: &Labels, geometry: Option<&Labels>, radius: f32) -> Labels {
     let geom = geometry_of(labels, geometry);
@@ -260,6 +263,21 @@ pub fn round_symmetric(labels: &Labels, geometry: Option<&Labels>, radius: f32) 
         .collect();
     claims.par_sort_unstable();
     claims.dedup();
+    // A region all of whose pixels other regions' closings claim lies in holes narrower than 2n
+    // in them (a small caustic spot on a floor): it keeps its pixels. Pruning has already
+    // decided which regions may stand; rounding only smooths their borders. (Pieces of a region
+    // on another object are not protected on their own: those fragments are what the geometric
+    // refinement would turn into slivers.)
+    let mut claimed = vec![0usize; labels.count];
+    for group in claims.chunk_by(|a, b| a.0 == b.0) {
+        claimed[input[group[0].0] as usize] += 1;
+    }
+    let whole: Vec<bool> = claimed
+        .iter()
+        .zip(&stats.area)
+        .map(|(&c, &a)| a > 0 && c == a)
+        .collect();
+    claims.retain(|&(p, _)| !whole[input[p] as usize]);
 
     let reach = radius.floor() as isize;
     let r2 = radius * radius;

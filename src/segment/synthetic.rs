@@ -530,3 +530,31 @@ pub fn importance_scene(size: usize, side: usize) -> Synthetic {
     );
     finish(clean, 0, 0.0, 0, false)
 }
+
+/// A caustic-like spot: on a `size`² background of exactly 0, a radially symmetric smooth ramp
+/// `peak · cos²(π r / 2R)` for r < R around the centre, no blur, no noise — the shape of the
+/// caustic spots in glass-egg's caustic type, whose brightness falls smoothly from the peak to
+/// the floor. Ground truth: the spot's support (value > 0) and the background.
+pub fn ramp_spot(size: usize, radius: f32, peak: f32) -> Synthetic {
+    let c = size as f32 / 2.0;
+    let values: Vec<f32> = (0..size * size)
+        .map(|i| {
+            let (x, y) = ((i % size) as f32 + 0.5 - c, (i / size) as f32 + 0.5 - c);
+            let r = (x * x + y * y).sqrt();
+            if r < radius {
+                peak * (std::f32::consts::FRAC_PI_2 * r / radius).cos().powi(2)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let clean = Image::from_channel(size, size, values);
+    let truth = connected_components(size, size, Connectivity::Four, |i, j| {
+        (clean.data[i] > 0.0) == (clean.data[j] > 0.0)
+    });
+    Synthetic {
+        image: clean.clone(),
+        clean,
+        truth,
+    }
+}
