@@ -238,7 +238,11 @@ where
                     _ if seen == 0 => w > BACKGROUND_RECT || h > BACKGROUND_RECT,
                     _ => true,
                 };
-                if split { Decision::Split } else { Decision::Leaf }
+                if split {
+                    Decision::Split
+                } else {
+                    Decision::Leaf
+                }
             })
             .collect();
         let mut next = Vec::with_capacity(level.len() * 4);
@@ -288,7 +292,10 @@ where
         .par_chunks_mut((ROWS_PER_TASK * width) as usize)
         .enumerate()
         .for_each(|(band, rows)| {
-            let (b0, b1) = (band as u32 * ROWS_PER_TASK, (band as u32 + 1) * ROWS_PER_TASK - 1);
+            let (b0, b1) = (
+                band as u32 * ROWS_PER_TASK,
+                (band as u32 + 1) * ROWS_PER_TASK - 1,
+            );
             for r in leaves.iter().filter(|r| r.y0 <= b1 && r.y1 >= b0) {
                 // Bilinear interpolation of the rectangle's inner and edge pixels.
                 let (w, h) = ((r.x1 - r.x0) as f32, (r.y1 - r.y0) as f32);

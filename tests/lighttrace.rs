@@ -6,7 +6,7 @@ mod common;
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Vec2, Vec3};
 use glimpse::{
     accel::Accel,
     bsdf::Bsdf,
@@ -53,15 +53,7 @@ fn mirror_scene() -> Scene {
     normals.extend([Vec3::Z; 6]);
     let eye = Vec3::new(0.0, 2.2, 0.9);
     let target = Vec3::new(0.0, 0.0, -0.1);
-    let forward = (target - eye).normalize();
-    let right = forward.cross(Vec3::Y).normalize();
-    let up = right.cross(forward);
-    let view = Mat4::from_cols(
-        right.extend(0.0),
-        up.extend(0.0),
-        (-forward).extend(0.0),
-        eye.extend(1.0),
-    );
+    let view = common::look_at(eye, target);
     Scene {
         name: "mirror".into(),
         source: "<code>".into(),

@@ -146,15 +146,7 @@ pub fn corner_scene() -> Scene {
     // Looking down at 45° so floor and wall pixels are about equally far apart.
     let eye = Vec3::new(0.0, 1.4, 0.6);
     let target = Vec3::new(0.0, 0.0, -1.0);
-    let forward = (target - eye).normalize();
-    let right = forward.cross(Vec3::Y).normalize();
-    let up = right.cross(forward);
-    let view = Mat4::from_cols(
-        right.extend(0.0),
-        up.extend(0.0),
-        (-forward).extend(0.0),
-        eye.extend(1.0),
-    );
+    let view = look_at(eye, target);
     let objects = (0..2)
         .map(|o| Object {
             name: ["floor", "wall"][o].into(),
@@ -195,4 +187,18 @@ pub fn corner_scene() -> Scene {
         bounds_max: Vec3::new(1.0, 2.0, 1.0),
         report: LoadReport::default(),
     }
+}
+
+/// The camera-to-world matrix of a camera at `eye` looking at `target`, +y up (the camera looks
+/// down its −z axis).
+pub fn look_at(eye: Vec3, target: Vec3) -> Mat4 {
+    let forward = (target - eye).normalize();
+    let right = forward.cross(Vec3::Y).normalize();
+    let up = right.cross(forward);
+    Mat4::from_cols(
+        right.extend(0.0),
+        up.extend(0.0),
+        (-forward).extend(0.0),
+        eye.extend(1.0),
+    )
 }
