@@ -313,6 +313,8 @@ pub struct OutputPlan {
     pub log: Vec<LogRow>,
     /// Write intermediates at all.
     pub intermediates: bool,
+    /// The final image's logged time and error against the reference (the log's `final` row).
+    pub final_row: (f64, crate::measure::ImageError),
 }
 
 /// One row of the CSV log.
@@ -338,7 +340,25 @@ impl OutputPlan {
             step: 0,
             log: Vec::new(),
             intermediates,
+            final_row: Default::default(),
         }
+    }
+
+    /// When the shadow and the caustic become visible for good ([`crate::features`]), from the
+    /// logged images and the final one; `None` when the reference marks neither.
+    pub fn visible(&self) -> Option<[crate::features::Visible; 3]> {
+        let mut seconds: Vec<f64> = self.log.iter().map(|r| r.seconds).collect();
+        seconds.push(self.final_row.0);
+        let column = |f: usize| -> Vec<Option<f64>> {
+            self.log
+                .iter()
+                .map(|r| r.error.features[f])
+                .chain([self.final_row.1.features[f]])
+                .collect()
+        };
+        let (shadow, caustic) = (column(0), column(1));
+        let v = crate::features::visible_times(&seconds, [&shadow, &caustic]);
+        (v[2] != crate::features::Visible::Absent).then_some(v)
     }
 
     /// `<dir>/<stem>.<ext>` beside the final image.

@@ -311,29 +311,66 @@ pub fn render_rounds(
     threshold: &[f32],
     params: &ConvergenceParams,
     stop: &dyn Fn() -> bool,
+    add: impl FnMut(u32, u32, &mut [PixelSums]),
+) -> ComponentRender {
+    let sums = vec![PixelSums::default(); c.pixels.len()];
+    render_rounds_from(c, threshold, params, stop, sums, 0, None, add)
+}
+
+/// [`render_rounds`] continuing from `sums` that already hold samples `0..start` (a shared
+/// light-tracing bank's batches): the first round tests those without adding any — after a
+/// test of `earlier` (the same pixels' sums at an earlier sample count, so that banked samples
+/// face the same consecutive-rounds rule as rendered ones) — then the rounds double as usual.
+/// `start = 0` is [`render_rounds`].
+#[allow(clippy::too_many_arguments)] // render_rounds' inputs plus the banked state
+pub fn render_rounds_from(
+    c: &ComponentDef,
+    threshold: &[f32],
+    params: &ConvergenceParams,
+    stop: &dyn Fn() -> bool,
+    mut sums: Vec<PixelSums>,
+    start: u32,
+    earlier: Option<(u32, Vec<PixelSums>)>,
     mut add: impl FnMut(u32, u32, &mut [PixelSums]),
 ) -> ComponentRender {
     let t0 = Instant::now();
-    let mut sums = vec![PixelSums::default(); c.pixels.len()];
-    let (mut spp, mut rounds, mut stable) = (0u32, 0u32, 0u32);
+    assert_eq!(sums.len(), c.pixels.len(), "one sum per pixel");
+    // The fraction of the pixels under threshold.
+    let test = |sums: &[PixelSums]| {
+        let under = sums
+            .iter()
+            .zip(&c.pixels)
+            .filter(|(s, i)| {
+                let t = f64::from(threshold[**i as usize]);
+                s.guarded_variance_of_mean() <= t * t
+            })
+            .count();
+        under as f32 / sums.len().max(1) as f32
+    };
+    let (mut spp, mut rounds, mut stable) = (start, 0u32, 0u32);
     let mut caps = CapHits::default();
     let mut fraction = 0.0f32;
     let mut converged = false;
-    let mut n = 4u32.min(params.max_spp.max(1));
+    if let Some((count, e)) = &earlier
+        && *count >= params.min_spp
+        && *count < start
+    {
+        rounds += 1;
+        stable = u32::from(test(e) >= params.fraction);
+    }
+    let mut n = if start == 0 {
+        4u32.min(params.max_spp.max(1))
+    } else {
+        0
+    };
     loop {
-        add(spp, n, &mut sums);
-        spp += n;
+        if n > 0 {
+            add(spp, n, &mut sums);
+            spp += n;
+        }
         rounds += 1;
         if spp >= params.min_spp {
-            let under = sums
-                .iter()
-                .zip(&c.pixels)
-                .filter(|(s, i)| {
-                    let t = f64::from(threshold[**i as usize]);
-                    s.guarded_variance_of_mean() <= t * t
-                })
-                .count();
-            fraction = under as f32 / sums.len().max(1) as f32;
+            fraction = test(&sums);
             stable = if fraction >= params.fraction {
                 stable + 1
             } else {

@@ -17,6 +17,7 @@ pub mod cli;
 pub mod component;
 pub mod components;
 pub mod estimate;
+pub mod features;
 pub mod geometry;
 pub mod image;
 pub mod incremental;

@@ -45,7 +45,10 @@ use crate::{
     component::ComponentDef,
     components::SampleStats,
     geometry::SurfacePoint,
-    incremental::{ComponentRender, ConvergenceParams, PixelSums, component_seed, render_rounds},
+    incremental::{
+        ComponentRender, ConvergenceParams, PixelSums, component_seed, render_rounds,
+        render_rounds_from,
+    },
     integrator::{PathParams, Shading},
     lights::{LightRef, Lights},
     lpt::{LptSet, Symbol},
@@ -547,3 +550,207 @@ impl<'a> LightTracer<'a> {
         )
     }
 }
+
+/// Shared light tracing of a run's out-of-reach components. Rendering a light-traced component
+/// on its own wastes nearly every particle: a batch covers the whole image, the component is a
+/// few of its pixels. The bank traces one sequence of batches for the whole run and books every
+/// batch into every registered component not yet rendered, so when a component's turn comes it
+/// already holds the batches traced so far ([`render_rounds_from`]) and traces more only if its
+/// convergence test asks; those help the components still waiting. A component's samples are
+/// batches `0..n` of the shared sequence (seeded by the run, not the component), one sample per
+/// pixel per batch as in [`LightTracer::render_component`]; the particles of different
+/// components are shared, their pixels are disjoint per (type, object), so each estimate stays
+/// unbiased. Deterministic: batches are traced and booked in order, and what a component holds
+/// depends only on the order components are rendered in.
+pub struct LightBank {
+    seed: u64,
+    per_batch: u64,
+    /// Batches traced so far.
+    batches: u32,
+    entries: Vec<BankEntry>,
+    /// Per image pixel, the `(entry, slot)` pairs of the registered components covering it
+    /// (CSR: `owners[owner_start[i]..owner_start[i + 1]]`).
+    owner_start: Vec<u32>,
+    owners: Vec<(u32, u32)>,
+}
+
+struct BankEntry {
+    id: u32,
+    ty: u32,
+    object: Option<u32>,
+    sums: Vec<PixelSums>,
+    /// `sums` when the bank last reached a power-of-two batch count, and at the one before
+    /// (the rounds a component rendered alone would have tested).
+    at_power: Option<(u32, Vec<PixelSums>)>,
+    at_previous_power: Option<(u32, Vec<PixelSums>)>,
+    /// Still booking batches (registered and not yet rendered).
+    waiting: bool,
+}
+
+impl LightBank {
+    /// A bank for `components` (`(id, definition)`, every component that will be light traced)
+    /// on a `pixel_count`-pixel image.
+    pub fn new(
+        seed: u64,
+        per_batch: u64,
+        pixel_count: usize,
+        components: &[(u32, &ComponentDef)],
+    ) -> Self {
+        let mut count = vec![0u32; pixel_count + 1];
+        for (_, c) in components {
+            for &i in &c.pixels {
+                count[i as usize + 1] += 1;
+            }
+        }
+        for i in 0..pixel_count {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        let mut owners = vec![(0u32, 0u32); count[pixel_count] as usize];
+        for (e, (_, c)) in components.iter().enumerate() {
+            for (k, &i) in c.pixels.iter().enumerate() {
+                owners[fill[i as usize] as usize] = (e as u32, k as u32);
+                fill[i as usize] += 1;
+            }
+        }
+        let entries = components
+            .iter()
+            .map(|(id, c)| BankEntry {
+                id: *id,
+                ty: c.lpt as u32,
+                object: c.object,
+                sums: vec![PixelSums::default(); c.pixels.len()],
+                at_power: None,
+                at_previous_power: None,
+                waiting: true,
+            })
+            .collect();
+        Self {
+            seed: Self::particle_seed(seed),
+            per_batch: per_batch.max(1),
+            batches: 0,
+            entries,
+            owner_start: count,
+            owners,
+        }
+    }
+
+    /// The particle seed of the bank of a run seeded `run_seed`: its batches are those of
+    /// [`LightTracer::render_image`] with this seed.
+    pub fn particle_seed(run_seed: u64) -> u64 {
+        run_seed ^ BANK_SALT
+    }
+
+    /// Batches traced so far.
+    pub fn batches(&self) -> u32 {
+        self.batches
+    }
+
+    pub fn per_batch(&self) -> u64 {
+        self.per_batch
+    }
+
+    /// Renders registered component `id` (definition `c`): its booked batches, then more
+    /// until its convergence test passes or a cap, as [`LightTracer::render_component`] does
+    /// on its own — which is what a component the bank does not know gets (with `run_seed`).
+    #[allow(clippy::too_many_arguments)] // the component render's inputs plus the run's seed
+    pub fn render_component(
+        &mut self,
+        tracer: &LightTracer,
+        id: u32,
+        c: &ComponentDef,
+        threshold: &[f32],
+        params: &ConvergenceParams,
+        run_seed: u64,
+        stop: &dyn Fn() -> bool,
+    ) -> ComponentRender {
+        let Some(current) = self.entries.iter().position(|e| e.id == id && e.waiting) else {
+            return tracer.render_component(c, threshold, params, run_seed, self.per_batch, stop);
+        };
+        let start = self.batches;
+        let e = &mut self.entries[current];
+        e.waiting = false;
+        let sums = std::mem::take(&mut e.sums);
+        // The latest banked state before `start` the convergence test would have seen.
+        let earlier = match e.at_power.take() {
+            Some((n, s)) if n < start => Some((n, s)),
+            _ => e.at_previous_power.take(),
+        };
+        e.at_power = None;
+        e.at_previous_power = None;
+        let mut own = vec![DVec3::ZERO; c.pixels.len()];
+        render_rounds_from(
+            c,
+            threshold,
+            params,
+            stop,
+            sums,
+            start,
+            earlier,
+            |first, n, sums| {
+                for b in first..first + n {
+                    debug_assert_eq!(b, self.batches, "a component continues the shared sequence");
+                    own.fill(DVec3::ZERO);
+                    let mut waiting: Vec<Vec<DVec3>> = self
+                        .entries
+                        .iter()
+                        .map(|e| {
+                            if e.waiting {
+                                vec![DVec3::ZERO; e.sums.len()]
+                            } else {
+                                Vec::new()
+                            }
+                        })
+                        .collect();
+                    let splats =
+                        tracer.splats(u64::from(b) * self.per_batch, self.per_batch, self.seed);
+                    for s in &splats {
+                        let p = s.pixel as usize;
+                        let (a, z) = (
+                            self.owner_start[p] as usize,
+                            self.owner_start[p + 1] as usize,
+                        );
+                        for &(e, k) in &self.owners[a..z] {
+                            let en = &self.entries[e as usize];
+                            if en.ty != s.ty || en.object.is_some_and(|o| o != s.object) {
+                                continue;
+                            }
+                            if e as usize == current {
+                                own[k as usize] += s.value.as_dvec3();
+                            } else if en.waiting {
+                                waiting[e as usize][k as usize] += s.value.as_dvec3();
+                            }
+                        }
+                    }
+                    let scale = 1.0 / self.per_batch as f64;
+                    sums.par_iter_mut()
+                        .zip(&own)
+                        .for_each(|(s, v)| s.add((*v * scale).as_vec3()));
+                    self.entries
+                        .par_iter_mut()
+                        .zip(&waiting)
+                        .filter(|(e, _)| e.waiting)
+                        .for_each(|(e, w)| {
+                            for (s, v) in e.sums.iter_mut().zip(w) {
+                                s.add((*v * scale).as_vec3());
+                            }
+                        });
+                    self.batches += 1;
+                    let batches = self.batches;
+                    if batches.is_power_of_two() {
+                        self.entries
+                            .par_iter_mut()
+                            .filter(|e| e.waiting)
+                            .for_each(|e| {
+                                e.at_previous_power = e.at_power.take();
+                                e.at_power = Some((batches, e.sums.clone()));
+                            });
+                    }
+                }
+            },
+        )
+    }
+}
+
+/// Mixed into the seed of a run's shared light-tracing batches ("lightbnk").
+const BANK_SALT: u64 = 0x6c69_6768_7462_6e6b;

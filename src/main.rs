@@ -219,7 +219,11 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
     r.max_depth = args.max_depth;
     r.seed = args.seed;
     r.no_intermediates = true;
+    // Always per light path type: the caustic mask (`glimpse::features`) reads the layers.
     r.aov = args.aov;
+    if !r.aov.contains(&glimpse::cli::Aov::Lpt) {
+        r.aov.push(glimpse::cli::Aov::Lpt);
+    }
     r.lpt = args.lpt;
     r.scene = args.scene;
     r.output = args.output;
@@ -433,6 +437,9 @@ fn run_render(
                     );
                 }
             }
+            if let Some(line) = visible_line(&outcome) {
+                eprintln!("{line}");
+            }
         }
         if args.stats {
             println!("{}", timings.table(&outcome.stages, wall.elapsed()));
@@ -455,6 +462,9 @@ fn run_render(
             output.display(),
             outcome.intermediates,
         );
+        if let Some(line) = visible_line(&outcome) {
+            eprintln!("{line}");
+        }
     }
     if outcome.counters.invalid_samples > 0 {
         tracing::warn!(
@@ -471,6 +481,18 @@ fn run_render(
     }
     write_render_stats_json(&args, &scene.name, &outcome, timings, wall)?;
     Ok((outcome, output))
+}
+
+/// The summary line of when the reference's shadow and caustic became visible for good.
+fn visible_line(outcome: &glimpse::pipeline::RenderOutcome) -> Option<String> {
+    let [shadow, caustic, both] = outcome.visible?;
+    Some(format!(
+        "visible (masked HDR-FLIP ≤ {} from then on): shadow {}, caustic {}, both {}",
+        glimpse::features::VISIBLE_FLIP,
+        shadow.text(),
+        caustic.text(),
+        both.text()
+    ))
 }
 
 /// `--stats-json`: the timing report of a render.
@@ -516,8 +538,18 @@ fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()
     }
     let rel = glimpse::metrics::rel_mse(&t, &r, glimpse::metrics::DEFAULT_REL_MSE_EPS);
     let flip = glimpse::metrics::hdr_flip(&t, &r, w, h, &Default::default());
+    // The reference's feature masks (from `glimpse reference`), when it has them.
+    let masks = glimpse::measure::ReferenceImage::load(reference, w as u32, h as u32)?.masks;
+    let features: String = glimpse::features::Feature::ALL
+        .iter()
+        .zip(&masks)
+        .filter_map(|(f, m)| {
+            let v = glimpse::features::masked_mean(&flip.error_map, m.as_deref()?)?;
+            Some(format!("  {} FLIP {v:.4}", f.name()))
+        })
+        .collect();
     println!(
-        "relMSE {:.6}  HDR-FLIP {:.4}  ({w}×{h}; invalid pixels: {} / {})",
+        "relMSE {:.6}  HDR-FLIP {:.4}{features}  ({w}×{h}; invalid pixels: {} / {})",
         rel.value, flip.mean, rel.invalid, flip.invalid
     );
     Ok(())
@@ -1146,14 +1178,22 @@ fn component_summary(
     )],
     budget: bool,
 ) -> Vec<String> {
+    let limit = if budget {
+        "out of its budget share"
+    } else {
+        "cut by --time"
+    };
     use glimpse::incremental::ComponentStatus;
     use glimpse::systems::components::Renderer;
-    let mut by: std::collections::BTreeMap<(ComponentStatus, Renderer), Vec<u32>> =
+    let mut by: std::collections::BTreeMap<(ComponentStatus, Renderer, bool), Vec<u32>> =
         Default::default();
     let mut missing = Vec::new();
     for (id, _, _, r) in components {
         match r {
-            Some(r) => by.entry((r.status, r.renderer)).or_default().push(*id),
+            Some(r) => by
+                .entry((r.status, r.renderer, r.blended))
+                .or_default()
+                .push(*id),
             None => missing.push(*id),
         }
     }
@@ -1167,12 +1207,15 @@ fn component_summary(
     let rendered: usize = by.values().map(Vec::len).sum();
     let finished: usize = by
         .iter()
-        .filter(|((s, _), _)| s.is_finished())
+        .filter(|((s, _, _), _)| s.is_finished())
         .map(|(_, v)| v.len())
         .sum();
     let counts: Vec<String> = by
         .iter()
-        .map(|((s, r), v)| format!("{} {s}{}", v.len(), r.tag()))
+        .map(|((s, r, b), v)| {
+            let blended = if *b { " blended" } else { "" };
+            format!("{} {s}{blended}{}", v.len(), r.tag())
+        })
         .chain((!missing.is_empty()).then(|| format!("{} not rendered", missing.len())))
         .collect();
     let mut out = vec![format!(
@@ -1187,12 +1230,11 @@ fn component_summary(
     if finished == components.len() {
         return out;
     }
-    for ((s, r), ids) in &by {
-        let note = match s {
-            ComponentStatus::CappedTime if budget => {
-                " (out of its budget share: blended with its approximation)"
-            }
-            _ => "",
+    for ((s, r, blended), ids) in &by {
+        let note = if *blended {
+            format!(" ({limit}: blended with its approximation)")
+        } else {
+            String::new()
         };
         out.push(format!("  {s}{}{note}: {}", r.tag(), list(ids)));
     }

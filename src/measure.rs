@@ -8,7 +8,12 @@ use anyhow::{Context, Result, bail};
 use bevy_ecs::prelude::Resource;
 use glam::Vec3;
 
-use crate::{components::luminance, image::Attribute, metrics};
+use crate::{
+    components::luminance,
+    features::{self, Feature},
+    image::Attribute,
+    metrics,
+};
 
 /// The floor of the luminance in [`relative_std_error`]: pixels darker than this are judged
 /// against it (as relMSE's `+ 0.01` keeps near-black pixels from dominating).
@@ -25,6 +30,9 @@ pub struct ReferenceImage {
     pub width: usize,
     pub height: usize,
     pub rgb: Vec<Vec3>,
+    /// The feature masks of [`crate::features`] (shadow, caustic) when the reference holds
+    /// them with at least one pixel.
+    pub masks: [Option<Vec<f32>>; 2],
 }
 
 impl ReferenceImage {
@@ -67,11 +75,17 @@ impl ReferenceImage {
                 path.display()
             );
         }
+        let masks = Feature::ALL.map(|f| {
+            img.channel(f.channel())
+                .filter(|m| m.iter().any(|&v| v > 0.0))
+                .map(<[f32]>::to_vec)
+        });
         Ok(Self {
             path: path.to_path_buf(),
             width: img.width,
             height: img.height,
             rgb,
+            masks,
         })
     }
 
@@ -79,8 +93,12 @@ impl ReferenceImage {
     /// finite input cannot give, is reported as `None` with a warning).
     pub fn measure(&self, rgb: &[Vec3]) -> ImageError {
         let rel = metrics::rel_mse(rgb, &self.rgb, metrics::DEFAULT_REL_MSE_EPS).value;
-        let flip =
-            metrics::hdr_flip(rgb, &self.rgb, self.width, self.height, &Default::default()).mean;
+        let flip = metrics::hdr_flip(rgb, &self.rgb, self.width, self.height, &Default::default());
+        let features = self.masks.each_ref().map(|m| {
+            m.as_ref()
+                .and_then(|m| features::masked_mean(&flip.error_map, m))
+        });
+        let flip = flip.mean;
         let finite = |name: &str, v: f64| {
             if v.is_finite() {
                 Some(v)
@@ -92,22 +110,32 @@ impl ReferenceImage {
         ImageError {
             relmse: finite("relMSE", rel),
             flip: finite("HDR-FLIP", flip),
+            features,
         }
     }
 }
 
-/// The error of one image against the reference (the CSV log's `relmse,flip`).
+/// The error of one image against the reference (the CSV log's
+/// `relmse,flip,flip_shadow,flip_caustic`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImageError {
     pub relmse: Option<f64>,
     pub flip: Option<f64>,
+    /// The mean HDR-FLIP over each feature mask of the reference ([`Feature::ALL`] order).
+    pub features: [Option<f64>; 2],
 }
 
 impl ImageError {
-    /// `relmse,flip` for the CSV log (empty fields without a value).
+    /// `relmse,flip,flip_shadow,flip_caustic` for the CSV log (empty fields without a value).
     pub fn csv(&self) -> String {
         let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
-        format!("{},{}", f(self.relmse), f(self.flip))
+        format!(
+            "{},{},{},{}",
+            f(self.relmse),
+            f(self.flip),
+            f(self.features[0]),
+            f(self.features[1])
+        )
     }
 }
 
@@ -214,14 +242,21 @@ mod tests {
             width: 4,
             height: 2,
             rgb: (0..8).map(|i| Vec3::splat(i as f32 * 0.1)).collect(),
+            masks: [Some(vec![0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]), None],
         };
         let e = r.measure(&r.rgb);
         assert_eq!(e.relmse, Some(0.0));
         assert_eq!(e.flip, Some(0.0));
-        assert_eq!(ImageError::default().csv(), ",");
+        assert_eq!(e.features, [Some(0.0), None]);
+        assert_eq!(ImageError::default().csv(), ",,,");
         let noisy: Vec<Vec3> = r.rgb.iter().map(|v| *v + Vec3::splat(0.3)).collect();
         let e = r.measure(&noisy);
         assert!(e.relmse.unwrap() > 0.0 && e.flip.unwrap() > 0.0);
+        // The shadow's FLIP is the mean of the error map over its two pixels.
+        let map = metrics::hdr_flip(&noisy, &r.rgb, 4, 2, &Default::default()).error_map;
+        let shadow = 0.5 * (f64::from(map[3]) + f64::from(map[4]));
+        assert!((e.features[0].unwrap() - shadow).abs() < 1e-9);
+        assert_eq!(e.features[1], None);
         // NaN test pixels do not make the metrics NaN.
         let mut nan = r.rgb.clone();
         nan[3] = Vec3::NAN;

@@ -260,6 +260,9 @@ pub struct RenderOutcome {
     /// The light-traced part (out of the path tracer's reach) when the job light traced:
     /// already added to `image`, `variance` and `lpt_layers`.
     pub light: Option<crate::lighttrace::LightImage>,
+    /// With a `--reference` that marks a shadow or a caustic: when each (and both) became
+    /// visible for good ([`crate::features`]).
+    pub visible: Option<[crate::features::Visible; 3]>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -552,8 +555,12 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         }
     }
     let progress = world.resource::<Progress>();
+    let visible = world
+        .get_resource::<crate::measure::ReferenceImage>()
+        .and_then(|_| world.resource::<OutputPlan>().visible());
     Ok(RenderOutcome {
         light,
+        visible,
         width: film.width,
         height: film.height,
         image,

@@ -21,6 +21,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::{
     chart::{self, Csv},
+    features::{Feature, Visible},
     image::write_atomically,
     timing::TimingReport,
 };
@@ -88,9 +89,12 @@ pub struct LogRow {
     pub component: String,
     pub relmse: Option<f64>,
     pub flip: Option<f64>,
+    /// `flip_shadow,flip_caustic`: the mean FLIP over the reference's feature masks.
+    pub features: [Option<f64>; 2],
 }
 
-/// A render's CSV log (`step,pass,spp,seconds,file,component,relmse,flip`).
+/// A render's CSV log (`step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic`;
+/// the error columns may be missing).
 #[derive(Clone, Debug)]
 pub struct RunLog {
     pub csv: Csv,
@@ -124,6 +128,7 @@ impl RunLog {
         );
         let rel = csv.header.iter().position(|h| h == "relmse");
         let fl = csv.header.iter().position(|h| h == "flip");
+        let fe = Feature::ALL.map(|f| csv.header.iter().position(|h| h == f.column()));
         let mut rows = Vec::new();
         for row in &csv.rows {
             let seconds = csv.number(row, se)?.with_context(|| {
@@ -146,6 +151,10 @@ impl RunLog {
                 component: row.1[co].clone(),
                 relmse: rel.map(|c| csv.number(row, c)).transpose()?.flatten(),
                 flip: fl.map(|c| csv.number(row, c)).transpose()?.flatten(),
+                features: [
+                    fe[0].map(|c| csv.number(row, c)).transpose()?.flatten(),
+                    fe[1].map(|c| csv.number(row, c)).transpose()?.flatten(),
+                ],
             });
         }
         if rows.is_empty() {
@@ -179,6 +188,17 @@ impl RunLog {
             .iter()
             .find(|r| r.flip.is_some_and(|f| f <= target))
             .map(|r| r.seconds)
+    }
+
+    /// When the reference's shadow and caustic became visible for good
+    /// ([`crate::features`]); `None` when the log has no feature column values.
+    pub fn visible(&self) -> Option<[Visible; 3]> {
+        let seconds: Vec<f64> = self.rows.iter().map(|r| r.seconds).collect();
+        let column =
+            |f: usize| -> Vec<Option<f64>> { self.rows.iter().map(|r| r.features[f]).collect() };
+        let (shadow, caustic) = (column(0), column(1));
+        let v = crate::features::visible_times(&seconds, [&shadow, &caustic]);
+        (v[2] != Visible::Absent).then_some(v)
     }
 
     /// The rendered components' statuses (incremental logs: every step after 0).
@@ -572,6 +592,28 @@ pub fn accuracy_table(runs: &[Run], targets: &[f64]) -> Table {
     }
 }
 
+/// Table 7.3's question for one scene's runs: when the shadow and the caustic became visible
+/// (the criterion of [`crate::features`]); `None` when no run's log has feature columns.
+pub fn visible_table(runs: &[Run]) -> Option<Table> {
+    let rows: Vec<Vec<String>> = runs
+        .iter()
+        .filter_map(|r| {
+            let v = r.log.visible()?;
+            let mut cells = vec![r.method.to_uppercase()];
+            cells.extend(v.iter().map(|v| v.text()));
+            Some(cells)
+        })
+        .collect();
+    (!rows.is_empty()).then(|| Table {
+        caption: format!(
+            "Time until the shadow and the caustic are visible (Table 7.3): from the first image on which the mean HDR-FLIP over the reference's shadow / caustic mask stays ≤ {} (run time, analysis included)",
+            crate::features::VISIBLE_FLIP
+        ),
+        header: ["method", "shadow", "caustic", "both"].map(String::from).to_vec(),
+        rows,
+    })
+}
+
 /// The median of `v` (non-empty).
 pub fn median(v: &[f64]) -> f64 {
     crate::bench::median(v.to_vec())
@@ -835,6 +877,9 @@ fn build(found: &Found, opts: &ReportOptions) -> Result<Vec<Block>> {
                 )?]));
             }
             blocks.push(Block::Table(accuracy_table(&runs, targets)));
+            if let Some(t) = visible_table(&runs) {
+                blocks.push(Block::Table(t));
+            }
             let sheets: Vec<Figure> = runs
                 .iter()
                 .filter_map(|r| r.sheet.as_ref().map(|s| (r, s)))

@@ -142,6 +142,8 @@ pub struct Rendered {
     /// How the render ended (the name the log and the summary use).
     pub status: ComponentStatus,
     pub renderer: Renderer,
+    /// Out of time under `--budget` or cut by `--time`: blended with its approximation.
+    pub blended: bool,
 }
 
 /// Per type, the finer segmentation DD05's priority compares against.
@@ -585,6 +587,7 @@ pub fn render_next_component(
     mut last: ResMut<LastStep>,
     (photon_only, partly, estimate): (Res<PhotonOnly>, Res<PartlyOutOfReach>, Res<EstimateLayers>),
     components: Query<(Entity, &LightComponent, &Priority), Without<Rendered>>,
+    mut bank: Local<Option<crate::lighttrace::LightBank>>,
 ) {
     let next = components
         .iter()
@@ -619,6 +622,7 @@ pub fn render_next_component(
             caps: CapHits::default(),
             status: ComponentStatus::PhotonMap,
             renderer: Renderer::PhotonMap,
+            blended: false,
         }
     } else {
         let ctx = RenderContext {
@@ -657,6 +661,17 @@ pub fn render_next_component(
             };
             params.max_seconds = params.max_seconds.min(share);
         }
+        // `--time`: no component runs on past the run's limit (checked between rounds, so the
+        // last round may still overrun); one it cuts is blended with its approximation by its
+        // variance, as a budgeted component out of time is.
+        let mut limited = false;
+        if let Some(t) = run.time_limit {
+            let left = (t.as_secs_f64() - progress.elapsed().as_secs_f64()).max(0.0);
+            if left < params.max_seconds {
+                params.max_seconds = left;
+                limited = true;
+            }
+        }
         let stop = || interrupt.is_set();
         let tracer = || {
             crate::lighttrace::LightTracer::new(
@@ -669,14 +684,31 @@ pub fn render_next_component(
                 crate::lighttrace::Paths::OutOfReach,
             )
         };
+        // The run's shared light tracing, made at the first component that needs it, for
+        // every component still to render that will be light traced.
+        if (light_traced || both) && bank.is_none() {
+            let traced: Vec<(u32, &crate::component::ComponentDef)> = components
+                .iter()
+                .filter(|(_, o, _)| photon_only.0[o.def.lpt] || partly.0[o.def.lpt])
+                .map(|(_, o, _)| (o.id, &o.def))
+                .collect();
+            *bank = Some(crate::lighttrace::LightBank::new(
+                run.seed,
+                settings.light_batch,
+                film.pixel_count(),
+                &traced,
+            ));
+        }
         let r = if light_traced {
             // Out of the path tracer's reach: light tracing of the type into its pixels.
-            tracer().render_component(
+            let bank = bank.as_mut().expect("made above");
+            bank.render_component(
+                &tracer(),
+                c.id,
                 &c.def,
                 &threshold,
                 &params,
                 run.seed,
-                settings.light_batch,
                 &stop,
             )
         } else if both {
@@ -689,12 +721,14 @@ pub fn render_next_component(
             let pt = render_component(&ctx, &lpt.0, &c.def, &half, &params, run.seed, &stop);
             let mut light_params = params;
             light_params.max_seconds = (params.max_seconds - pt.seconds).max(0.0);
-            let lt = tracer().render_component(
+            let bank = bank.as_mut().expect("made above");
+            let lt = bank.render_component(
+                &tracer(),
+                c.id,
                 &c.def,
                 &half,
                 &light_params,
                 run.seed,
-                settings.light_batch,
                 &stop,
             );
             pt.with_light_part(lt)
@@ -724,7 +758,7 @@ pub fn render_next_component(
         } else {
             (r.spp.to_string(), "spp")
         };
-        let blend = (budgeted && r.caps.time).then_some(threshold.as_slice());
+        let blend = ((budgeted || limited) && r.caps.time).then_some(threshold.as_slice());
         composite.0.add(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
         progress.spp_done = progress.spp_done.max(r.spp);
@@ -749,6 +783,10 @@ pub fn render_next_component(
             let cap = match status {
                 ComponentStatus::CappedTime if budgeted => format!(
                     "its {:.3} s share of the budget, blended with its approximation",
+                    params.max_seconds
+                ),
+                ComponentStatus::CappedTime if limited => format!(
+                    "the run's --time limit ({:.3} s were left), blended with its approximation",
                     params.max_seconds
                 ),
                 ComponentStatus::CappedTime => format!("the {:.3} s time cap", params.max_seconds),
@@ -777,6 +815,7 @@ pub fn render_next_component(
             caps: r.caps,
             status,
             renderer,
+            blended,
         }
     };
     commands.entity(entity).insert(rendered);

@@ -189,7 +189,8 @@ pub fn write_intermediate(
 }
 
 /// The CSV log's header.
-pub const LOG_HEADER: &str = "step,pass,spp,seconds,file,component,relmse,flip";
+pub const LOG_HEADER: &str =
+    "step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic";
 
 /// Writes the final EXR + PNG and the CSV log ([`LOG_HEADER`]; the final image is the last
 /// row, with step `final`). A `glimpse reference` run adds the reference attributes.
@@ -198,12 +199,16 @@ pub fn write_final(
     film: Res<Film>,
     settings: Res<RenderSettings>,
     mut progress: ResMut<Progress>,
-    plan: Res<OutputPlan>,
+    mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
     lpt: Option<Res<LptTypes>>,
     pixels: OutputPixels,
     composite: Option<ResMut<crate::systems::components::CompositeImage>>,
-    (reference, reference_run): (Option<Res<ReferenceImage>>, Option<Res<ReferenceRun>>),
+    (reference, reference_run, data): (
+        Option<Res<ReferenceImage>>,
+        Option<Res<ReferenceRun>>,
+        Res<crate::components::SceneData>,
+    ),
     light: Option<Res<LightTraced>>,
 ) {
     let light = light.as_ref().and_then(|l| l.0.as_ref());
@@ -234,12 +239,26 @@ pub fn write_final(
         ));
         img.attributes
             .extend(crate::measure::light_attributes(light));
+        crate::features::add_masks(
+            &mut img,
+            &rgb,
+            &data.scene,
+            &data.accel,
+            &data.lights,
+            &film.camera,
+        );
     }
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
         errors.0.push(format!("{e:#}"));
         return;
     }
+    if reference_run.is_some()
+        && let Err(e) = crate::features::write_overlay(&plan.sibling("features.png"), &img, &rgb)
+    {
+        errors.0.push(format!("{e:#}"));
+    }
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
+    plan.final_row = (seconds, error);
     let mut csv = format!("{LOG_HEADER}\n");
     for r in &plan.log {
         csv += &format!(

@@ -735,6 +735,39 @@ fn incremental_render_writes_region_threshold_and_contact_sheet_pictures() {
     assert_eq!(names, ["e.csv", "e.exr", "e.png"]);
 }
 
+/// `--time` far below one component's time: the component running when the time is up is
+/// cut by the limit (not by its own 30 s cap) and blended with its approximation, and the run
+/// stops there.
+#[test]
+fn time_limit_cuts_the_running_component_and_blends_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let o = run(&[
+        "render",
+        "glass-egg",
+        "--resolution",
+        "24x24",
+        "--photons",
+        "4000",
+        "--time",
+        "0.001",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("reached the time limit"), "{err}");
+    assert!(
+        err.contains("  capped-time (cut by --time: blended with its approximation): "),
+        "{err}"
+    );
+    let line = err.lines().find(|l| l.starts_with("components: ")).unwrap();
+    assert!(
+        line.contains(", 1 rendered, 0 finished (1 capped-time blended, "),
+        "{line}"
+    );
+}
+
 /// A time-constrained run with a budget far below one component's time: the summary says
 /// which components finished, which ran out of time (blended) and which were not rendered,
 /// with the same status names as the log.
@@ -762,7 +795,7 @@ fn a_tiny_budget_run_states_which_components_finished() {
         .find(|l| l.starts_with("components: "))
         .unwrap_or_else(|| panic!("no component summary: {err}"));
     assert!(
-        line.contains(", 1 rendered, 0 finished (1 capped-time, ")
+        line.contains(", 1 rendered, 0 finished (1 capped-time blended, ")
             && line.ends_with(" not rendered)"),
         "{line}"
     );

@@ -405,3 +405,126 @@ fn light_traced_component_matches_the_reference_layer() {
     assert!(r.converged);
     assert_eq!(r.spp, 16);
 }
+
+/// The shared light-tracing bank: components rendered one after another from one sequence of
+/// batches hold, per pixel, exactly the light image those batches make (every pixel of the
+/// type in one component, each booked once); a component that arrives after the bank has
+/// traced enough converges without tracing (its banked state and the earlier checkpoint pass
+/// the two-round test); the result does not depend on the thread count.
+#[test]
+fn banked_components_hold_the_light_image_of_the_shared_batches() {
+    use glimpse::{component::ComponentDef, incremental::ConvergenceParams, lighttrace::LightBank};
+    let scene = mirror_scene();
+    let accel = Accel::build(&scene);
+    let lights = Lights::new(&scene);
+    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
+    let lpt = LptSet::thesis_default();
+    let params = PathParams {
+        max_depth: 3,
+        ..PathParams::default()
+    };
+    let tracer = LightTracer::new(
+        &scene,
+        &accel,
+        &lights,
+        &cam,
+        &lpt,
+        params,
+        Paths::OutOfReach,
+    );
+    let ty = lpt.index_of("caustic").unwrap();
+    let n = SIZE * SIZE;
+    // Three components of the caustic type: the image's rows in thirds.
+    let defs: Vec<ComponentDef> = [(0, n / 3), (n / 3, 2 * n / 3), (2 * n / 3, n)]
+        .iter()
+        .map(|&(a, b)| ComponentDef {
+            lpt: ty,
+            object: None,
+            pixels: (a..b).collect(),
+            mean: Vec3::ZERO,
+            energy: 0.0,
+        })
+        .collect();
+    let registered: Vec<(u32, &ComponentDef)> = defs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| (i as u32, d))
+        .collect();
+    let per_batch = 5_000;
+    // No test (min_spp out of reach): every component ends at the 16-batch cap.
+    let capped = ConvergenceParams {
+        min_spp: u32::MAX,
+        max_spp: 16,
+        max_seconds: 1e9,
+        ..ConvergenceParams::default()
+    };
+    let zero = vec![0.0f32; n as usize];
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut bank = LightBank::new(7, per_batch, n as usize, &registered);
+            let renders: Vec<_> = defs
+                .iter()
+                .enumerate()
+                .map(|(i, d)| {
+                    bank.render_component(&tracer, i as u32, d, &zero, &capped, 7, &|| false)
+                })
+                .collect();
+            (renders, bank.batches())
+        })
+    };
+    let (renders, batches) = run(2);
+    assert_eq!(
+        batches, 16,
+        "the first component traced the 16 batches, the others none"
+    );
+    assert!(renders.iter().all(|r| r.spp == 16 && r.caps.samples));
+    let image = tracer.render_image(per_batch, 16, LightBank::particle_seed(7), &|| false);
+    let layer = &image.per_type[ty];
+    let mut lit = 0;
+    for (d, r) in defs.iter().zip(&renders) {
+        for (s, &i) in r.sums.iter().zip(&d.pixels) {
+            let (got, want) = (s.mean(), layer[i as usize]);
+            assert!(
+                (got - want).abs().max_element() <= 1e-5 * want.max_element().max(1e-6),
+                "pixel {i}: {got} vs {want}"
+            );
+            lit += usize::from(want.max_element() > 0.0);
+        }
+    }
+    assert!(lit > 30, "{lit} lit pixels");
+    let (one, _) = run(1);
+    for (a, b) in renders.iter().zip(&one) {
+        assert!(
+            a.sums
+                .iter()
+                .zip(&b.sums)
+                .all(|(x, y)| x.mean() == y.mean())
+        );
+    }
+    // A generous threshold: the first component converges at 16 batches (tests at 8 and 16);
+    // the next arrives with those 16 and the checkpoint at 8, passes both, traces nothing.
+    let conv = ConvergenceParams {
+        min_spp: 8,
+        max_spp: 64,
+        max_seconds: 1e9,
+        ..ConvergenceParams::default()
+    };
+    let huge = vec![1e9f32; n as usize];
+    let mut bank = LightBank::new(7, per_batch, n as usize, &registered);
+    let first = bank.render_component(&tracer, 0, &defs[0], &huge, &conv, 7, &|| false);
+    assert!(first.converged && first.spp == 16);
+    let second = bank.render_component(&tracer, 1, &defs[1], &huge, &conv, 7, &|| false);
+    assert!(
+        second.converged && second.spp == 16,
+        "{:?}",
+        (second.spp, second.rounds)
+    );
+    assert_eq!(bank.batches(), 16);
+    // A zero threshold after that: the banked rounds fail, it traces on to the cap.
+    let third = bank.render_component(&tracer, 2, &defs[2], &zero, &conv, 7, &|| false);
+    assert!(!third.converged && third.spp == 64 && bank.batches() == 64);
+}

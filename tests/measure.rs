@@ -85,13 +85,13 @@ fn log_rows(csv: &Path) -> Vec<Row> {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("step,pass,spp,seconds,file,component,relmse,flip"),
+        Some("step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic"),
         "{text}"
     );
     lines
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 8, "{l}");
+            assert_eq!(f.len(), 10, "{l}");
             let num = |s: &str| (!s.is_empty()).then(|| s.parse::<f64>().unwrap());
             (
                 f[0].to_string(),

@@ -178,6 +178,14 @@ fn report_of_a_tiny_run() {
     // Markdown: the same tables, images as relative links to files written beside it.
     let md = std::fs::read_to_string(&md_path).unwrap();
     assert!(md.contains(&format!("| {cell} |")));
+    // The reference marks glass-egg's shadows and caustic: Table 7.3's question, one row for
+    // the run, a time or "never" per feature.
+    let visible = md
+        .lines()
+        .skip_while(|l| !l.contains("Time until the shadow and the caustic are visible"))
+        .find(|l| l.starts_with("| VC+AB |"))
+        .unwrap_or_else(|| panic!("no visibility table: {md}"));
+    assert_eq!(visible.matches('|').count(), 5, "{visible}");
     for f in [
         "glass-egg.error.png",
         "glass-egg.timing.png",

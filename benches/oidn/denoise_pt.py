@@ -36,7 +36,9 @@ def compare(test, ref):
     m = re.search(r"relMSE ([0-9.eE+-]+)\s+HDR-FLIP ([0-9.eE+-]+)", out)
     if not m:
         sys.exit(f"cannot read `glimpse compare` output: {out!r}")
-    return float(m.group(1)), float(m.group(2))
+    feats = {f: re.search(f"{f} FLIP ([0-9.eE+-]+)", out) for f in ("shadow", "caustic")}
+    feats = {f"flip_{f}": (v.group(1) if v else "") for f, v in feats.items()}
+    return float(m.group(1)), float(m.group(2)), feats
 
 
 def main():
@@ -62,9 +64,10 @@ def main():
         dst = os.path.join(den_dir, r["file"])
         mi.Bitmap(np.ascontiguousarray(den), mi.Bitmap.PixelFormat.RGB).write(dst + ".tmp.exr")
         os.replace(dst + ".tmp.exr", dst)
-        relmse, flip = compare(dst, a.reference)
+        relmse, flip, feats = compare(dst, a.reference)
         out.append({**r, "seconds": f"{float(r['seconds']) + dt:.6f}", "file": f"oidn/{r['file']}",
-                    "component": f"denoised in {dt:.3f} s", "relmse": f"{relmse:.6f}", "flip": f"{flip:.6f}"})
+                    "component": f"denoised in {dt:.3f} s", "relmse": f"{relmse:.6f}", "flip": f"{flip:.6f}",
+                    **feats})
         print(f"{r['file']}: {r['spp']} spp, denoise {dt:.3f} s, relMSE {relmse:.4f}, FLIP {flip:.4f}")
     with open(out_csv + ".tmp", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
