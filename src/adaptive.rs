@@ -140,6 +140,20 @@ fn interleave(x: u32, y: u32) -> u64 {
     spread(x) | (spread(y) << 1)
 }
 
+/// The pixel of a Morton code, the inverse of [`interleave`].
+fn deinterleave(code: u64) -> (u32, u32) {
+    fn compact(v: u64) -> u32 {
+        let mut v = v & 0x5555_5555_5555_5555;
+        v = (v | (v >> 1)) & 0x3333_3333_3333_3333;
+        v = (v | (v >> 2)) & 0x0f0f_0f0f_0f0f_0f0f;
+        v = (v | (v >> 4)) & 0x00ff_00ff_00ff_00ff;
+        v = (v | (v >> 8)) & 0x0000_ffff_0000_ffff;
+        v = (v | (v >> 16)) & 0x0000_0000_ffff_ffff;
+        v as u32
+    }
+    (compact(code), compact(code >> 1))
+}
+
 #[derive(Clone, Copy)]
 struct Rect {
     x0: u32,
@@ -192,15 +206,18 @@ where
     let mut leaves = Vec::new();
     while !level.is_empty() {
         // Estimate the corners this level needs, in parallel.
-        let mut need: Vec<(u32, u32)> = level
+        // Along a Morton curve over the image: consecutive estimates (and each parallel
+        // chunk) gather around nearby points, whose photons are still in cache. The codes are
+        // what is sorted (computed once per corner, not per comparison) and decoded after.
+        let mut codes: Vec<u64> = level
             .iter()
             .flat_map(|r| [(r.x0, r.y0), (r.x1, r.y0), (r.x0, r.y1), (r.x1, r.y1)])
             .filter(|&(x, y)| slot[idx(x, y)] == NONE)
+            .map(|(x, y)| interleave(x, y))
             .collect();
-        // Along a Morton curve over the image: consecutive estimates (and each parallel
-        // chunk) gather around nearby points, whose photons are still in cache.
-        need.sort_unstable_by_key(|&(x, y)| interleave(x, y));
-        need.dedup();
+        codes.par_sort_unstable();
+        codes.dedup();
+        let need: Vec<(u32, u32)> = codes.into_iter().map(deinterleave).collect();
         let first = est.len() as u32;
         let got: Vec<PixelEstimate> = need
             .par_chunks(64)
@@ -329,6 +346,20 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn deinterleave_inverts_interleave() {
+        for (x, y) in [
+            (0, 0),
+            (1, 0),
+            (0, 1),
+            (511, 3),
+            (4095, 4094),
+            (u32::MAX, 7),
+        ] {
+            assert_eq!(deinterleave(interleave(x, y)), (x, y));
+        }
+    }
 
     #[test]
     fn overlap_forms_have_their_values() {
