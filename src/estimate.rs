@@ -202,6 +202,8 @@ impl EstimateContext<'_> {
     ) -> GatherPoint {
         let map = self.map;
         let bsdf = self.scene.materials[sp.material as usize].bsdf;
+        // The gather reads the photons by slot only.
+        scratch.search.slots_only = true;
         map.nearest_guided(sp.p, self.k, self.radius, &mut scratch.search);
         let found = &scratch.search.found;
         let radius = if found.len() >= self.k {

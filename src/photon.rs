@@ -156,7 +156,10 @@ const GUESS_MARGIN: f32 = 1.5;
 pub struct Search {
     pub found: Vec<Found>,
     pub guess: f32,
-    keys: Vec<u64>,
+    /// Leave [`Found::photon`] 0: a caller that reads only slots (the estimate's gather) saves
+    /// one load per photon kept, from an array the search does not otherwise touch.
+    pub slots_only: bool,
+    keys: Vec<u32>,
 }
 
 impl Search {
@@ -298,7 +301,12 @@ impl PhotonMap {
     /// when at least `k` were found the k nearest of them are the k nearest overall; otherwise
     /// the radius grows, up to `radius`. Nothing is allocated once `search`'s buffers have grown.
     pub fn nearest_guided(&self, p: Vec3, k: usize, radius: f32, search: &mut Search) {
-        let Search { found, guess, keys } = search;
+        let Search {
+            found,
+            guess,
+            slots_only,
+            keys,
+        } = search;
         found.clear();
         if k == 0 || radius.is_nan() || radius < 0.0 || self.tree.is_empty() {
             return;
@@ -319,29 +327,40 @@ impl PhotonMap {
                 dist2,
             });
             if found.len() >= k {
+                // Keep the k smallest (distance, slot) pairs in slot order, which is the order
+                // the tree reports whatever the trial radius: the result (and the order sums
+                // over it run in) does not depend on `guess`. Distances are ≥ 0, so their bits
+                // order like the floats: select the k-th distance among 4-byte keys, then keep
+                // what is nearer and, of the photons at exactly that distance, the lowest slots
+                // (the first ones met in slot order) up to k.
+                keys.clear();
+                keys.extend(found.iter().map(|f| f.dist2.to_bits()));
+                let (left, &mut kth, _) = keys.select_nth_unstable(k - 1);
                 if found.len() > k {
-                    // Keep the k smallest (distance, slot) keys in slot order, which is the
-                    // order the tree reports whatever the trial radius: the result (and the
-                    // order sums over it run in) does not depend on `guess`. Distances are
-                    // ≥ 0, so their bits order like the floats.
-                    let key = |f: &Found| (u64::from(f.dist2.to_bits()) << 32) | u64::from(f.slot);
-                    keys.clear();
-                    keys.extend(found.iter().map(key));
-                    let (_, &mut kth, _) = keys.select_nth_unstable(k - 1);
-                    found.retain(|f| key(f) <= kth);
+                    let mut ties = k - left.iter().filter(|&&d| d < kth).count();
+                    found.retain(|f| {
+                        let d = f.dist2.to_bits();
+                        d < kth
+                            || (d == kth && ties > 0 && {
+                                ties -= 1;
+                                true
+                            })
+                    });
                 }
-                let mut kth = 0.0f32;
-                for f in found.iter_mut() {
-                    f.photon = self.searchable[f.slot as usize];
-                    kth = kth.max(f.dist2);
+                if !*slots_only {
+                    for f in found.iter_mut() {
+                        f.photon = self.searchable[f.slot as usize];
+                    }
                 }
                 // A little more than this query needed: neighbours mostly succeed at once.
-                *guess = kth * GUESS_MARGIN;
+                *guess = f32::from_bits(kth) * GUESS_MARGIN;
                 return;
             }
             if r2 >= max2 {
-                for f in found.iter_mut() {
-                    f.photon = self.searchable[f.slot as usize];
+                if !*slots_only {
+                    for f in found.iter_mut() {
+                        f.photon = self.searchable[f.slot as usize];
+                    }
                 }
                 *guess = max2;
                 return;
