@@ -219,17 +219,12 @@ where
         codes.dedup();
         let need: Vec<(u32, u32)> = codes.into_iter().map(deinterleave).collect();
         let first = est.len() as u32;
-        let got: Vec<PixelEstimate> = need
-            .par_chunks(64)
-            .flat_map_iter(|chunk| {
-                let mut s = S::default();
-                chunk
-                    .iter()
-                    .map(|&(x, y)| estimate(x, y, &mut s))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        est.extend(got);
+        // Straight into `est` (an indexed iterator writes in place, no intermediate copies).
+        est.par_extend(
+            need.par_iter()
+                .with_min_len(64)
+                .map_init(S::default, |s, &(x, y)| estimate(x, y, s)),
+        );
         for (i, &(x, y)) in need.iter().enumerate() {
             slot[idx(x, y)] = first + i as u32;
         }

@@ -147,8 +147,11 @@ pub struct GatherPhoton {
 }
 
 /// The squared radius the next query of a coherent sequence starts from, relative to the
-/// k-th distance² of the last one.
-const GUESS_MARGIN: f32 = 1.5;
+/// k-th distance² of the last one. Each unit of margin costs ≈ k more photons collected and
+/// selected from (and more blocks scanned); too little makes queries retry. Measured on
+/// cornell-bunny's adaptive grid by CPU time (BENCHMARKS.md, 2026-12-16): 1.1–1.2 best, 1.5
+/// ≈ 4 % slower, 1.0 ≈ 11 % slower.
+const GUESS_MARGIN: f32 = 1.2;
 
 /// Reusable buffers of a sequence of searches (one per thread): the answer, the starting
 /// radius for the next query, and the selection keys.
