@@ -654,6 +654,9 @@ pub enum MeanShiftPreset {
     Thesis,
     /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
     Edison,
+    /// EDISON's filter and pruning with fusion by region means and boundary refinement (robust
+    /// to noise up to half the contrast at hr = contrast / 2), no thesis refinements.
+    Robust,
 }
 
 /// The segmenter and its parameters (SPEC §5), shared by `estimate` and `segment`.
@@ -696,6 +699,15 @@ pub struct SegmentArgs {
     /// of the region's core (which keeps caustic spots whose brightness ramps down to 0).
     #[arg(long)]
     pub thesis_pruning: bool,
+    /// Mean shift: fuse neighbouring regions by their means with standard errors (into the
+    /// closest larger neighbour, passes to a fixed point) instead of EDISON's transitive fusion
+    /// of mean modes (on in `--preset robust`).
+    #[arg(long)]
+    pub means_fusion: bool,
+    /// Mean shift: after pruning, move border pixels to the neighbouring region whose mean is
+    /// closest to their 5×5 local mean (on in `--preset robust`).
+    #[arg(long)]
+    pub boundary_refinement: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).
     #[arg(long)]
     pub no_rounding: bool,
@@ -727,7 +739,8 @@ impl SegmentArgs {
     /// The segmenter these arguments select; bad values are errors naming the flag.
     pub fn segmenter(&self) -> Result<crate::segment::Segmenter, String> {
         use crate::segment::{
-            Bandwidth, EdgeParams, MeanShiftParams, MinRegion, PruneOrder, PyramidParams, Segmenter,
+            Bandwidth, BoundaryRefinement, EdgeParams, Fusion, MeanFusion, MeanShiftParams,
+            MinRegion, PruneOrder, PyramidParams, Segmenter,
         };
         let positive = |name: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
@@ -755,6 +768,7 @@ impl SegmentArgs {
                     MeanShiftPreset::Glimpse => MeanShiftParams::glimpse(),
                     MeanShiftPreset::Thesis => MeanShiftParams::thesis(),
                     MeanShiftPreset::Edison => MeanShiftParams::edison(),
+                    MeanShiftPreset::Robust => MeanShiftParams::robust(),
                 };
                 p.bandwidth = Bandwidth::Fixed {
                     hs: self.hs,
@@ -762,6 +776,12 @@ impl SegmentArgs {
                 };
                 if self.no_near_zero {
                     p.near_zero = None;
+                }
+                if self.means_fusion {
+                    p.fusion = Fusion::Means(MeanFusion::DEFAULT);
+                }
+                if self.boundary_refinement {
+                    p.boundaries = Some(BoundaryRefinement::DEFAULT);
                 }
                 if self.thesis_pruning {
                     p.prune_order = PruneOrder::Passes;
@@ -840,7 +860,8 @@ pub struct SegmentCommandArgs {
 mod tests {
     use super::*;
     use crate::segment::{
-        AdaptiveMinRegion, MeanShiftParams, MinRegion, PruneOrder, RoundingMode, Segmenter,
+        AdaptiveMinRegion, BoundaryRefinement, Fusion, MeanFusion, MeanShiftParams, MinRegion,
+        PruneOrder, RoundingMode, Segmenter,
     };
 
     fn segmenter(args: &[&str]) -> Result<Segmenter, String> {
@@ -886,6 +907,21 @@ mod tests {
                 ..base
             }
         );
+        assert_eq!(
+            ms(&["--means-fusion"]),
+            MeanShiftParams {
+                fusion: Fusion::Means(MeanFusion::DEFAULT),
+                ..base
+            }
+        );
+        assert_eq!(
+            ms(&["--boundary-refinement"]),
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement::DEFAULT),
+                ..base
+            }
+        );
+        assert_eq!(ms(&["--preset", "robust"]), MeanShiftParams::robust());
         assert_eq!(
             ms(&["--no-rounding"]),
             MeanShiftParams {

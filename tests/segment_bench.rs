@@ -81,6 +81,27 @@ fn mean_shift_timings_at_512() {
                 );
             }
         }
+        let robust = MeanShiftParams {
+            bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+            ..MeanShiftParams::robust()
+        };
+        let cpu0 = cpu_seconds();
+        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &robust));
+        let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
+            format!("{:.0} ms", (b - a) * 200.0)
+        });
+        let t = seg.timings;
+        println!(
+            "robust preset (Flat/Medium, fusion by means, boundaries): core {} [cpu/run {cpu}] (filter {} connect {} fuse {} prune {} boundaries {}) | regions {} ARI {:.4}",
+            ms(t.core()),
+            ms(t.filter),
+            ms(t.connect),
+            ms(t.fuse),
+            ms(t.prune),
+            ms(t.boundaries),
+            seg.labels.count,
+            adjusted_rand_index(&seg.labels, &image.truth)
+        );
         let glimpse = MeanShiftParams {
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
             ..MeanShiftParams::glimpse()
@@ -249,15 +270,17 @@ fn report(method: &str, aris: &[f64]) {
 }
 
 /// The grid of the "ARI ≥ 0.9 where the noise is below the contrast" claim: one-step shapes
-/// (every edge exactly `contrast`, soft edges of blur 2), noise σ, hr = contrast / 2, four
-/// images per cell; per preset the median and minimum ARI.
+/// (every edge exactly `contrast`, soft edges of blur 2), noise σ (the fixed list and
+/// 0.75 · contrast), hr = contrast / 2, four images per cell; per preset the median and
+/// minimum ARI. `edison` is EDISON's pipeline (transitive fusion, no boundary refinement),
+/// `robust` the same with fusion by region means and boundary refinement.
 #[test]
 #[ignore = "quality grid: run by hand in release"]
 fn noise_contrast_grid() {
     println!("| contrast | σ | hr | preset | ARI median | ARI min |");
     println!("|---|---|---|---|---|---|");
     for contrast in [0.1f32, 0.2, 0.4] {
-        for sigma in [0.005f32, 0.01, 0.02, 0.05, 0.1, 0.2] {
+        for sigma in [0.005f32, 0.01, 0.02, 0.05, 0.1, 0.2, 0.75 * contrast] {
             let hr = contrast / 2.0;
             let images: Vec<Synthetic> = (1..=4)
                 .map(|seed| {
@@ -273,6 +296,7 @@ fn noise_contrast_grid() {
                 .collect();
             for (preset, base) in [
                 ("edison", MeanShiftParams::edison()),
+                ("robust", MeanShiftParams::robust()),
                 ("glimpse", MeanShiftParams::glimpse()),
             ] {
                 let params = MeanShiftParams {

@@ -565,54 +565,110 @@ fn a_smooth_caustic_spot_on_a_zero_floor_stays_a_region() {
     );
 }
 
+/// One-step shapes (every edge exactly `contrast`, blur 2) with noise σ.
+fn one_step_shapes(contrast: f32, sigma: f32, seed: u64) -> Synthetic {
+    synthetic::shapes(&ShapesSpec {
+        one_step_edges: true,
+        shapes: 12,
+        contrast,
+        noise_sigma: sigma,
+        seed,
+        ..Default::default()
+    })
+}
+
+fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
+    adjusted_rand_index(&segment_mean_shift(&s.image, None, params).labels, &s.truth)
+}
+
 /// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
-/// shapes (every edge exactly `contrast`, blur 2), EDISON's pipeline with hr = contrast / 2.
-/// Every image with σ ≤ contrast / 5 scores ARI ≥ 0.9 (the BENCHMARKS grid: minimum 0.926);
-/// at σ = contrast / 2 (σ = hr) the noise scatters the modes across the window and the
-/// segmentation falls apart (medians 0.17–0.82 over four images), so the claim does not extend
-/// to every σ below the contrast.
+/// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning, fusion by
+/// region means, boundary refinement). Every image with σ ≤ contrast / 2 = hr scores ARI ≥ 0.9
+/// (the BENCHMARKS grid: minimum 0.939). EDISON's transitive fusion without boundary refinement
+/// does not: at σ = contrast / 2 the modes scatter across the window, fusion chains across
+/// edges, and the median of the four images is below 0.9 (0.17–0.82); it held only for
+/// σ ≤ contrast / 5.
 #[test]
-fn mean_shift_reaches_ari_0_9_when_the_noise_is_a_fifth_of_the_contrast() {
-    let shapes = |contrast: f32, sigma: f32, seed: u64| {
-        synthetic::shapes(&ShapesSpec {
-            one_step_edges: true,
-            shapes: 12,
-            contrast,
-            noise_sigma: sigma,
-            seed,
-            ..Default::default()
-        })
-    };
-    let ari = |s: &Synthetic, contrast: f32| {
-        adjusted_rand_index(
-            &segment_mean_shift(&s.image, None, &edison(contrast / 2.0)).labels,
-            &s.truth,
-        )
+fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_half_the_contrast() {
+    let robust = |hr: f32| MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+        ..MeanShiftParams::robust()
     };
     for (contrast, sigmas) in [
-        (0.1f32, &[0.005f32, 0.01, 0.02][..]),
-        (0.2, &[0.005, 0.01, 0.02][..]),
-        (0.4, &[0.005, 0.02, 0.05][..]),
+        (0.1f32, &[0.005f32, 0.02, 0.05][..]),
+        (0.2, &[0.01, 0.05, 0.1][..]),
+        (0.4, &[0.02, 0.1, 0.2][..]),
     ] {
         for &sigma in sigmas {
-            assert!(sigma <= contrast / 5.0 + 1e-6);
+            assert!(sigma <= contrast / 2.0 + 1e-6);
             for seed in 1..=4 {
-                let a = ari(&shapes(contrast, sigma, seed), contrast);
+                let a = ari_of(
+                    &one_step_shapes(contrast, sigma, seed),
+                    &robust(contrast / 2.0),
+                );
                 assert!(
                     a >= 0.9,
                     "contrast {contrast} σ {sigma} seed {seed}: ARI {a}"
                 );
             }
         }
-        // The condition is not idle: at σ = hr the median of the four images is below 0.9.
+        // The change is not idle: EDISON's pipeline at σ = hr has a median below 0.9.
         let mut noisy: Vec<f64> = (1..=4)
-            .map(|seed| ari(&shapes(contrast, contrast / 2.0, seed), contrast))
+            .map(|seed| {
+                ari_of(
+                    &one_step_shapes(contrast, contrast / 2.0, seed),
+                    &edison(contrast / 2.0),
+                )
+            })
             .collect();
         noisy.sort_by(f64::total_cmp);
         let median = 0.5 * (noisy[1] + noisy[2]);
         assert!(
             median < 0.9,
-            "contrast {contrast} σ = hr: median ARI {median}"
+            "edison, contrast {contrast} σ = hr: median ARI {median}"
+        );
+    }
+}
+
+/// Each of the two stages of `robust()` on its own, at contrast 0.2 (hr 0.1): fusion by region
+/// means keeps σ = hr = 0.1 images apart where the transitive fusion of mean modes chains
+/// across edges (every image ARI ≥ 0.85 against a median ≤ 0.3 — measured 0.855–0.899 against
+/// 0.195), and boundary refinement by local means gains ≥ 0.02 of ARI on every image at
+/// σ = 0.05 (0.929–0.943 → 0.970–0.990), where about a third of the pixels touching an edge
+/// were on the wrong side.
+#[test]
+fn fusion_by_means_and_boundary_refinement_each_help() {
+    let hr = 0.1;
+    let base = MeanShiftParams {
+        boundaries: None,
+        ..edison(hr)
+    };
+    let means = MeanShiftParams {
+        fusion: Fusion::Means(MeanFusion::DEFAULT),
+        ..base
+    };
+    let mut transitive = Vec::new();
+    for seed in 1..=4 {
+        let s = one_step_shapes(0.2, 0.1, seed);
+        let a = ari_of(&s, &means);
+        assert!(a >= 0.85, "fusion by means, seed {seed}: ARI {a}");
+        transitive.push(ari_of(&s, &base));
+    }
+    transitive.sort_by(f64::total_cmp);
+    assert!(
+        0.5 * (transitive[1] + transitive[2]) <= 0.3,
+        "transitive fusion: {transitive:?}"
+    );
+    let refined = MeanShiftParams {
+        boundaries: Some(BoundaryRefinement::DEFAULT),
+        ..means
+    };
+    for seed in 1..=4 {
+        let s = one_step_shapes(0.2, 0.05, seed);
+        let (before, after) = (ari_of(&s, &means), ari_of(&s, &refined));
+        assert!(
+            after >= before + 0.02,
+            "seed {seed}: ARI {before} → {after}"
         );
     }
 }

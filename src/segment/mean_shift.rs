@@ -3,10 +3,12 @@
 
 use std::time::{Duration, Instant};
 
+use super::boundary::refine_boundaries;
 use super::filter::{Filtered, mean_shift_filter};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
-use super::params::{MeanShiftParams, RoundingMode};
+use super::noise::estimate_noise;
+use super::params::{Fusion, MeanOf, MeanShiftParams, RoundingMode};
 use super::regions::relabel_contiguous;
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -21,6 +23,8 @@ pub struct MeanShiftTimings {
     pub fuse: Duration,
     /// Pruning of small regions.
     pub prune: Duration,
+    /// Boundary refinement by local means.
+    pub boundaries: Duration,
     /// Rounding.
     pub round: Duration,
     /// Refinement by the geometric segmentation.
@@ -28,9 +32,10 @@ pub struct MeanShiftTimings {
 }
 
 impl MeanShiftTimings {
-    /// Filtering + fusion + pruning (with connecting): the stage of the speed target.
+    /// Filtering + fusion + pruning (with connecting and boundary refinement): the stage of
+    /// the speed target.
     pub fn core(&self) -> Duration {
-        self.filter + self.connect + self.fuse + self.prune
+        self.filter + self.connect + self.fuse + self.prune + self.boundaries
     }
 
     /// All stages.
@@ -75,13 +80,36 @@ pub fn segment_mean_shift(
     // One region graph for fusion and pruning: built from the connected regions, contracted in
     // place, pixels relabelled once.
     let inv_hr = filtered.inv_hr();
-    let mut graph = RegionGraph::new(&connected, &filtered, params.connectivity);
-    graph.fuse(&inv_hr, params);
+    let mut graph = match params.fusion {
+        Fusion::Transitive => {
+            let mut graph = RegionGraph::new(&connected, &filtered, params.connectivity);
+            graph.fuse(&inv_hr, params);
+            graph
+        }
+        Fusion::Means(fusion) => {
+            let input = (fusion.mean_of == MeanOf::Input).then_some(image);
+            let mut graph =
+                RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
+            graph.fuse_by_means(&inv_hr, &estimate_noise(image), &fusion, params);
+            graph
+        }
+    };
     let fused_regions = graph.len();
     lap(&mut timings.fuse);
     graph.prune(&inv_hr, image.len(), params);
     let mut labels = graph.relabel(&connected);
     lap(&mut timings.prune);
+    if let Some(b) = params.boundaries {
+        labels = refine_boundaries(
+            &labels,
+            image,
+            &inv_hr,
+            b.radius,
+            b.max_passes,
+            params.connectivity,
+        );
+    }
+    lap(&mut timings.boundaries);
     if let Some(rounding) = params.rounding {
         labels = match rounding.mode {
             RoundingMode::Sequential => {

@@ -9,7 +9,8 @@ use super::image::Labels;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::params::{MeanShiftParams, MinRegion, PruneOrder};
+use super::image::Image;
+use super::params::{MeanFusion, MeanOf, MeanShiftParams, MinRegion, PruneOrder};
 use super::regions::{Adjacency, UnionFind, connected_components, scaled_dist2};
 
 /// ‖m / hr‖² / s² < ε: the thesis's "near zero" test (§5.6.2), `s` the pixel's or region's
@@ -48,6 +49,8 @@ pub(crate) struct RegionGraph {
     area: Vec<usize>,
     /// Σ modes per region (f64, `channels` each).
     sum: Vec<f64>,
+    /// Σ input values per region (f64, `channels` each); empty unless asked for.
+    value_sum: Vec<f64>,
     /// Σ bandwidth factors per region.
     scale_sum: Vec<f64>,
     /// Smallest raster index per region (order-independent tie-break).
@@ -64,10 +67,22 @@ impl RegionGraph {
         filtered: &Filtered,
         connectivity: super::image::Connectivity,
     ) -> Self {
+        Self::with_input(labels, filtered, None, connectivity)
+    }
+
+    /// [`new`](Self::new), also summing the `input` values per region (for
+    /// [`MeanOf::Input`]).
+    pub(crate) fn with_input(
+        labels: &Labels,
+        filtered: &Filtered,
+        input: Option<&Image>,
+        connectivity: super::image::Connectivity,
+    ) -> Self {
         let c = filtered.modes.channels;
         let n = labels.count;
         let mut area = vec![0usize; n];
         let mut sum = vec![0f64; n * c];
+        let mut value_sum = vec![0f64; if input.is_some() { n * c } else { 0 }];
         let mut scale_sum = vec![0f64; n];
         let mut first_pixel = vec![usize::MAX; n];
         for (i, &l) in labels.labels.iter().enumerate() {
@@ -81,6 +96,11 @@ impl RegionGraph {
             {
                 *s += f64::from(v);
             }
+            if let Some(input) = input {
+                for (s, &v) in value_sum[l * c..(l + 1) * c].iter_mut().zip(input.pixel(i)) {
+                    *s += f64::from(v);
+                }
+            }
         }
         let adj = Adjacency::compute(labels, connectivity);
         let adjacency = (0..n).map(|r| adj.neighbours(r).to_vec()).collect();
@@ -88,6 +108,7 @@ impl RegionGraph {
             channels: c,
             area,
             sum,
+            value_sum,
             scale_sum,
             first_pixel,
             adjacency,
@@ -130,6 +151,7 @@ impl RegionGraph {
         let m = next as usize;
         let mut area = vec![0usize; m];
         let mut sum = vec![0f64; m * c];
+        let mut value_sum = vec![0f64; if self.value_sum.is_empty() { 0 } else { m * c }];
         let mut scale_sum = vec![0f64; m];
         let mut first_pixel = vec![usize::MAX; m];
         let mut adjacency: Vec<Vec<u32>> = vec![Vec::new(); m];
@@ -140,6 +162,11 @@ impl RegionGraph {
             first_pixel[t] = first_pixel[t].min(self.first_pixel[r]);
             for k in 0..c {
                 sum[t * c + k] += self.sum[r * c + k];
+            }
+            if !value_sum.is_empty() {
+                for k in 0..c {
+                    value_sum[t * c + k] += self.value_sum[r * c + k];
+                }
             }
             for &q in &self.adjacency[r] {
                 let u = map[q as usize];
@@ -159,6 +186,7 @@ impl RegionGraph {
             channels: c,
             area,
             sum,
+            value_sum,
             scale_sum,
             first_pixel,
             adjacency,
@@ -200,6 +228,71 @@ impl RegionGraph {
                     if scaled_dist2(&means[r], &means[q], inv_hr) < radius * radius {
                         joined |= sets.union(r as u32, q as u32);
                     }
+                }
+            }
+            if !joined {
+                return;
+            }
+            self.contract(&mut sets);
+        }
+    }
+
+    /// Mean of the input values of region `r` (needs [`with_input`](Self::with_input)).
+    fn input_mean(&self, r: usize) -> Vec<f32> {
+        let a = self.area[r].max(1) as f64;
+        self.value_sum[r * self.channels..(r + 1) * self.channels]
+            .iter()
+            .map(|&s| (s / a) as f32)
+            .collect()
+    }
+
+    /// [`Fusion::Means`] on the graph: passes until no region joins. `noise` is σ̂ per channel.
+    pub(crate) fn fuse_by_means(
+        &mut self,
+        inv_hr: &[f32],
+        noise: &[f32],
+        fusion: &MeanFusion,
+        params: &MeanShiftParams,
+    ) {
+        // Variance of one pixel's value in units of hr², summed over channels.
+        let unit_var: f32 = noise
+            .iter()
+            .zip(inv_hr)
+            .map(|(&s, &i)| (s * i).powi(2))
+            .sum();
+        loop {
+            let n = self.len();
+            let means: Vec<Vec<f32>> = (0..n)
+                .map(|r| match fusion.mean_of {
+                    MeanOf::Modes => self.mean(r),
+                    MeanOf::Input => self.input_mean(r),
+                })
+                .collect();
+            let scales: Vec<f32> = (0..n).map(|r| self.scale(r)).collect();
+            // Near-zero is judged on the modes, as in connecting.
+            let nz: Vec<bool> = match params.near_zero {
+                Some(eps) => (0..n)
+                    .map(|r| is_near_zero(&self.mean(r), inv_hr, scales[r], eps))
+                    .collect(),
+                None => vec![false; n],
+            };
+            // Larger: more pixels, ties → the earlier first pixel. Ids decide nothing.
+            let key = |r: usize| (self.area[r], Reverse(self.first_pixel[r]));
+            let mut sets = UnionFind::new(n);
+            let mut joined = false;
+            for r in 0..n {
+                let best = self.adjacency[r]
+                    .iter()
+                    .map(|&q| q as usize)
+                    .filter(|&q| nz[q] == nz[r] && key(q) > key(r))
+                    .map(|q| (scaled_dist2(&means[r], &means[q], inv_hr), q))
+                    .min_by(|&(da, a), &(db, b)| da.total_cmp(&db).then(key(b).cmp(&key(a))));
+                let Some((d2, q)) = best else { continue };
+                let se2 = unit_var * (1.0 / self.area[r] as f32 + 1.0 / self.area[q] as f32);
+                let scale = 0.5 * (scales[r] + scales[q]);
+                let limit = scale * fusion.radius + fusion.z * se2.sqrt();
+                if d2 < limit * limit {
+                    joined |= sets.union(r as u32, q as u32);
                 }
             }
             if !joined {
@@ -427,7 +520,9 @@ impl Minimum {
 
 /// Transitive fusion: neighbouring regions whose mean modes are closer than
 /// `fuse_radius · hr` join (respecting the near-zero rule); means are recomputed and the pass
-/// repeated until no pair joins.
+/// repeated until no pair joins. This is [`Fusion::Transitive`](super::Fusion::Transitive)
+/// whatever `params.fusion` says; fusion by means needs the input image for its noise estimate
+/// and runs inside [`segment_mean_shift`](super::segment_mean_shift).
 pub fn fuse_regions(labels: &Labels, filtered: &Filtered, params: &MeanShiftParams) -> Labels {
     let mut graph = RegionGraph::new(labels, filtered, params.connectivity);
     graph.fuse(&filtered.inv_hr(), params);

@@ -3,7 +3,9 @@
 //! [`Labels`]. The ECS systems and the `segment` command build on these.
 //!
 //! - [`segment_mean_shift`] — Comaniciu & Meer's joint spatial–range mean shift as in EDISON
-//!   ([`mean_shift_filter`] → [`connect_modes`] → [`fuse_regions`] → [`prune_regions`]), with
+//!   ([`mean_shift_filter`] → [`connect_modes`] → [`fuse_regions`] → [`prune_regions`];
+//!   or fusion by region means with standard errors from [`estimate_noise`], and
+//!   [`refine_boundaries`] after pruning — [`Fusion`], [`BoundaryRefinement`]), with
 //!   the thesis's refinements switchable in [`MeanShiftParams`]: near-zero protection (§5.6.2),
 //!   adaptive minimum size (§5.6.3), rounding (§5.7, [`round_sequential`] as the thesis did it
 //!   and the order-independent [`round_symmetric`]) and [`refine_with_geometry`].
@@ -20,11 +22,13 @@
 #![warn(missing_docs)]
 
 mod ari;
+mod boundary;
 mod edges;
 mod filter;
 mod image;
 mod mean_shift;
 mod merge;
+mod noise;
 mod params;
 mod pyramid;
 mod regions;
@@ -33,6 +37,7 @@ mod segmenter;
 pub mod synthetic;
 
 pub use ari::adjusted_rand_index;
+pub use boundary::refine_boundaries;
 pub use edges::{EdgeParams, EdgeSegmentation, box_blur, edge_segment, laplacian, zero_crossings};
 pub use filter::{
     FilterStats, Filtered, TILE, mean_shift_filter, pilot_density, resolve_bandwidth, silverman_hr,
@@ -41,9 +46,10 @@ pub use filter::{
 pub use image::{Connectivity, Image, Labels, Rect};
 pub use mean_shift::{MeanShiftSegmentation, MeanShiftTimings, segment_mean_shift};
 pub use merge::{connect_modes, fuse_regions, prune_regions};
+pub use noise::estimate_noise;
 pub use params::{
-    AdaptiveMinRegion, Bandwidth, Kernel, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
-    PruneOrder, Rounding, RoundingMode, SpeedUp,
+    AdaptiveMinRegion, Bandwidth, BoundaryRefinement, Fusion, Kernel, MeanFusion, MeanOf,
+    MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON, PruneOrder, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};

@@ -1,8 +1,9 @@
 //! Typed parameters of the mean-shift segmenter, with named presets (the obvhs
 //! `BvhBuildParams::medium_build()` pattern): [`MeanShiftParams::edison`] is Comaniciu & Meer's
 //! reference pipeline, [`MeanShiftParams::thesis`] adds every refinement of thesis §5.6–§5.7
-//! exactly as the thesis ran them, and [`MeanShiftParams::glimpse`] (the default) swaps the
-//! thesis's order-dependent rounding for the order-independent one.
+//! exactly as the thesis ran them, [`MeanShiftParams::glimpse`] (the default) swaps the
+//! thesis's order-dependent rounding for the order-independent one, and
+//! [`MeanShiftParams::robust`] is EDISON with fusion by region means and boundary refinement.
 
 use super::image::Connectivity;
 
@@ -177,6 +178,75 @@ pub enum PruneOrder {
     SmallestFirst,
 }
 
+/// Which values a region's mean is taken over in [`Fusion::Means`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeanOf {
+    /// The filtered modes (spatially smoothed: the better estimate for small regions).
+    Modes,
+    /// The input values (unbiased by the filter's choice of mode near edges).
+    Input,
+}
+
+/// Fusion by region means with standard errors, in passes to a fixed point: each region joins
+/// its closest neighbour in range among those *larger* than itself (area, ties: the earlier
+/// first pixel), when the distance between their means is below
+/// `radius · hr + z · σ̂ · √(1/nₐ + 1/n_b)` (σ̂ the image's noise estimate,
+/// [`estimate_noise`](super::estimate_noise), per channel in units of hr). Means average the
+/// noise out in proportion to region size, so large fragments of one region fuse while
+/// regions `2·radius·hr` apart stay apart, and small fragments (whose means are uncertain)
+/// join their most similar larger neighbour. Joining only into a larger neighbour keeps chains
+/// from crossing an edge: the two sides of an edge are each larger than the strips of
+/// intermediate modes between them, so a strip joins one side and never links the two.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeanFusion {
+    /// Distance between means, in units of hr, below which regions fuse for sure (1: half
+    /// the contrast when hr = contrast / 2).
+    pub radius: f32,
+    /// Standard errors of the difference of the two means added to the radius.
+    pub z: f32,
+    /// Modes or input values.
+    pub mean_of: MeanOf,
+}
+
+impl MeanFusion {
+    /// radius 1, z = 3, means of the modes.
+    pub const DEFAULT: Self = Self {
+        radius: 1.0,
+        z: 3.0,
+        mean_of: MeanOf::Modes,
+    };
+}
+
+/// How neighbouring regions of close modes are fused after connecting.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fusion {
+    /// EDISON's: neighbours whose mean modes are closer than `fuse_radius · hr` join,
+    /// transitively, passes repeated until none joins. With noise of the order of hr the
+    /// modes scatter and chains of such pairs cross edges.
+    Transitive,
+    /// See [`MeanFusion`].
+    Means(MeanFusion),
+}
+
+/// Boundary refinement after pruning ([`refine_boundaries`](super::refine_boundaries)): a
+/// pixel on a region border joins the neighbouring region whose mean input value is closest to
+/// the pixel's (2·`radius`+1)² box mean, in passes until nothing moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoundaryRefinement {
+    /// Box half-width (2: the ramp of a blur of half-width ≥ 2 stays linear across the box).
+    pub radius: usize,
+    /// At most this many passes (a border moves at most one pixel per pass).
+    pub max_passes: u32,
+}
+
+impl BoundaryRefinement {
+    /// Box 5×5, up to 8 passes.
+    pub const DEFAULT: Self = Self {
+        radius: 2,
+        max_passes: 8,
+    };
+}
+
 /// Which regions pruning merges away.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MinRegion {
@@ -234,6 +304,8 @@ pub struct MeanShiftParams {
     /// Neighbouring regions fuse (transitively, until stable) when their mean modes are closer
     /// than this × hr.
     pub fuse_radius: f32,
+    /// The fusion rule (`fuse_radius` applies to [`Fusion::Transitive`]).
+    pub fusion: Fusion,
     /// Thesis §5.6.2: with `Some(ε)`, a mode m is "near zero" when ‖m/hr‖² < ε, and a near-zero
     /// mode is never connected or fused with one that is not.
     pub near_zero: Option<f32>,
@@ -241,6 +313,8 @@ pub struct MeanShiftParams {
     pub min_region: MinRegion,
     /// The order of pruning's merges.
     pub prune_order: PruneOrder,
+    /// Boundary refinement by local means, after pruning.
+    pub boundaries: Option<BoundaryRefinement>,
     /// Border rounding (§5.7), geometric borders held fixed.
     pub rounding: Option<Rounding>,
     /// Split regions at the borders of the geometric segmentation (SPEC §5 step 5).
@@ -267,9 +341,11 @@ impl MeanShiftParams {
             connectivity: Connectivity::Eight,
             connect_radius: 0.1,
             fuse_radius: 0.5,
+            fusion: Fusion::Transitive,
             near_zero: None,
             min_region: MinRegion::Fixed(20),
             prune_order: PruneOrder::Passes,
+            boundaries: None,
             rounding: None,
             refine_with_geometry: false,
         }
@@ -299,7 +375,9 @@ impl MeanShiftParams {
     /// regions through the intermediate modes of soft edges on the synthetic set), pruning
     /// smallest first with the core's importance inherited (so a caustic spot whose brightness
     /// ramps down to the floor stays a region: [`PruneOrder::SmallestFirst`],
-    /// [`AdaptiveMinRegion::inherit_core`]) and the order-independent rounding.
+    /// [`AdaptiveMinRegion::inherit_core`]) and the order-independent rounding. (It keeps
+    /// EDISON's transitive fusion: [`robust`](Self::robust)'s two stages change the photon
+    /// segmentations of the scenes, a change not yet judged — BENCHMARKS.)
     pub fn glimpse() -> Self {
         Self {
             connect_radius: 0.1,
@@ -311,6 +389,18 @@ impl MeanShiftParams {
                 mode: RoundingMode::Symmetric,
             }),
             ..Self::thesis()
+        }
+    }
+
+    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] and
+    /// [`BoundaryRefinement`]: the mean-shift segmentation that stays at ARI ≥ 0.9 with noise
+    /// up to half the contrast at hr = contrast / 2 (BENCHMARKS, "Mean shift ≥ 0.9 where the
+    /// noise is below the contrast"). No thesis refinements.
+    pub fn robust() -> Self {
+        Self {
+            fusion: Fusion::Means(MeanFusion::DEFAULT),
+            boundaries: Some(BoundaryRefinement::DEFAULT),
+            ..Self::edison()
         }
     }
 }

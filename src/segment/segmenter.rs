@@ -63,6 +63,7 @@ impl Segmenter {
                         ("connect", t.connect),
                         ("fuse", t.fuse),
                         ("prune", t.prune),
+                        ("boundaries", t.boundaries),
                         ("round", t.round),
                         ("refine", t.refine),
                     ],
