@@ -393,6 +393,10 @@ pub struct ReferenceArgs {
     /// point-light caustics).
     #[arg(long)]
     pub no_light_trace: bool,
+    /// Render nothing: recompute the feature masks (`mask.shadow`, `mask.caustic`) of this
+    /// existing reference of SCENE in place, and its `<stem>.features.png`.
+    #[arg(long, value_name = "REF.exr", conflicts_with_all = ["spp", "time", "output"])]
+    pub masks_of: Option<PathBuf>,
 }
 
 /// `glimpse chart`.

@@ -5,21 +5,28 @@
 //! The criterion, written down:
 //! - **Shadow mask** (`mask.shadow`): the fraction of a pixel's 2×2 sub-pixel primary rays whose
 //!   first hit is diffuse or glossy, faces at least one light (unoccluded direct irradiance
-//!   E₀ > 0), and receives less than half of it (E < E₀ / 2, shadow rays to 32 stratified light
-//!   samples). This is the geometric definition of a shadow, computed from the scene, and it does
+//!   E₀ > 0), and loses at least a third of it to occluders (E < ⅔ E₀, shadow rays to 32
+//!   stratified light samples; a third, so that with two equal lights the shadow of one
+//!   counts). This is the geometric definition of a shadow, computed from the scene, and it does
 //!   not depend on any render. Caustic pixels are taken out of it.
 //! - **Caustic mask** (`mask.caustic`): pixels where, after a 3×3 box filter, the reference's
 //!   `lpt.caustic` layer (`LS+[DG]S*E`: light focused by specular surfaces onto a diffuse one)
 //!   carries at least a third of the pixel's luminance and at least a tenth of the image's mean
 //!   luminance.
-//! - A feature is **visible** in an image when the mean HDR-FLIP error over its mask (weighted by
-//!   the mask) is at most [`VISIBLE_FLIP`] = 0.1; the time until it is visible is the logged time
+//! - A feature is **visible** in an image when its *feature error* — the mask-weighted mean of
+//!   `|Y_b(I) − Y_b(R)| / (Y_b(R) + 0.01 Ȳ(R))`, Y_b the luminance after a Gaussian blur of
+//!   σ = 2 px ([`BLUR_PASSES`] passes of the 3×3 binomial), Ȳ(R) the reference's mean luminance —
+//!   is at most [`VISIBLE_ERROR`] = 0.1: the feature is where it is and as bright as it is, within
+//!   10 %, at the scale of a few pixels. Not HDR-FLIP: per-pixel FLIP also counts the noise of
+//!   both images, and in the dimly lit shadows of a 1024-spp reference that floor (≈ 0.13 on
+//!   metal-ring) lies above any threshold that means "visible"; blurred, the reference's noise
+//!   is a few per cent. The time until it is visible is the logged time
 //!   of the first image from which on it stays visible (every later image, the final one
 //!   included), so a noisy image that dips under once does not count. "Both" is the later of the
 //!   two.
 //!
 //! `glimpse reference` writes the masks into the reference EXR; `render --reference` then logs
-//! `flip_shadow,flip_caustic` per image and states the times in its summary, and `glimpse report`
+//! `shadow_error,caustic_error` per image and states the times in its summary, and `glimpse report`
 //! tabulates them.
 
 use glam::{Vec2, Vec3};
@@ -40,12 +47,16 @@ pub const SHADOW_CHANNEL: &str = "mask.shadow";
 pub const CAUSTIC_CHANNEL: &str = "mask.caustic";
 /// The light path type whose layer marks the caustic (the default set's `LS+[DG]S*E`).
 pub const CAUSTIC_TYPE: &str = "caustic";
-/// The masked mean HDR-FLIP at or below which a feature counts as visible.
-pub const VISIBLE_FLIP: f64 = 0.1;
+/// The feature error at or below which a feature counts as visible.
+pub const VISIBLE_ERROR: f64 = 0.1;
+/// Passes of the 3×3 binomial blur before the feature error (σ² = passes / 2: σ = 2 px).
+pub const BLUR_PASSES: usize = 8;
+/// The feature error's floor, as a fraction of the reference's mean luminance.
+const ERROR_FLOOR: f32 = 0.01;
 /// Stratified light samples per sub-pixel hit for the shadow mask.
 const LIGHT_SAMPLES: usize = 32;
 /// The fraction of E₀ below which a point is in shadow.
-const SHADOW_FRACTION: f32 = 0.5;
+const SHADOW_FRACTION: f32 = 2.0 / 3.0;
 /// The caustic's minimum share of a pixel's luminance.
 const CAUSTIC_SHARE: f32 = 1.0 / 3.0;
 /// The caustic's minimum luminance, as a fraction of the image's mean luminance.
@@ -79,8 +90,8 @@ impl Feature {
     /// Its column in the CSV log.
     pub fn column(self) -> &'static str {
         match self {
-            Feature::Shadow => "flip_shadow",
-            Feature::Caustic => "flip_caustic",
+            Feature::Shadow => "shadow_error",
+            Feature::Caustic => "caustic_error",
         }
     }
 }
@@ -255,6 +266,35 @@ pub fn exclude(shadow: &mut [f32], caustic: &[f32]) {
     }
 }
 
+/// The luminance of `rgb` after the feature error's blur ([`BLUR_PASSES`]).
+pub fn blurred_luminance(rgb: &[Vec3], width: usize, height: usize) -> Vec<f32> {
+    let clean: Vec<Vec3> = rgb
+        .iter()
+        .map(|c| {
+            if c.is_finite() {
+                c.max(Vec3::ZERO)
+            } else {
+                Vec3::ZERO
+            }
+        })
+        .collect();
+    crate::blur::gaussian_blur(&clean, width, height, BLUR_PASSES)
+        .iter()
+        .map(|c| luminance(*c))
+        .collect()
+}
+
+/// The per-pixel relative error of blurred luminances `test` against `reference`
+/// (`|t − r| / (r + floor)`, floor = [`ERROR_FLOOR`] × the reference's mean).
+pub fn feature_error_map(test: &[f32], reference: &[f32]) -> Vec<f32> {
+    let mean = reference.iter().map(|&r| f64::from(r)).sum::<f64>() / reference.len().max(1) as f64;
+    let floor = (ERROR_FLOOR as f64 * mean).max(1e-12) as f32;
+    test.iter()
+        .zip(reference)
+        .map(|(&t, &r)| (t - r).abs() / (r.max(0.0) + floor))
+        .collect()
+}
+
 /// The mask-weighted mean of a per-pixel error map; `None` for an empty mask.
 pub fn masked_mean(error: &[f32], mask: &[f32]) -> Option<f64> {
     let (mut s, mut wsum) = (0.0f64, 0.0f64);
@@ -283,7 +323,7 @@ pub fn stays_below(values: &[Option<f64>], threshold: f64) -> Option<usize> {
 }
 
 /// The time from which each feature stays visible and when both are, from a run's logged
-/// `(seconds, flip_shadow, flip_caustic)` rows in order. A feature without a mask (the scene
+/// `(seconds, shadow_error, caustic_error)` rows in order. A feature without a mask (the scene
 /// has none) is `Absent`; both are visible when every present feature is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Visible {
@@ -311,7 +351,7 @@ pub fn visible_times(seconds: &[f64], columns: [&[Option<f64>]; 2]) -> [Visible;
         if column.iter().all(Option::is_none) {
             return Visible::Absent;
         }
-        match stays_below(column, VISIBLE_FLIP) {
+        match stays_below(column, VISIBLE_ERROR) {
             Some(i) => Visible::At(seconds[i]),
             None => Visible::Never,
         }

@@ -202,6 +202,9 @@ fn write_json(path: &std::path::Path, report: &impl serde::Serialize) -> Result<
 /// `glimpse reference`: a `pt` render without intermediates whose final EXR carries the
 /// reference attributes; prints them.
 fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
+    if let Some(path) = &args.masks_of {
+        return remask_reference(&args.scene, path, quiet);
+    }
     // Every render flag at its default, then the reference's own.
     let Command::Render(mut r) = Cli::parse_from(["glimpse", "render"]).command else {
         unreachable!("`glimpse render` parses as a render")
@@ -261,6 +264,58 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
         std_error_text,
         glimpse::measure::STD_ERROR_DEFINITION
     );
+    Ok(())
+}
+
+/// `glimpse reference SCENE --masks-of REF.exr`: the feature masks of an existing reference,
+/// recomputed from the scene and its `lpt` layers and written back in place (atomically).
+fn remask_reference(scene_args: &SceneArgs, path: &std::path::Path, quiet: bool) -> Result<()> {
+    let scene = load_scene(scene_args)?;
+    let mut img = glimpse::image::read_exr(path)
+        .with_context(|| format!("{}: cannot read the reference (--masks-of)", path.display()))?;
+    let rgb = img.rgb("").with_context(|| {
+        format!(
+            "{}: no R, G, B channels; give a reference from `glimpse reference`",
+            path.display()
+        )
+    })?;
+    let (w, h) = (img.width as u32, img.height as u32);
+    if img
+        .rgb(&format!("lpt.{}.", glimpse::features::CAUSTIC_TYPE))
+        .is_none()
+    {
+        tracing::warn!(
+            "{}: no lpt.{}.R/G/B layer, so no caustic mask (render the reference again with this version)",
+            path.display(),
+            glimpse::features::CAUSTIC_TYPE
+        );
+    }
+    let data = glimpse::pipeline::prepare_scene(scene);
+    let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w, h);
+    img.channels.retain(|(n, _)| {
+        !glimpse::features::Feature::ALL
+            .iter()
+            .any(|f| f.channel() == n)
+    });
+    glimpse::features::add_masks(
+        &mut img,
+        &rgb,
+        &data.scene,
+        &data.accel,
+        &data.lights,
+        &camera,
+    );
+    glimpse::image::write_exr(path, &img)?;
+    glimpse::features::write_overlay(&path.with_extension("features.png"), &img, &rgb)?;
+    if !quiet {
+        for f in glimpse::features::Feature::ALL {
+            let n = img
+                .channel(f.channel())
+                .map_or(0, |m| m.iter().filter(|&&v| v > 0.0).count());
+            eprintln!("{}: {n} pixels", f.channel());
+        }
+        eprintln!("wrote {}", path.display());
+    }
     Ok(())
 }
 
@@ -487,8 +542,8 @@ fn run_render(
 fn visible_line(outcome: &glimpse::pipeline::RenderOutcome) -> Option<String> {
     let [shadow, caustic, both] = outcome.visible?;
     Some(format!(
-        "visible (masked HDR-FLIP ≤ {} from then on): shadow {}, caustic {}, both {}",
-        glimpse::features::VISIBLE_FLIP,
+        "visible (feature error ≤ {} from then on): shadow {}, caustic {}, both {}",
+        glimpse::features::VISIBLE_ERROR,
         shadow.text(),
         caustic.text(),
         both.text()
@@ -538,15 +593,13 @@ fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()
     }
     let rel = glimpse::metrics::rel_mse(&t, &r, glimpse::metrics::DEFAULT_REL_MSE_EPS);
     let flip = glimpse::metrics::hdr_flip(&t, &r, w, h, &Default::default());
-    // The reference's feature masks (from `glimpse reference`), when it has them.
-    let masks = glimpse::measure::ReferenceImage::load(reference, w as u32, h as u32)?.masks;
+    // The feature errors over the reference's masks (from `glimpse reference`), if it has them.
+    let errors =
+        glimpse::measure::ReferenceImage::load(reference, w as u32, h as u32)?.feature_errors(&t);
     let features: String = glimpse::features::Feature::ALL
         .iter()
-        .zip(&masks)
-        .filter_map(|(f, m)| {
-            let v = glimpse::features::masked_mean(&flip.error_map, m.as_deref()?)?;
-            Some(format!("  {} FLIP {v:.4}", f.name()))
-        })
+        .zip(errors)
+        .filter_map(|(f, e)| Some(format!("  {} error {:.4}", f.name(), e?)))
         .collect();
     println!(
         "relMSE {:.6}  HDR-FLIP {:.4}{features}  ({w}×{h}; invalid pixels: {} / {})",

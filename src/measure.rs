@@ -33,6 +33,8 @@ pub struct ReferenceImage {
     /// The feature masks of [`crate::features`] (shadow, caustic) when the reference holds
     /// them with at least one pixel.
     pub masks: [Option<Vec<f32>>; 2],
+    /// The reference's blurred luminance for the feature error (empty without masks).
+    pub blurred: Vec<f32>,
 }
 
 impl ReferenceImage {
@@ -80,12 +82,18 @@ impl ReferenceImage {
                 .filter(|m| m.iter().any(|&v| v > 0.0))
                 .map(<[f32]>::to_vec)
         });
+        let blurred = if masks.iter().any(Option::is_some) {
+            features::blurred_luminance(&rgb, img.width, img.height)
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             path: path.to_path_buf(),
             width: img.width,
             height: img.height,
             rgb,
             masks,
+            blurred,
         })
     }
 
@@ -93,12 +101,9 @@ impl ReferenceImage {
     /// finite input cannot give, is reported as `None` with a warning).
     pub fn measure(&self, rgb: &[Vec3]) -> ImageError {
         let rel = metrics::rel_mse(rgb, &self.rgb, metrics::DEFAULT_REL_MSE_EPS).value;
-        let flip = metrics::hdr_flip(rgb, &self.rgb, self.width, self.height, &Default::default());
-        let features = self.masks.each_ref().map(|m| {
-            m.as_ref()
-                .and_then(|m| features::masked_mean(&flip.error_map, m))
-        });
-        let flip = flip.mean;
+        let flip =
+            metrics::hdr_flip(rgb, &self.rgb, self.width, self.height, &Default::default()).mean;
+        let features = self.feature_errors(rgb);
         let finite = |name: &str, v: f64| {
             if v.is_finite() {
                 Some(v)
@@ -115,18 +120,32 @@ impl ReferenceImage {
     }
 }
 
+impl ReferenceImage {
+    /// The feature error ([`crate::features`]) of `rgb` over each of the reference's masks.
+    pub fn feature_errors(&self, rgb: &[Vec3]) -> [Option<f64>; 2] {
+        if self.masks.iter().all(Option::is_none) {
+            return [None, None];
+        }
+        let test = features::blurred_luminance(rgb, self.width, self.height);
+        let map = features::feature_error_map(&test, &self.blurred);
+        self.masks
+            .each_ref()
+            .map(|m| m.as_ref().and_then(|m| features::masked_mean(&map, m)))
+    }
+}
+
 /// The error of one image against the reference (the CSV log's
-/// `relmse,flip,flip_shadow,flip_caustic`).
+/// `relmse,flip,shadow_error,caustic_error`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImageError {
     pub relmse: Option<f64>,
     pub flip: Option<f64>,
-    /// The mean HDR-FLIP over each feature mask of the reference ([`Feature::ALL`] order).
+    /// The feature error over each mask of the reference ([`Feature::ALL`] order).
     pub features: [Option<f64>; 2],
 }
 
 impl ImageError {
-    /// `relmse,flip,flip_shadow,flip_caustic` for the CSV log (empty fields without a value).
+    /// `relmse,flip,shadow_error,caustic_error` for the CSV log (empty fields without a value).
     pub fn csv(&self) -> String {
         let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
         format!(
@@ -243,6 +262,11 @@ mod tests {
             height: 2,
             rgb: (0..8).map(|i| Vec3::splat(i as f32 * 0.1)).collect(),
             masks: [Some(vec![0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]), None],
+            blurred: Vec::new(),
+        };
+        let r = ReferenceImage {
+            blurred: features::blurred_luminance(&r.rgb, 4, 2),
+            ..r
         };
         let e = r.measure(&r.rgb);
         assert_eq!(e.relmse, Some(0.0));
@@ -252,10 +276,11 @@ mod tests {
         let noisy: Vec<Vec3> = r.rgb.iter().map(|v| *v + Vec3::splat(0.3)).collect();
         let e = r.measure(&noisy);
         assert!(e.relmse.unwrap() > 0.0 && e.flip.unwrap() > 0.0);
-        // The shadow's FLIP is the mean of the error map over its two pixels.
-        let map = metrics::hdr_flip(&noisy, &r.rgb, 4, 2, &Default::default()).error_map;
+        // The shadow's error is the mean of the blurred relative error over its two pixels.
+        let test = features::blurred_luminance(&noisy, 4, 2);
+        let map = features::feature_error_map(&test, &r.blurred);
         let shadow = 0.5 * (f64::from(map[3]) + f64::from(map[4]));
-        assert!((e.features[0].unwrap() - shadow).abs() < 1e-9);
+        assert!(shadow > 0.1 && (e.features[0].unwrap() - shadow).abs() < 1e-9);
         assert_eq!(e.features[1], None);
         // NaN test pixels do not make the metrics NaN.
         let mut nan = r.rgb.clone();

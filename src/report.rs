@@ -89,11 +89,11 @@ pub struct LogRow {
     pub component: String,
     pub relmse: Option<f64>,
     pub flip: Option<f64>,
-    /// `flip_shadow,flip_caustic`: the mean FLIP over the reference's feature masks.
+    /// `shadow_error,caustic_error`: the feature error over the reference's masks.
     pub features: [Option<f64>; 2],
 }
 
-/// A render's CSV log (`step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic`;
+/// A render's CSV log (`step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error`;
 /// the error columns may be missing).
 #[derive(Clone, Debug)]
 pub struct RunLog {
@@ -606,8 +606,8 @@ pub fn visible_table(runs: &[Run]) -> Option<Table> {
         .collect();
     (!rows.is_empty()).then(|| Table {
         caption: format!(
-            "Time until the shadow and the caustic are visible (Table 7.3): from the first image on which the mean HDR-FLIP over the reference's shadow / caustic mask stays ≤ {} (run time, analysis included)",
-            crate::features::VISIBLE_FLIP
+            "Time until the shadow and the caustic are visible (Table 7.3): from the first image on which the feature error (blurred luminance, relative, over the reference's shadow / caustic mask) stays ≤ {} (run time, analysis included)",
+            crate::features::VISIBLE_ERROR
         ),
         header: ["method", "shadow", "caustic", "both"].map(String::from).to_vec(),
         rows,

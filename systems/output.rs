@@ -190,7 +190,7 @@ pub fn write_intermediate(
 
 /// The CSV log's header.
 pub const LOG_HEADER: &str =
-    "step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic";
+    "step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error";
 
 /// Writes the final EXR + PNG and the CSV log ([`LOG_HEADER`]; the final image is the last
 /// row, with step `final`). A `glimpse reference` run adds the reference attributes.

@@ -11,7 +11,7 @@ use glimpse::{
     accel::Accel,
     bsdf::Bsdf,
     camera::RasterCamera,
-    features::{self, CAUSTIC_CHANNEL, SHADOW_CHANNEL, VISIBLE_FLIP},
+    features::{self, CAUSTIC_CHANNEL, SHADOW_CHANNEL, VISIBLE_ERROR},
     image::read_exr,
     lights::Lights,
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene},
@@ -137,7 +137,7 @@ fn run_ok(args: &[&str]) -> String {
 }
 
 /// A metal-ring reference marks both the ring's shadow and its caustic; the path tracer, which
-/// cannot sample a point-light caustic, never shows the caustic, while its shadow FLIP falls
+/// cannot sample a point-light caustic, never shows the caustic, while its shadow error falls
 /// with samples; the incremental run logs both and states when they became visible.
 #[test]
 fn metal_ring_reference_marks_shadow_and_caustic_and_pt_never_shows_the_caustic() {
@@ -193,11 +193,11 @@ fn metal_ring_reference_marks_shadow_and_caustic_and_pt_never_shows_the_caustic(
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let value = |r: &Vec<&str>, name: &str| r[col(name)].parse::<f64>().unwrap();
     for r in &rows {
-        assert!(value(r, "flip_caustic") > VISIBLE_FLIP, "{r:?}");
+        assert!(value(r, "caustic_error") > VISIBLE_ERROR, "{r:?}");
     }
     let (first, last) = (&rows[0], rows.last().unwrap());
     assert!(
-        value(last, "flip_shadow") < value(first, "flip_shadow"),
+        value(last, "shadow_error") < value(first, "shadow_error"),
         "{csv}"
     );
 
@@ -218,11 +218,11 @@ fn metal_ring_reference_marks_shadow_and_caustic_and_pt_never_shows_the_caustic(
     args.push(vc.to_str().unwrap());
     args.extend(res);
     let err = run_ok(&args);
-    assert!(err.contains("visible (masked HDR-FLIP"), "{err}");
+    assert!(err.contains("visible (feature error"), "{err}");
     let csv = std::fs::read_to_string(d.join("vc.csv")).unwrap();
     for l in csv.lines().skip(1) {
         let f: Vec<&str> = l.split(',').collect();
-        let flip_caustic: f64 = f[9].parse().unwrap();
-        assert!(flip_caustic.is_finite() && flip_caustic >= 0.0, "{l}");
+        let caustic: f64 = f[9].parse().unwrap();
+        assert!(caustic.is_finite() && caustic >= 0.0, "{l}");
     }
 }

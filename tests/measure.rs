@@ -85,7 +85,7 @@ fn log_rows(csv: &Path) -> Vec<Row> {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("step,pass,spp,seconds,file,component,relmse,flip,flip_shadow,flip_caustic"),
+        Some("step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error"),
         "{text}"
     );
     lines

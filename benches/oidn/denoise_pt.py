@@ -36,8 +36,8 @@ def compare(test, ref):
     m = re.search(r"relMSE ([0-9.eE+-]+)\s+HDR-FLIP ([0-9.eE+-]+)", out)
     if not m:
         sys.exit(f"cannot read `glimpse compare` output: {out!r}")
-    feats = {f: re.search(f"{f} FLIP ([0-9.eE+-]+)", out) for f in ("shadow", "caustic")}
-    feats = {f"flip_{f}": (v.group(1) if v else "") for f, v in feats.items()}
+    feats = {f: re.search(f"{f} error ([0-9.eE+-]+)", out) for f in ("shadow", "caustic")}
+    feats = {f"{f}_error": (v.group(1) if v else "") for f, v in feats.items()}
     return float(m.group(1)), float(m.group(2)), feats
 
 
