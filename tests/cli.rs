@@ -735,44 +735,10 @@ fn incremental_render_writes_region_threshold_and_contact_sheet_pictures() {
     assert_eq!(names, ["e.csv", "e.exr", "e.png"]);
 }
 
-/// `--time` far below one component's time: the component running when the time is up is
-/// cut by the limit (not by its own 30 s cap) and blended with its approximation, and the run
-/// stops there.
-#[test]
-fn time_limit_cuts_the_running_component_and_blends_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("t.exr");
-    let o = run(&[
-        "render",
-        "glass-egg",
-        "--resolution",
-        "24x24",
-        "--photons",
-        "4000",
-        "--time",
-        "0.001",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    let err = stderr(&o);
-    assert!(o.status.success(), "{err}");
-    assert!(err.contains("reached the time limit"), "{err}");
-    assert!(
-        err.contains("  capped-time (cut by --time: blended with its approximation): "),
-        "{err}"
-    );
-    let line = err.lines().find(|l| l.starts_with("components: ")).unwrap();
-    assert!(
-        line.contains(", 1 rendered, 0 finished (1 capped-time blended, "),
-        "{line}"
-    );
-}
-
-/// A time-constrained run with a budget far below one component's time: the summary says
-/// which components finished, which ran out of time (blended) and which were not rendered,
-/// with the same status names as the log.
-#[test]
-fn a_tiny_budget_run_states_which_components_finished() {
+/// A tiny glass-egg run with `flag` (`--time` or `--budget`) at 1 ms, far below one
+/// component's time: it must reach the limit after one component, cut and blended. Returns
+/// (stderr, the component summary line, the run's directory).
+fn one_component_run(flag: &str) -> (String, String, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("b.exr");
     let o = run(&[
@@ -782,7 +748,7 @@ fn a_tiny_budget_run_states_which_components_finished() {
         "24x24",
         "--photons",
         "4000",
-        "--budget",
+        flag,
         "0.001",
         "-o",
         out.to_str().unwrap(),
@@ -793,12 +759,34 @@ fn a_tiny_budget_run_states_which_components_finished() {
     let line = err
         .lines()
         .find(|l| l.starts_with("components: "))
-        .unwrap_or_else(|| panic!("no component summary: {err}"));
+        .unwrap_or_else(|| panic!("no component summary: {err}"))
+        .to_string();
     assert!(
-        line.contains(", 1 rendered, 0 finished (1 capped-time blended, ")
-            && line.ends_with(" not rendered)"),
+        line.contains(", 1 rendered, 0 finished (1 capped-time blended, "),
         "{line}"
     );
+    (err, line, dir)
+}
+
+/// `--time` far below one component's time: the component running when the time is up is
+/// cut by the limit (not by its own 30 s cap) and blended with its approximation, and the run
+/// stops there.
+#[test]
+fn time_limit_cuts_the_running_component_and_blends_it() {
+    let (err, _, _) = one_component_run("--time");
+    assert!(
+        err.contains("  capped-time (cut by --time: blended with its approximation): "),
+        "{err}"
+    );
+}
+
+/// A time-constrained run with a budget far below one component's time: the summary says
+/// which components finished, which ran out of time (blended) and which were not rendered,
+/// with the same status names as the log.
+#[test]
+fn a_tiny_budget_run_states_which_components_finished() {
+    let (err, line, dir) = one_component_run("--budget");
+    assert!(line.ends_with(" not rendered)"), "{line}");
     assert!(
         err.contains("  capped-time (out of its budget share: blended with its approximation): "),
         "{err}"

@@ -340,6 +340,45 @@ fn light_tracing_is_deterministic_across_thread_counts() {
     assert!(a.rgb.iter().any(|c| c.max_element() > 0.0));
 }
 
+/// The mirror scene's out-of-reach light tracer at `SIZE`² (max depth 3), owning what the
+/// tracer borrows.
+struct MirrorTracer {
+    scene: Scene,
+    accel: Accel,
+    lights: Lights,
+    cam: RasterCamera,
+    lpt: LptSet,
+}
+
+impl MirrorTracer {
+    fn new() -> Self {
+        let scene = mirror_scene();
+        Self {
+            accel: Accel::build(&scene),
+            lights: Lights::new(&scene),
+            cam: RasterCamera::new(&scene.camera, SIZE, SIZE),
+            lpt: LptSet::thesis_default(),
+            scene,
+        }
+    }
+
+    fn tracer(&self) -> LightTracer<'_> {
+        let params = PathParams {
+            max_depth: 3,
+            ..PathParams::default()
+        };
+        LightTracer::new(
+            &self.scene,
+            &self.accel,
+            &self.lights,
+            &self.cam,
+            &self.lpt,
+            params,
+            Paths::OutOfReach,
+        )
+    }
+}
+
 /// A light-traced component (the caustic type over a block of pixels, batches as samples)
 /// has the mean of the reference's light-traced caustic layer within noise, and stops by the
 /// convergence test: a generous threshold converges after the minimum rounds, a zero one runs
@@ -347,24 +386,8 @@ fn light_tracing_is_deterministic_across_thread_counts() {
 #[test]
 fn light_traced_component_matches_the_reference_layer() {
     use glimpse::{component::ComponentDef, incremental::ConvergenceParams};
-    let scene = mirror_scene();
-    let accel = Accel::build(&scene);
-    let lights = Lights::new(&scene);
-    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
-    let lpt = LptSet::thesis_default();
-    let params = PathParams {
-        max_depth: 3,
-        ..PathParams::default()
-    };
-    let tracer = LightTracer::new(
-        &scene,
-        &accel,
-        &lights,
-        &cam,
-        &lpt,
-        params,
-        Paths::OutOfReach,
-    );
+    let f = MirrorTracer::new();
+    let (tracer, lpt) = (f.tracer(), &f.lpt);
     let caustic_type = lpt.index_of("caustic").unwrap();
     // The lower half of the image.
     let pixels: Vec<u32> = (SIZE * SIZE / 2..SIZE * SIZE).collect();
@@ -385,7 +408,7 @@ fn light_traced_component_matches_the_reference_layer() {
     let r = tracer.render_component(&def, &zero, &conv, 21, 20_000, &|| false);
     assert_eq!(r.spp, 64, "a zero threshold runs to the cap");
     assert!(r.caps.samples && !r.converged);
-    let reference = light_image(&scene, 3, Paths::OutOfReach, 64, 23);
+    let reference = light_image(&f.scene, 3, Paths::OutOfReach, 64, 23);
     let layer = &reference.per_type[caustic_type];
     let mut rgb = vec![Vec3::ZERO; (SIZE * SIZE) as usize];
     let mut var = vec![0.0f32; rgb.len()];
@@ -414,24 +437,8 @@ fn light_traced_component_matches_the_reference_layer() {
 #[test]
 fn banked_components_hold_the_light_image_of_the_shared_batches() {
     use glimpse::{component::ComponentDef, incremental::ConvergenceParams, lighttrace::LightBank};
-    let scene = mirror_scene();
-    let accel = Accel::build(&scene);
-    let lights = Lights::new(&scene);
-    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
-    let lpt = LptSet::thesis_default();
-    let params = PathParams {
-        max_depth: 3,
-        ..PathParams::default()
-    };
-    let tracer = LightTracer::new(
-        &scene,
-        &accel,
-        &lights,
-        &cam,
-        &lpt,
-        params,
-        Paths::OutOfReach,
-    );
+    let f = MirrorTracer::new();
+    let (tracer, lpt) = (f.tracer(), &f.lpt);
     let ty = lpt.index_of("caustic").unwrap();
     let n = SIZE * SIZE;
     // Three components of the caustic type: the image's rows in thirds.
