@@ -579,6 +579,8 @@ struct BankEntry {
     ty: u32,
     object: Option<u32>,
     sums: Vec<PixelSums>,
+    /// This batch's splat sums per pixel (reused from batch to batch).
+    batch: Vec<DVec3>,
     /// `sums` when the bank last reached a power-of-two batch count, and at the one before
     /// (the rounds a component rendered alone would have tested).
     at_power: Option<(u32, Vec<PixelSums>)>,
@@ -620,6 +622,7 @@ impl LightBank {
                 ty: c.lpt as u32,
                 object: c.object,
                 sums: vec![PixelSums::default(); c.pixels.len()],
+                batch: vec![DVec3::ZERO; c.pixels.len()],
                 at_power: None,
                 at_previous_power: None,
                 waiting: true,
@@ -646,10 +649,6 @@ impl LightBank {
         self.batches
     }
 
-    pub fn per_batch(&self) -> u64 {
-        self.per_batch
-    }
-
     /// Renders registered component `id` (definition `c`): its booked batches, then more
     /// until its convergence test passes or a cap, as [`LightTracer::render_component`] does
     /// on its own — which is what a component the bank does not know gets (with `run_seed`).
@@ -672,13 +671,11 @@ impl LightBank {
         e.waiting = false;
         let sums = std::mem::take(&mut e.sums);
         // The latest banked state before `start` the convergence test would have seen.
-        let earlier = match e.at_power.take() {
-            Some((n, s)) if n < start => Some((n, s)),
-            _ => e.at_previous_power.take(),
+        let (power, previous) = (e.at_power.take(), e.at_previous_power.take());
+        let earlier = match power {
+            Some((n, _)) if n < start => power,
+            _ => previous,
         };
-        e.at_power = None;
-        e.at_previous_power = None;
-        let mut own = vec![DVec3::ZERO; c.pixels.len()];
         render_rounds_from(
             c,
             threshold,
@@ -690,18 +687,13 @@ impl LightBank {
             |first, n, sums| {
                 for b in first..first + n {
                     debug_assert_eq!(b, self.batches, "a component continues the shared sequence");
-                    own.fill(DVec3::ZERO);
-                    let mut waiting: Vec<Vec<DVec3>> = self
-                        .entries
-                        .iter()
-                        .map(|e| {
-                            if e.waiting {
-                                vec![DVec3::ZERO; e.sums.len()]
-                            } else {
-                                Vec::new()
-                            }
-                        })
-                        .collect();
+                    // The component rendering and those still waiting book this batch.
+                    let booking = |e: &BankEntry, i: usize| i == current || e.waiting;
+                    for (i, e) in self.entries.iter_mut().enumerate() {
+                        if booking(e, i) {
+                            e.batch.fill(DVec3::ZERO);
+                        }
+                    }
                     let splats =
                         tracer.splats(u64::from(b) * self.per_batch, self.per_batch, self.seed);
                     for s in &splats {
@@ -711,30 +703,26 @@ impl LightBank {
                             self.owner_start[p + 1] as usize,
                         );
                         for &(e, k) in &self.owners[a..z] {
-                            let en = &self.entries[e as usize];
-                            if en.ty != s.ty || en.object.is_some_and(|o| o != s.object) {
-                                continue;
-                            }
-                            if e as usize == current {
-                                own[k as usize] += s.value.as_dvec3();
-                            } else if en.waiting {
-                                waiting[e as usize][k as usize] += s.value.as_dvec3();
+                            let en = &mut self.entries[e as usize];
+                            if booking(en, e as usize)
+                                && en.ty == s.ty
+                                && en.object.is_none_or(|o| o == s.object)
+                            {
+                                en.batch[k as usize] += s.value.as_dvec3();
                             }
                         }
                     }
                     let scale = 1.0 / self.per_batch as f64;
-                    sums.par_iter_mut()
-                        .zip(&own)
-                        .for_each(|(s, v)| s.add((*v * scale).as_vec3()));
+                    let add = |sums: &mut [PixelSums], batch: &[DVec3]| {
+                        for (s, v) in sums.iter_mut().zip(batch) {
+                            s.add((*v * scale).as_vec3());
+                        }
+                    };
+                    add(sums, &self.entries[current].batch);
                     self.entries
                         .par_iter_mut()
-                        .zip(&waiting)
-                        .filter(|(e, _)| e.waiting)
-                        .for_each(|(e, w)| {
-                            for (s, v) in e.sums.iter_mut().zip(w) {
-                                s.add((*v * scale).as_vec3());
-                            }
-                        });
+                        .filter(|e| e.waiting)
+                        .for_each(|e| add(&mut e.sums, &e.batch));
                     self.batches += 1;
                     let batches = self.batches;
                     if batches.is_power_of_two() {

@@ -571,34 +571,40 @@ fn write_render_stats_json(
 }
 
 fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()> {
-    let read = |p: &std::path::Path| -> Result<(usize, usize, Vec<glam::Vec3>)> {
-        let img =
-            glimpse::image::read_exr(p).with_context(|| format!("cannot read {}", p.display()))?;
-        let rgb = img.rgb("").with_context(|| {
-            format!(
+    let read = |p: &std::path::Path| {
+        glimpse::image::read_exr(p).with_context(|| format!("cannot read {}", p.display()))
+    };
+    let img = read(test)?;
+    let (w, h) = (img.width, img.height);
+    let t = img.rgb("").with_context(|| {
+        format!(
+            "{}: no R, G, B channels (compare needs an RGB image)",
+            test.display()
+        )
+    })?;
+    // Read once: the RGB, and the feature masks a `glimpse reference` holds.
+    let reference_img = read(reference)?;
+    let r =
+        glimpse::measure::ReferenceImage::from_image(reference, &reference_img).map_err(|_| {
+            anyhow::anyhow!(
                 "{}: no R, G, B channels (compare needs an RGB image)",
-                p.display()
+                reference.display()
             )
         })?;
-        Ok((img.width, img.height, rgb))
-    };
-    let (w, h, t) = read(test)?;
-    let (rw, rh, r) = read(reference)?;
-    if (w, h) != (rw, rh) {
+    if (w, h) != (r.width, r.height) {
         bail!(
-            "{} is {w}×{h} but the reference {} is {rw}×{rh}: compare images of one size",
+            "{} is {w}×{h} but the reference {} is {}×{}: compare images of one size",
             test.display(),
-            reference.display()
+            reference.display(),
+            r.width,
+            r.height
         );
     }
-    let rel = glimpse::metrics::rel_mse(&t, &r, glimpse::metrics::DEFAULT_REL_MSE_EPS);
-    let flip = glimpse::metrics::hdr_flip(&t, &r, w, h, &Default::default());
-    // The feature errors over the reference's masks (from `glimpse reference`), if it has them.
-    let errors =
-        glimpse::measure::ReferenceImage::load(reference, w as u32, h as u32)?.feature_errors(&t);
+    let rel = glimpse::metrics::rel_mse(&t, &r.rgb, glimpse::metrics::DEFAULT_REL_MSE_EPS);
+    let flip = glimpse::metrics::hdr_flip(&t, &r.rgb, w, h, &Default::default());
     let features: String = glimpse::features::Feature::ALL
         .iter()
-        .zip(errors)
+        .zip(r.feature_errors(&t))
         .filter_map(|(f, e)| Some(format!("  {} error {:.4}", f.name(), e?)))
         .collect();
     println!(

@@ -54,12 +54,7 @@ impl ReferenceImage {
                 path.display()
             )
         })?;
-        let rgb = img.rgb("").with_context(|| {
-            format!(
-                "{}: the reference has no R, G, B channels; give an RGB EXR (e.g. from `glimpse reference`)",
-                path.display()
-            )
-        })?;
+        let reference = Self::from_image(path, &img)?;
         if (img.width, img.height) != (width as usize, height as usize) {
             bail!(
                 "{}: the reference is {}×{} but the render is {width}×{height}; pass --resolution {}x{} or render a reference at {width}x{height}",
@@ -70,6 +65,18 @@ impl ReferenceImage {
                 img.height
             );
         }
+        Ok(reference)
+    }
+
+    /// The reference held by `img` (read from `path`, named in messages): its RGB, feature
+    /// masks and the blurred luminance the feature error needs.
+    pub fn from_image(path: &Path, img: &crate::image::ChannelImage) -> Result<Self> {
+        let rgb = img.rgb("").with_context(|| {
+            format!(
+                "{}: the reference has no R, G, B channels; give an RGB EXR (e.g. from `glimpse reference`)",
+                path.display()
+            )
+        })?;
         let invalid = rgb.iter().filter(|v| !v.is_finite()).count();
         if invalid > 0 {
             tracing::warn!(
