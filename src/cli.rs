@@ -191,6 +191,10 @@ pub struct IncrementalArgs {
     /// Cap on seconds per component.
     #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
     pub max_seconds: f64,
+    /// Judge each pixel by its own sample variance only, not at least by its component's
+    /// pooled one (lets components of rare bright paths pass with most pixels still zero).
+    #[arg(long)]
+    pub per_pixel_variance: bool,
     /// How approximated pixels are blurred.
     #[arg(long, value_enum, default_value_t = crate::incremental::BlurMode::Masked)]
     pub blur: crate::incremental::BlurMode,
@@ -207,6 +211,8 @@ pub struct IncrementalArgs {
     pub approximation: crate::approx::ApproxKind,
     /// Components whose light path type the path tracer cannot sample (point-light caustics):
     /// light traced to the convergence test (light) or the photon map's estimate (photon).
+    /// With `light`, paths of area lights whose first hit is specular (caustics through
+    /// glass) are light traced too, instead of path traced.
     #[arg(long, value_enum, default_value_t = crate::systems::components::CausticsKind::Light)]
     pub caustics: crate::systems::components::CausticsKind,
     /// Particles per batch of a light-traced component (one batch is one "sample" of each of
@@ -260,6 +266,7 @@ impl IncrementalArgs {
         s.convergence.min_spp = self.min_spp;
         s.convergence.max_spp = self.max_spp;
         s.convergence.max_seconds = self.max_seconds;
+        s.convergence.pooled_variance = !self.per_pixel_variance;
         s.blur = self.blur;
         s.budget = self.budget;
         s.approximation = self.approximation;
@@ -381,16 +388,17 @@ pub struct ReferenceArgs {
     pub aov: Vec<Aov>,
     #[command(flatten)]
     pub lpt: LptArgs,
-    /// Particles light traced for the paths the path tracer cannot sample (a point light, then
-    /// a specular hit: point-light caustics) [default: spp × pixels].
+    /// Particles light traced for the paths whose first hit after a light is specular
+    /// (caustics: out of the path tracer's reach for point lights, left to the light tracer
+    /// for area lights) [default: spp × pixels].
     #[arg(long, value_name = "N")]
     pub light_particles: Option<u64>,
     /// Batches the particles are split into (the light-traced part's variance comes from the
     /// batch means).
     #[arg(long, value_name = "B", default_value_t = 64)]
     pub light_batches: u32,
-    /// Path tracing only: leave out the light-traced paths (the reference then lacks
-    /// point-light caustics).
+    /// Path tracing only: no light tracing (the reference then lacks point-light caustics
+    /// and path traces the area-light ones).
     #[arg(long)]
     pub no_light_trace: bool,
     /// Render nothing: recompute the feature masks (`mask.shadow`, `mask.caustic`) of this

@@ -43,6 +43,11 @@ pub struct ConvergenceParams {
     pub max_seconds: f64,
     /// Consecutive rounds the test must pass.
     pub stable_rounds: u32,
+    /// Judge each pixel by at least the component's pooled per-sample variance (the mean of
+    /// its pixels' sample variances), not by its own alone: a rare bright path (a caustic
+    /// found by a BSDF-sampled hit on a small light) leaves most pixels with only zero samples
+    /// and so a zero variance, which would pass them after `min_spp`.
+    pub pooled_variance: bool,
 }
 
 impl Default for ConvergenceParams {
@@ -53,6 +58,7 @@ impl Default for ConvergenceParams {
             max_spp: 1024,
             max_seconds: 30.0,
             stable_rounds: 2,
+            pooled_variance: true,
         }
     }
 }
@@ -86,6 +92,17 @@ impl PixelSums {
     /// Variance of the mean luminance (unbiased sample variance / n; ∞ below 2 samples).
     pub fn variance_of_mean(&self) -> f64 {
         f64::from(self.stats.variance_of_mean())
+    }
+
+    /// Unbiased sample variance of the luminance of one sample (0 below 2 samples).
+    pub fn sample_variance(&self) -> f64 {
+        let s = &self.stats;
+        if s.count < 2 {
+            return 0.0;
+        }
+        let n = f64::from(s.count);
+        let mean = s.sum_y / n;
+        ((s.sum_y_sq - n * mean * mean) / (n - 1.0)).max(0.0)
     }
 
     /// Upper bound of the variance of the mean: the sample variance plus two standard
@@ -337,12 +354,18 @@ pub fn render_rounds_from(
     assert_eq!(sums.len(), c.pixels.len(), "one sum per pixel");
     // The fraction of the pixels under threshold.
     let test = |sums: &[PixelSums]| {
+        let pooled = if params.pooled_variance {
+            pooled_sample_variance(sums)
+        } else {
+            0.0
+        };
         let under = sums
             .iter()
             .zip(&c.pixels)
             .filter(|(s, i)| {
                 let t = f64::from(threshold[**i as usize]);
-                s.guarded_variance_of_mean() <= t * t
+                let n = f64::from(s.stats.count.max(1));
+                s.guarded_variance_of_mean().max(pooled / n) <= t * t
             })
             .count();
         under as f32 / sums.len().max(1) as f32
@@ -406,6 +429,16 @@ pub fn render_rounds_from(
         caps,
         light_part: None,
     }
+}
+
+/// The mean over `sums` of the pixels' sample variances (per sample): the variance a pixel of
+/// the component shows on average, rare events included at their true frequency. Summed in
+/// order, so it does not depend on the thread count.
+pub fn pooled_sample_variance(sums: &[PixelSums]) -> f64 {
+    if sums.is_empty() {
+        return 0.0;
+    }
+    sums.iter().map(PixelSums::sample_variance).sum::<f64>() / sums.len() as f64
 }
 
 /// The seam of a composite ([`Composite::seam_step`]).

@@ -28,6 +28,12 @@ pub struct PathParams {
     pub max_depth: i32,
     /// Russian roulette starts once a path has this many segments.
     pub rr_depth: u32,
+    /// Leave to the light tracer the paths it books in a split ([`crate::lighttrace::Paths::
+    /// Split`]): an area light reached by a BSDF-sampled ray from a specular vertex (`L S…`,
+    /// read from the light) on a path whose primary hit is D/G (`…D E`). Such paths — a
+    /// caustic through glass lit by a small light — are found here only by rare hits, the
+    /// light tracer finds them at every particle. Off for the plain path tracer.
+    pub caustics_by_light: bool,
 }
 
 impl Default for PathParams {
@@ -35,6 +41,7 @@ impl Default for PathParams {
         Self {
             max_depth: 64,
             rr_depth: 5,
+            caustics_by_light: false,
         }
     }
 }
@@ -246,6 +253,8 @@ impl RenderContext<'_> {
         let mut prev_p = origin;
         // Product of η² over refractions: undoes the radiance scaling for Russian roulette.
         let mut eta_scale = 1.0f32;
+        // Whether the primary hit is D/G (only tracked for `caustics_by_light`).
+        let mut primary_smooth = false;
         let mut depth = 0u32;
         while depth < max_depth {
             depth += 1;
@@ -264,8 +273,13 @@ impl RenderContext<'_> {
             let material = &scene.materials[sp.material as usize];
             let wo = -dir;
 
-            // Emission (one-sided: front face only).
-            if material.is_emitter() && sp.ng.dot(wo) > 0.0 {
+            if depth == 1 {
+                primary_smooth = !material.bsdf.is_delta();
+            }
+            // Emission (one-sided: front face only), unless the light tracer books the path.
+            let left_to_light =
+                self.params.caustics_by_light && depth >= 2 && prev_delta && primary_smooth;
+            if material.is_emitter() && sp.ng.dot(wo) > 0.0 && !left_to_light {
                 let w = if prev_delta {
                     1.0
                 } else {

@@ -1,21 +1,28 @@
 //! Light tracing: particles from the lights, connected to the pinhole camera at every D/G hit,
-//! for the light paths the path tracer cannot sample (issue 5).
+//! for the light paths the path tracer cannot sample, or samples only by rare hits (issue 5).
 //!
-//! **What is out of the path tracer's reach.** The path tracer builds a path from the eye and
+//! **The split between the two tracers.** The path tracer builds a path from the eye and
 //! closes it either by next-event estimation at a D/G vertex (the vertex after the light is
-//! then D/G) or by a BSDF-sampled ray hitting an area light. A path whose light is a *delta*
-//! (point) light and whose first hit after the light is specular (`L S…`) is produced by
-//! neither. [`out_of_reach`] is that predicate; with [`Paths::OutOfReach`] the light tracer books
-//! exactly those paths, so path tracing + light tracing count every path at most once. Paths
-//! `L S … S E` (their last vertex before the eye specular, e.g. a caustic seen in a mirror)
-//! are out of both: light tracing connects to the camera only at D/G vertices.
+//! then D/G) or by a BSDF-sampled ray hitting an area light. A path whose first hit after the
+//! light is specular (`L S…`) is closed only by such a hit — never for a *delta* (point) light,
+//! rarely for a small area light (a caustic through glass: the speckles of a path-traced
+//! cornell-bunny). With [`Paths::Split`] the light tracer books exactly the paths whose first
+//! hit after the light, any light, is specular ([`split_to_light`]); the path tracer, with
+//! [`PathParams::caustics_by_light`], drops the area-light ones it would book (those whose
+//! primary hit is D/G, the ones the light tracer can connect to the camera), so path tracing +
+//! light tracing count every path once. Paths `L S … S E` (their last vertex before the eye
+//! specular, e.g. a caustic seen in a mirror) stay with the path tracer for area lights and are
+//! out of both for point lights: light tracing connects to the camera only at D/G vertices.
 //!
-//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`]). [`Paths::OutOfReach`]
-//! emits only from point lights and only into the bounding cones of the specular objects (the
-//! cone of directions from the light that meet the object's bounding sphere): no out-of-reach
-//! path starts outside them. A light is picked with probability ∝ mean intensity × the sum of
-//! its cones' solid angles, a cone by its solid angle, a direction uniformly inside it, so the
-//! direction pdf is `Σ_{cones c ∋ ω} 1 / Σ_c Ω_c` (overlapping cones are a mixture). A light
+//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`]). [`Paths::Split`]
+//! emits only into the bounding cones of the specular objects (the cone of directions from the
+//! emitting point that meet the object's bounding sphere): no split path starts outside them.
+//! A point light's cones are fixed; an emissive triangle's are those of a point sampled
+//! uniformly on it, and its emission weight is `L cos θ A / (pmf · pdf(ω))` (zero behind its
+//! front face). A light is picked with probability ∝ its flux into the cones (point: mean
+//! intensity × the cones' solid angles; triangle: mean radiance × area × the solid angles seen
+//! from its centroid), a cone by its solid angle, a direction uniformly inside it, so the
+//! direction pdf is `Σ_{cones c ∋ ω} 1 / Σ_c Ω_c` (overlapping cones are a mixture). A point
 //! inside a bounding sphere emits over the whole sphere. Particles whose first hit is not S are
 //! dropped. Bounces follow [`photon::scatter`] (importance transport, Russian roulette).
 //!
@@ -39,7 +46,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::{
-    accel::Accel,
+    accel::{Accel, offset_ray_origin},
     bsdf::TransportMode,
     camera::RasterCamera,
     component::ComponentDef,
@@ -53,7 +60,7 @@ use crate::{
     lights::{LightRef, Lights},
     lpt::{LptSet, Symbol},
     photon::{Emission, emit, scatter},
-    sampling::{Distribution1D, Frame, SampleRng},
+    sampling::{Distribution1D, Frame, SampleRng, square_to_uniform_triangle},
     scene::{Scene, SurfaceKind},
 };
 
@@ -74,18 +81,19 @@ const SHADOW_EPSILON: f32 = 1e-4;
 /// Particles per batch of a light-traced component (`--light-batch`).
 pub const DEFAULT_BATCH: u64 = 1 << 16;
 
-/// Whether a path whose light is `light` and whose first hit after it is of kind `first` is out
-/// of the path tracer's reach (see the module docs): a point light followed by a specular hit.
+/// Whether [`Paths::Split`] books a path whose first hit after the light is of kind `first`:
+/// a specular hit, whatever the light (see the module docs).
 #[inline]
-pub fn out_of_reach(light: LightRef, first: SurfaceKind) -> bool {
-    matches!(light, LightRef::Point(_)) && first == SurfaceKind::Specular
+pub fn split_to_light(first: SurfaceKind) -> bool {
+    first == SurfaceKind::Specular
 }
 
 /// Which paths a light tracer books.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Paths {
-    /// Only the paths [`out_of_reach`] of the path tracer (emission into the specular cones).
-    OutOfReach,
+    /// The light tracer's share of a split with the path tracer: the paths whose first hit
+    /// after the light is specular ([`split_to_light`]; emission into the specular cones).
+    Split,
     /// Every path whose last vertex before the eye is D/G (emission as photons): for checks.
     All,
 }
@@ -112,12 +120,151 @@ struct Cone {
     solid_angle: f32,
 }
 
-/// Per point light, the cones it emits into under [`Paths::OutOfReach`].
+/// The lights' emission into the specular cones under [`Paths::Split`].
 #[derive(Clone, Debug)]
 struct ConeEmitter {
-    /// Light entry ([`Lights::entries`]) and cones of each point light with some cone.
-    lights: Vec<(usize, Vec<Cone>, f32)>,
+    /// Bounding spheres of the specular objects.
+    spheres: Vec<(Vec3, f32)>,
+    /// Light entries ([`Lights::entries`]) that can emit into some cone, picked by `pick`.
+    lights: Vec<usize>,
     pick: Option<Distribution1D>,
+}
+
+/// The cones from `p` to `spheres` (one full sphere when `p` is inside one), and their total
+/// solid angle.
+fn cones_from(p: Vec3, spheres: &[(Vec3, f32)]) -> (Vec<Cone>, f32) {
+    let mut cones = Vec::with_capacity(spheres.len());
+    for &(c, r) in spheres {
+        let d = c - p;
+        let dist = d.length();
+        if dist <= r {
+            let all = Cone {
+                axis: Vec3::Z,
+                cos_max: -1.0,
+                solid_angle: 4.0 * std::f32::consts::PI,
+            };
+            return (vec![all], all.solid_angle);
+        }
+        let sin = r / dist;
+        let cos_max = (1.0 - sin * sin).max(0.0).sqrt();
+        cones.push(Cone {
+            axis: d / dist,
+            cos_max,
+            solid_angle: 2.0 * std::f32::consts::PI * (1.0 - cos_max),
+        });
+    }
+    let total = cones.iter().map(|c| c.solid_angle).sum();
+    (cones, total)
+}
+
+/// A direction from the cone mixture `cones` (total solid angle `total`) and its pdf.
+#[inline]
+fn sample_cones(cones: &[Cone], total: f32, rng: &mut SampleRng) -> (Vec3, f32) {
+    // A cone by solid angle, a direction uniformly in it.
+    let u = rng.next_f32() * total;
+    let mut acc = 0.0;
+    let mut cone = cones[cones.len() - 1];
+    for c in cones {
+        acc += c.solid_angle;
+        if u < acc {
+            cone = *c;
+            break;
+        }
+    }
+    let u = rng.next_2d();
+    let cos = 1.0 - u.x * (1.0 - cone.cos_max);
+    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u.y;
+    let dir = Frame::from_normal(cone.axis)
+        .to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos))
+        .normalize();
+    // The mixture pdf: every cone containing the direction contributes.
+    let inside = cones
+        .iter()
+        .filter(|c| c.cos_max <= -1.0 || dir.dot(c.axis) >= c.cos_max)
+        .count()
+        .max(1);
+    (dir, inside as f32 / total)
+}
+
+/// An emissive triangle's vertices, unit normal (its emitting side) and area.
+fn triangle_frame(scene: &Scene, t: u32) -> ([Vec3; 3], Vec3, f32) {
+    let tri = scene.triangle(t as usize);
+    let c = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+    (tri, c.normalize_or_zero(), 0.5 * c.length())
+}
+
+impl ConeEmitter {
+    fn new(scene: &Scene, lights: &Lights) -> Self {
+        let spheres = specular_spheres(scene);
+        let mut out = Vec::new();
+        let mut weights = Vec::new();
+        if !spheres.is_empty() {
+            for (entry, l) in lights.entries().iter().enumerate() {
+                // Flux into the cones: mean intensity × solid angle.
+                let w = match *l {
+                    LightRef::Point(i) => {
+                        let light = &scene.point_lights[i as usize];
+                        light.intensity.element_sum() / 3.0 * cones_from(light.position, &spheres).1
+                    }
+                    LightRef::Triangle(t) => {
+                        let (tri, _, area) = triangle_frame(scene, t);
+                        let centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
+                        let radiance = scene.triangle_material(t as usize).emission;
+                        radiance.element_sum() / 3.0 * area * cones_from(centroid, &spheres).1
+                    }
+                };
+                if w > 0.0 && w.is_finite() {
+                    out.push(entry);
+                    weights.push(w);
+                }
+            }
+        }
+        Self {
+            spheres,
+            pick: Distribution1D::new(&weights),
+            lights: out,
+        }
+    }
+
+    /// A particle leaving a light into its cones (`None`: it carries nothing, e.g. a direction
+    /// behind an emissive triangle).
+    #[inline]
+    fn emit(&self, scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emission> {
+        let (k, pmf, _) = self.pick.as_ref()?.sample(rng.next_f32());
+        let entry = self.lights[k];
+        match lights.entries()[entry] {
+            LightRef::Point(i) => {
+                let light = &scene.point_lights[i as usize];
+                let (cones, total) = cones_from(light.position, &self.spheres);
+                let (dir, pdf) = sample_cones(&cones, total, rng);
+                Some(Emission {
+                    entry,
+                    power: light.intensity / (pmf * pdf),
+                    origin: light.position,
+                    dir,
+                })
+            }
+            LightRef::Triangle(t) => {
+                let (tri, n, area) = triangle_frame(scene, t);
+                let b = square_to_uniform_triangle(rng.next_2d());
+                let q = tri[0] * (1.0 - b.x - b.y) + tri[1] * b.x + tri[2] * b.y;
+                let (cones, total) = cones_from(q, &self.spheres);
+                let (dir, pdf) = sample_cones(&cones, total, rng);
+                let cos = dir.dot(n);
+                if cos <= 0.0 {
+                    return None;
+                }
+                let radiance = scene.triangle_material(t as usize).emission;
+                Some(Emission {
+                    entry,
+                    power: radiance * (cos * area / (pmf * pdf)),
+                    origin: offset_ray_origin(q, n),
+                    dir,
+                })
+            }
+        }
+    }
 }
 
 /// Bounding spheres (centre, radius) of the specular objects.
@@ -142,98 +289,6 @@ fn specular_spheres(scene: &Scene) -> Vec<(Vec3, f32)> {
             (c, r * (1.0 + 1e-4) + 1e-6)
         })
         .collect()
-}
-
-impl ConeEmitter {
-    fn new(scene: &Scene, lights: &Lights) -> Self {
-        let spheres = specular_spheres(scene);
-        let mut out = Vec::new();
-        for (entry, l) in lights.entries().iter().enumerate() {
-            let LightRef::Point(i) = *l else { continue };
-            let p = scene.point_lights[i as usize].position;
-            let mut cones = Vec::new();
-            for &(c, r) in &spheres {
-                let d = c - p;
-                let dist = d.length();
-                if dist <= r {
-                    // Inside the sphere: every direction.
-                    cones = vec![Cone {
-                        axis: Vec3::Z,
-                        cos_max: -1.0,
-                        solid_angle: 4.0 * std::f32::consts::PI,
-                    }];
-                    break;
-                }
-                let sin = r / dist;
-                let cos_max = (1.0 - sin * sin).max(0.0).sqrt();
-                cones.push(Cone {
-                    axis: d / dist,
-                    cos_max,
-                    solid_angle: 2.0 * std::f32::consts::PI * (1.0 - cos_max),
-                });
-            }
-            let total: f32 = cones.iter().map(|c| c.solid_angle).sum();
-            let intensity = scene.point_lights[i as usize].intensity.element_sum() / 3.0;
-            if total > 0.0 && intensity > 0.0 {
-                out.push((entry, cones, total));
-            }
-        }
-        let weights: Vec<f32> = out
-            .iter()
-            .map(|(e, _, total)| {
-                let LightRef::Point(i) = lights.entries()[*e] else {
-                    unreachable!("only point lights have cones")
-                };
-                scene.point_lights[i as usize].intensity.element_sum() / 3.0 * total
-            })
-            .collect();
-        Self {
-            pick: Distribution1D::new(&weights),
-            lights: out,
-        }
-    }
-
-    /// A particle leaving a point light into its cones.
-    #[inline]
-    fn emit(&self, scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emission> {
-        let (k, pmf, _) = self.pick.as_ref()?.sample(rng.next_f32());
-        let (entry, cones, total) = &self.lights[k];
-        let LightRef::Point(i) = lights.entries()[*entry] else {
-            return None;
-        };
-        let light = &scene.point_lights[i as usize];
-        // A cone by solid angle, a direction uniformly in it.
-        let u = rng.next_f32() * total;
-        let mut acc = 0.0;
-        let mut cone = cones[cones.len() - 1];
-        for c in cones {
-            acc += c.solid_angle;
-            if u < acc {
-                cone = *c;
-                break;
-            }
-        }
-        let u = rng.next_2d();
-        let cos = 1.0 - u.x * (1.0 - cone.cos_max);
-        let sin = (1.0 - cos * cos).max(0.0).sqrt();
-        let phi = 2.0 * std::f32::consts::PI * u.y;
-        let dir = Frame::from_normal(cone.axis)
-            .to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos))
-            .normalize();
-        // The mixture pdf: every cone containing the direction contributes.
-        let inside = cones
-            .iter()
-            .filter(|c| c.cos_max <= -1.0 || dir.dot(c.axis) >= c.cos_max)
-            .count()
-            .max(1);
-        let pdf = inside as f32 / total;
-        Some(Emission {
-            entry: *entry,
-            power: light.intensity / (pmf * pdf),
-            origin: light.position,
-            dir,
-        })
-    }
 }
 
 /// Everything a light tracer reads; cheap to share between threads.
@@ -290,12 +345,12 @@ impl<'a> LightTracer<'a> {
         }
     }
 
-    /// Whether any particle can contribute (with [`Paths::OutOfReach`]: a point light and a
+    /// Whether any particle can contribute (with [`Paths::Split`]: a point light and a
     /// specular object).
     pub fn can_contribute(&self) -> bool {
         match self.paths {
             Paths::All => !self.lights.is_empty(),
-            Paths::OutOfReach => self.cones.pick.is_some(),
+            Paths::Split => self.cones.pick.is_some(),
         }
     }
 
@@ -306,7 +361,7 @@ impl<'a> LightTracer<'a> {
         let mut rng = SampleRng::new(index as u32, (index >> 32) as u32, seed ^ LIGHT_SALT);
         let emission = match self.paths {
             Paths::All => emit(scene, self.lights, &mut rng),
-            Paths::OutOfReach => self.cones.emit(scene, self.lights, &mut rng),
+            Paths::Split => self.cones.emit(scene, self.lights, &mut rng),
         };
         let Some(Emission {
             entry,
@@ -317,7 +372,6 @@ impl<'a> LightTracer<'a> {
         else {
             return;
         };
-        let light = self.lights.entries()[entry];
         let mut beta = power;
         let mut state = lpt.step(lpt.start(), Symbol::light(self.lights.light_id(entry)));
         // Segments from the camera: a vertex k connects with k + 1 segments.
@@ -337,7 +391,7 @@ impl<'a> LightTracer<'a> {
             let sp = SurfacePoint::from_hit(scene, &hit, origin, dir);
             let bsdf = scene.materials[sp.material as usize].bsdf;
             let kind = bsdf.kind();
-            if k == 1 && out_of_reach(light, kind) {
+            if k == 1 && split_to_light(kind) {
                 counted = true;
             }
             if !counted {

@@ -253,11 +253,11 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
         outcome.spp,
         match &outcome.light {
             Some(l) => format!(
-                " + {} light-traced particles ({} batches, {:.2} s; the paths out of the path tracer's reach)",
+                " + {} light-traced particles ({} batches, {:.2} s; the paths L S … D E: a light, then a specular hit)",
                 l.particles, l.batches, l.seconds
             ),
             None if args.no_light_trace => " (light tracing off)".into(),
-            None => " (no light tracing: no point light with a specular object)".into(),
+            None => " (no light tracing: no specular object)".into(),
         },
         outcome.elapsed.as_secs_f64(),
         args.seed,

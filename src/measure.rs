@@ -242,7 +242,7 @@ pub fn light_attributes(light: Option<&crate::lighttrace::LightImage>) -> Vec<(S
 }
 
 /// What a reference's light-traced part holds.
-pub const LIGHT_PATHS: &str = "light tracing of the paths out of the path tracer's reach: a point light, then a specular hit (L S ... [DG] E)";
+pub const LIGHT_PATHS: &str = "light tracing of the paths whose first hit after the light is specular (L S ... [DG] E): out of the path tracer's reach for point lights, left to the light tracer for area lights";
 
 #[cfg(test)]
 mod tests {

@@ -178,8 +178,9 @@ pub struct RenderJob {
     pub reference: Option<crate::measure::ReferenceImage>,
     /// A `glimpse reference` run: the final EXR gets the reference attributes.
     pub reference_run: bool,
-    /// Light trace the paths out of the path tracer's reach after its last pass and add them
-    /// (`glimpse reference`; with `--method pt` only).
+    /// Light trace the split's paths ([`crate::lighttrace`]: a light, then a specular hit)
+    /// after the path tracer's last pass and add them; the path tracer leaves those of area
+    /// lights to it (`glimpse reference`; with `--method pt` only).
     pub light_trace: Option<crate::systems::light_tracing::LightTraceSettings>,
 }
 
@@ -257,7 +258,8 @@ pub struct RenderOutcome {
     /// composite with the run's blur, then with the other of masked / seam-free on the same
     /// rendered parts (empty without such a border; the second is left out with `--blur none`).
     pub seams: Vec<crate::incremental::SeamStep>,
-    /// The light-traced part (out of the path tracer's reach) when the job light traced:
+    /// The light-traced part (the split's paths: a light, then a specular hit) when the job
+    /// light traced:
     /// already added to `image`, `variance` and `lpt_layers`.
     pub light: Option<crate::lighttrace::LightImage>,
     /// With a `--reference` that marks a shadow or a caustic: when each (and both) became
@@ -293,7 +295,12 @@ fn build_world(job: &RenderJob) -> World {
         camera,
     });
     world.insert_resource(data);
-    world.insert_resource(job.settings.clone());
+    let mut settings = job.settings.clone();
+    if job.light_trace.is_some() && matches!(settings.method, Method::Pt) {
+        // With a light-traced part, the path tracer leaves it the split's paths.
+        settings.path.caustics_by_light = true;
+    }
+    world.insert_resource(settings);
     world.insert_resource(job.interrupt.clone());
     world.insert_resource(RenderCounters::default());
     if let Some(lpt) = &job.lpt {

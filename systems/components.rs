@@ -28,7 +28,7 @@ use crate::{
     incremental::{
         BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams, render_component,
     },
-    integrator::RenderContext,
+    integrator::{PathParams, RenderContext},
     perception::ThresholdParams,
     photon::PhotonMap,
     pipeline::{OutputErrors, PipelineSystems},
@@ -169,33 +169,33 @@ pub struct EstimateLayers(pub Vec<Vec<Vec3>>);
 #[derive(Resource, Clone, Debug)]
 pub struct PhotonOnly(pub Vec<bool>);
 
-/// Per type: whether some of its paths, but not all, are out of the path tracer's reach (a
-/// point light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`). With `--caustics
-/// light` its components are path traced and light traced, the two parts added.
+/// Per type: whether some of its paths, but not all, are the light tracer's in the split of
+/// [`crate::lighttrace`] (a light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`, or
+/// every `L S+ D E` of `caustic` under an area light, whose `L S+ D S+ E` stay path traced).
+/// With `--caustics light` its components are path traced and light traced, the two parts
+/// added.
 #[derive(Resource, Clone, Debug)]
 pub struct PartlyOutOfReach(pub Vec<bool>);
 
-/// [`PartlyOutOfReach`] for `scene`: a type that is not [`photon_only_types`] and that a point
-/// light followed by a specular hit on some object can start.
+/// [`PartlyOutOfReach`] for `scene`: a type that is not [`photon_only_types`] and that a light
+/// followed by a specular hit on some object can start.
 pub fn partly_out_of_reach_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
-    use crate::{lights::LightRef, lpt::Symbol, scene::SurfaceKind};
+    use crate::{lpt::Symbol, scene::SurfaceKind};
     let lights = &data.lights;
     let scene = &data.scene;
     let only = photon_only_types(data, lpt);
     (0..lpt.len())
         .map(|ty| {
             !only[ty]
-                && lights.entries().iter().enumerate().any(|(i, l)| {
+                && (0..lights.entries().len()).any(|i| {
                     let s = lpt.step(lpt.start(), Symbol::light(lights.light_id(i)));
-                    matches!(l, LightRef::Point(_))
-                        && scene.objects.iter().enumerate().any(|(o, obj)| {
-                            scene.materials[obj.material as usize].bsdf.kind()
-                                == SurfaceKind::Specular
-                                && lpt.can_match(
-                                    lpt.step(s, Symbol::surface(SurfaceKind::Specular, o as u32)),
-                                    ty,
-                                )
-                        })
+                    scene.objects.iter().enumerate().any(|(o, obj)| {
+                        scene.materials[obj.material as usize].bsdf.kind() == SurfaceKind::Specular
+                            && lpt.can_match(
+                                lpt.step(s, Symbol::surface(SurfaceKind::Specular, o as u32)),
+                                ty,
+                            )
+                    })
                 })
         })
         .collect()
@@ -625,12 +625,17 @@ pub fn render_next_component(
             blended: false,
         }
     } else {
+        // With the light tracer in the run, the path tracer leaves it the split's paths.
+        let path = PathParams {
+            caustics_by_light: settings.caustics == CausticsKind::Light,
+            ..run.path
+        };
         let ctx = RenderContext {
             scene: &data.scene,
             accel: &data.accel,
             lights: &data.lights,
             camera: &film.camera,
-            params: run.path,
+            params: path,
         };
         // A pixel's error is the sum of its components' independent errors: each gets the
         // threshold divided by √(components covering the pixel).
@@ -681,7 +686,7 @@ pub fn render_next_component(
                 &film.camera,
                 &lpt.0,
                 run.path,
-                crate::lighttrace::Paths::OutOfReach,
+                crate::lighttrace::Paths::Split,
             )
         };
         // The run's shared light tracing, made at the first component that needs it, for

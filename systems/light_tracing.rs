@@ -1,5 +1,6 @@
 //! The light-traced part of a reference (issue 5): after the path tracer's last pass, the paths
-//! out of its reach (a point light, then a specular hit: [`crate::lighttrace`]) are light
+//! whose first hit after the light is specular ([`crate::lighttrace`]'s split: out of its reach
+//! for point lights, left to the light tracer for area lights) are light
 //! traced and added to the image, its variance and its `lpt` layers.
 
 use bevy_ecs::prelude::*;
@@ -69,7 +70,7 @@ pub fn light_trace_out_of_reach(
         &film.camera,
         set,
         settings.path,
-        Paths::OutOfReach,
+        Paths::Split,
     );
     if !tracer.can_contribute() {
         out.0 = None;
@@ -83,7 +84,7 @@ pub fn light_trace_out_of_reach(
     let per_batch = particles.div_ceil(u64::from(batches));
     let image = tracer.render_image(per_batch, batches, settings.seed, &|| interrupt.is_set());
     tracing::info!(
-        "light tracing (out of the path tracer's reach): {} particles in {} batches, {:.2} s",
+        "light tracing (paths L S … D E): {} particles in {} batches, {:.2} s",
         image.particles,
         image.batches,
         image.seconds

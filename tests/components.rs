@@ -248,3 +248,70 @@ fn a_pass_at_the_sample_cap_is_capped_and_a_stable_pass_at_the_cap_is_converged(
     let r = render_component(&ctx, &lpt, &c, &zero, &params, 1, &|| false);
     assert_eq!(r.status().name(), "capped-time");
 }
+
+/// A component lit only by a rare bright path (a caustic found by a BSDF-sampled hit on a small
+/// light): each sample is `F` with probability `p`, else 0, so after 8 or 16 samples most
+/// pixels hold only zeros and a zero sample variance. Judged by its own variance alone, such a
+/// pixel passes, and so does the component, at 16 spp (two stable rounds) while its true
+/// standard error is √(p(1−p)F²/16), twice the threshold — the speckled walls of cornell-bunny's
+/// glass bunny. With the pooled variance no round passes before the true standard error is
+/// under the threshold.
+#[test]
+fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
+    use glimpse::incremental::{PixelSums, pooled_sample_variance, render_rounds};
+    use glimpse::sampling::hash4;
+    let (p, f, t) = (0.002f64, 200.0f32, 1.118f32);
+    let n_pixels = 4096u32;
+    let c = ComponentDef {
+        lpt: 0,
+        object: None,
+        pixels: (0..n_pixels).collect(),
+        mean: Vec3::ZERO,
+        energy: 1.0,
+    };
+    let threshold = vec![t; n_pixels as usize];
+    let sample = |px: u32, k: u32| {
+        let u = f64::from(hash4(px, k, 7, 0x5eed)) / 4_294_967_296.0;
+        if u < p { Vec3::splat(f) } else { Vec3::ZERO }
+    };
+    let add = |first: u32, n: u32, sums: &mut [PixelSums]| {
+        for (px, s) in sums.iter_mut().enumerate() {
+            for k in first..first + n {
+                s.add(sample(px as u32, k));
+            }
+        }
+    };
+    let true_variance = p * (1.0 - p) * f64::from(f) * f64::from(f);
+    let needed_spp = true_variance / f64::from(t * t);
+    assert!((60.0..70.0).contains(&needed_spp), "{needed_spp}");
+
+    let per_pixel = ConvergenceParams {
+        pooled_variance: false,
+        max_seconds: 1e9,
+        ..Default::default()
+    };
+    let r = render_rounds(&c, &threshold, &per_pixel, &|| false, add);
+    assert!(r.converged, "{r:?}");
+    assert_eq!(r.spp, 16, "the unstable test passes on zero-sample pixels");
+    let zero = r.sums.iter().filter(|s| s.stats.sum_y == 0.0).count();
+    assert!(zero as f64 > 0.95 * f64::from(n_pixels), "{zero}");
+
+    let pooled = ConvergenceParams {
+        max_seconds: 1e9,
+        ..Default::default()
+    };
+    let r = render_rounds(&c, &threshold, &pooled, &|| false, add);
+    assert!(
+        f64::from(r.spp) >= 2.0 * needed_spp,
+        "stops at {} spp; its true standard error is under the threshold only from {needed_spp:.0} \
+         spp (and the test needs two rounds)",
+        r.spp
+    );
+    // The pooled variance is the true one within its sampling error.
+    let v = pooled_sample_variance(&r.sums);
+    assert!(
+        (v / true_variance - 1.0).abs() < 0.1,
+        "{v} vs {true_variance}"
+    );
+    assert!(r.converged || r.caps.samples, "{r:?}");
+}

@@ -14,8 +14,8 @@ use glimpse::{
     components::{Method, RenderSettings, luminance},
     geometry::SurfacePoint,
     integrator::PathParams,
-    lights::{LightRef, Lights},
-    lighttrace::{LightImage, LightTracer, Paths, out_of_reach},
+    lights::Lights,
+    lighttrace::{LightImage, LightTracer, Paths, split_to_light},
     lpt::LptSet,
     pipeline::{RenderJob, render},
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene, SurfaceKind},
@@ -243,7 +243,7 @@ fn out_of_reach_light_tracing_is_the_mirror_caustic() {
         .filter(|e| e.is_some_and(|v| v > 0.0))
         .count();
     assert!(lit > 30, "the caustic covers {lit} pixels");
-    let img = light_image(&scene, 3, Paths::OutOfReach, 64, 7);
+    let img = light_image(&scene, 3, Paths::Split, 64, 7);
     z_test("caustic", &img.rgb, &img.variance, &expected);
     let lpt = LptSet::thesis_default();
     let c = lpt.index_of("caustic").unwrap();
@@ -282,7 +282,7 @@ fn path_tracing_and_light_tracing_count_every_path_once() {
     let scene = mirror_scene();
     let floor_only = analytic(&scene, |_| Some(0.0));
     let pt = common::render_scene(scene.clone(), SIZE, SIZE, 512, 4, 11);
-    let lt = light_image(&scene, 4, Paths::OutOfReach, 64, 13);
+    let lt = light_image(&scene, 4, Paths::Split, 64, 13);
     let all = light_image(&scene, 4, Paths::All, 64, 17);
     let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
     let var: Vec<f32> = (0..sum.len())
@@ -305,20 +305,86 @@ fn path_tracing_and_light_tracing_count_every_path_once() {
     assert!(share > 0.02, "out-of-reach share {share}");
 }
 
-/// The predicate: only a point light followed by a specular hit is out of reach.
+/// [`mirror_scene`] lit by a small emissive square (object 2, facing down, where the point
+/// light was, of the same intensity straight down) instead of the point light: its mirror
+/// caustic `L S D E` is within the path tracer's reach, by rare BSDF-sampled hits on the light.
+fn mirror_scene_area() -> Scene {
+    let mut scene = mirror_scene();
+    scene.point_lights.clear();
+    let h = 0.15;
+    let (a, b, c, d) = (
+        LIGHT + Vec3::new(-h, 0.0, -h),
+        LIGHT + Vec3::new(h, 0.0, -h),
+        LIGHT + Vec3::new(h, 0.0, h),
+        LIGHT + Vec3::new(-h, 0.0, h),
+    );
+    // Winding (b − a) × (c − a) = −y: the emitting side faces the floor.
+    scene.positions.extend([a, b, c, a, c, d]);
+    scene.normals.extend([Vec3::NEG_Y; 6]);
+    scene.triangle_object.extend([2, 2]);
+    scene.objects.push(Object {
+        name: "lamp".into(),
+        material: 2,
+        node: 2,
+        first_triangle: 4,
+        triangle_count: 2,
+        area: 4.0 * h * h,
+    });
+    scene.materials.push(Material {
+        name: "lamp".into(),
+        bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+        emission: Vec3::splat(INTENSITY / (4.0 * h * h)),
+    });
+    scene
+}
+
+/// With an area light the split holds too: the path tracer with `caustics_by_light` (which
+/// drops the light hits after a specular vertex on paths whose primary hit is D/G) + the
+/// light tracer's split (every path whose first hit after the light is specular, emitted from
+/// points on the light into the mirror's cone) match the light tracer with the restriction
+/// lifted, within noise, on the floor pixels — and the light-traced share (the mirror caustic
+/// and what follows it) is a visible part of the image, so counting it twice or not at all
+/// would fail (without `caustics_by_light` the summed difference is 9 σ).
 #[test]
-fn out_of_reach_is_a_point_light_then_specular() {
-    for light in [LightRef::Point(0), LightRef::Triangle(0)] {
-        for kind in [
-            SurfaceKind::Diffuse,
-            SurfaceKind::Glossy,
-            SurfaceKind::Specular,
-        ] {
-            assert_eq!(
-                out_of_reach(light, kind),
-                matches!(light, LightRef::Point(_)) && kind == SurfaceKind::Specular
-            );
-        }
+fn with_an_area_light_path_and_light_tracing_split_every_path_once() {
+    let scene = mirror_scene_area();
+    let floor_only = analytic(&scene, |_| Some(0.0));
+    let mut job = RenderJob::in_memory(Arc::new(scene.clone()), SIZE, SIZE, 512, 4, 11);
+    job.settings.path.caustics_by_light = true;
+    let pt = render(job).unwrap();
+    let lt = light_image(&scene, 4, Paths::Split, 64, 13);
+    let all = light_image(&scene, 4, Paths::All, 64, 17);
+    let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
+    let var: Vec<f32> = (0..sum.len())
+        .map(|i| pt.variance[i] + lt.variance[i] + all.variance[i])
+        .collect();
+    let expected: Vec<Option<f64>> = floor_only
+        .iter()
+        .enumerate()
+        .map(|(i, e)| e.map(|_| f64::from(luminance(all.rgb[i]))))
+        .collect();
+    let n = z_test("area light: pt + lt vs all", &sum, &var, &expected);
+    assert!(n > 150, "only {n} floor pixels checked");
+    let total = |rgb: &[Vec3]| rgb.iter().map(|c| f64::from(luminance(*c))).sum::<f64>();
+    let share = total(&lt.rgb) / total(&all.rgb);
+    assert!(share > 0.02, "light-traced share {share}");
+    // Every light-traced contribution starts `L S`: none is of type `direct` or `indirect`.
+    let lpt = LptSet::thesis_default();
+    for name in ["direct", "indirect"] {
+        let t = lpt.index_of(name).unwrap();
+        assert!(lt.per_type[t].iter().all(|v| *v == Vec3::ZERO), "{name}");
+    }
+}
+
+/// The split's predicate: a specular first hit, whatever the light.
+#[test]
+fn the_split_books_a_specular_first_hit() {
+    for kind in [
+        SurfaceKind::Diffuse,
+        SurfaceKind::Glossy,
+        SurfaceKind::Specular,
+    ] {
+        assert_eq!(split_to_light(kind), kind == SurfaceKind::Specular);
     }
 }
 
@@ -331,7 +397,7 @@ fn light_tracing_is_deterministic_across_thread_counts() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| light_image(&scene, -1, Paths::OutOfReach, 4, 3))
+            .install(|| light_image(&scene, -1, Paths::Split, 4, 3))
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a.rgb, b.rgb);
@@ -374,7 +440,7 @@ impl MirrorTracer {
             &self.cam,
             &self.lpt,
             params,
-            Paths::OutOfReach,
+            Paths::Split,
         )
     }
 }
@@ -408,7 +474,7 @@ fn light_traced_component_matches_the_reference_layer() {
     let r = tracer.render_component(&def, &zero, &conv, 21, 20_000, &|| false);
     assert_eq!(r.spp, 64, "a zero threshold runs to the cap");
     assert!(r.caps.samples && !r.converged);
-    let reference = light_image(&f.scene, 3, Paths::OutOfReach, 64, 23);
+    let reference = light_image(&f.scene, 3, Paths::Split, 64, 23);
     let layer = &reference.per_type[caustic_type];
     let mut rgb = vec![Vec3::ZERO; (SIZE * SIZE) as usize];
     let mut var = vec![0.0f32; rgb.len()];
