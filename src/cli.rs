@@ -180,7 +180,7 @@ pub struct IncrementalArgs {
     #[arg(long, value_enum)]
     pub priority: Option<crate::systems::components::PriorityKind>,
     /// A component is converged when this fraction of its pixels is under the threshold map.
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 0.99)]
     pub fraction: f32,
     /// No convergence test before this many samples per pixel.
     #[arg(long, default_value_t = 8)]

@@ -31,6 +31,9 @@ pub struct ComponentDef {
     pub mean: Vec3,
     /// Sum of the estimate's luminance of the type over its own pixels (its energy).
     pub energy: f64,
+    /// The estimate's luminance of the type at each of `pixels` (same order); the convergence
+    /// test spreads the pooled variance over the pixels by it. Empty: spread evenly.
+    pub estimate: Vec<f32>,
 }
 
 /// The pixels of a geometric component that are its *own* (primary object = its object);
@@ -64,6 +67,14 @@ pub(crate) fn mean_over(layer: &[Vec3], pixels: impl Iterator<Item = u32>) -> (V
     )
 }
 
+/// The luminance of `layer` at `pixels`.
+fn luminance_at(layer: &[Vec3], pixels: &[u32]) -> Vec<f32> {
+    pixels
+        .iter()
+        .map(|&i| luminance(layer[i as usize]))
+        .collect()
+}
+
 /// DD05's product: `segments` are `(object, pixels)` (grown geometric segments), `layers[t]`
 /// the estimate of type `t` per pixel, `objects` the primary object per pixel. A component's
 /// mean and energy are taken over its own pixels; components with zero energy are dropped.
@@ -86,6 +97,7 @@ pub fn geometric_components(
             out.push(ComponentDef {
                 lpt: t,
                 object: *object,
+                estimate: luminance_at(layer, pixels),
                 pixels: pixels.clone(),
                 mean,
                 energy,
@@ -118,6 +130,7 @@ pub fn cell_components(labels: &[Vec<u32>], layers: &[Vec<Vec3>]) -> Vec<Compone
             out.push(ComponentDef {
                 lpt: t,
                 object: None,
+                estimate: luminance_at(layer, &pixels),
                 pixels,
                 mean,
                 energy,
@@ -235,6 +248,7 @@ mod tests {
             energy: mean as f64 * pixels.len() as f64,
             pixels,
             mean: Vec3::splat(mean),
+            estimate: Vec::new(),
         }
     }
 

@@ -43,17 +43,18 @@ pub struct ConvergenceParams {
     pub max_seconds: f64,
     /// Consecutive rounds the test must pass.
     pub stable_rounds: u32,
-    /// Judge each pixel by at least the component's pooled per-sample variance (the mean of
-    /// its pixels' sample variances), not by its own alone: a rare bright path (a caustic
-    /// found by a BSDF-sampled hit on a small light) leaves most pixels with only zero samples
-    /// and so a zero variance, which would pass them after `min_spp`.
+    /// Judge each pixel by at least its share of the component's pooled per-sample variance
+    /// (the mean of its pixels' sample variances, spread by [`pooled_spread`]), not by its own
+    /// alone: a rare bright path (a caustic found by a BSDF-sampled hit on a small light)
+    /// leaves most pixels with only zero samples and so a zero variance, which would pass them
+    /// after `min_spp`.
     pub pooled_variance: bool,
 }
 
 impl Default for ConvergenceParams {
     fn default() -> Self {
         Self {
-            fraction: 0.95,
+            fraction: 0.99,
             min_spp: 8,
             max_spp: 1024,
             max_seconds: 30.0,
@@ -352,6 +353,9 @@ pub fn render_rounds_from(
 ) -> ComponentRender {
     let t0 = Instant::now();
     assert_eq!(sums.len(), c.pixels.len(), "one sum per pixel");
+    // Per pixel, its share of the pooled variance (by the estimate, mean ≥ 1).
+    let spread = pooled_spread(&c.estimate);
+    debug_assert!(spread.as_ref().is_none_or(|w| w.len() == c.pixels.len()));
     // The fraction of the pixels under threshold.
     let test = |sums: &[PixelSums]| {
         let pooled = if params.pooled_variance {
@@ -362,10 +366,12 @@ pub fn render_rounds_from(
         let under = sums
             .iter()
             .zip(&c.pixels)
-            .filter(|(s, i)| {
+            .enumerate()
+            .filter(|(k, (s, i))| {
                 let t = f64::from(threshold[**i as usize]);
                 let n = f64::from(s.stats.count.max(1));
-                s.guarded_variance_of_mean().max(pooled / n) <= t * t
+                let share = spread.as_ref().map_or(1.0, |w| w[*k]);
+                s.guarded_variance_of_mean().max(pooled * share / n) <= t * t
             })
             .count();
         under as f32 / sums.len().max(1) as f32
@@ -439,6 +445,28 @@ pub fn pooled_sample_variance(sums: &[PixelSums]) -> f64 {
         return 0.0;
     }
     sums.iter().map(PixelSums::sample_variance).sum::<f64>() / sums.len() as f64
+}
+
+/// How the pooled variance is spread over a component's pixels, from the estimate's luminance
+/// `e` at each: `e² / mean(e²)`, so that brighter pixels are expected to be noisier (Monte
+/// Carlo noise grows with the value, and so does the threshold map), floored at 1/16 so that
+/// no pixel the estimate finds dark is trusted on its own zeros. `None` (spread evenly) without
+/// an estimate or when it is zero throughout.
+pub fn pooled_spread(estimate: &[f32]) -> Option<Vec<f64>> {
+    if estimate.is_empty() {
+        return None;
+    }
+    let mean_sq =
+        estimate.iter().map(|&e| f64::from(e).powi(2)).sum::<f64>() / estimate.len() as f64;
+    if !(mean_sq > 0.0 && mean_sq.is_finite()) {
+        return None;
+    }
+    Some(
+        estimate
+            .iter()
+            .map(|&e| (f64::from(e).powi(2) / mean_sq).max(1.0 / 16.0))
+            .collect(),
+    )
 }
 
 /// The seam of a composite ([`Composite::seam_step`]).
@@ -744,6 +772,7 @@ mod tests {
             pixels: vec![0],
             mean: Vec3::splat(a),
             energy: 1.0,
+            estimate: Vec::new(),
         };
         let mut comp = Composite::new(
             1,
@@ -860,6 +889,7 @@ mod tests {
                 pixels: p.to_vec(),
                 mean: Vec3::ONE,
                 energy: 1.0,
+                estimate: Vec::new(),
             })
             .collect();
         let mut comp = Composite::new(

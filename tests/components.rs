@@ -102,6 +102,7 @@ fn rendering_every_component_reproduces_the_path_tracer() {
                 pixels: all.clone(),
                 mean: Vec3::ZERO,
                 energy: 1.0,
+                estimate: Vec::new(),
             };
             let r = render_component(&ctx, &lpt, &c, &zero, &params, 77, &|| false);
             assert!(r.caps.samples && !r.converged);
@@ -154,6 +155,7 @@ fn a_component_that_cannot_converge_is_bounded_and_reported() {
         pixels: (0..256).collect(),
         mean: Vec3::ZERO,
         energy: 1.0,
+        estimate: Vec::new(),
     };
     let zero = vec![0.0f32; 256];
     let params = ConvergenceParams {
@@ -206,6 +208,7 @@ fn a_pass_at_the_sample_cap_is_capped_and_a_stable_pass_at_the_cap_is_converged(
         pixels: (0..256).collect(),
         mean: Vec3::ZERO,
         energy: 1.0,
+        estimate: Vec::new(),
     };
     let loose = vec![1e3f32; 256];
     // Rounds: 4, then 8 (first test: passes) — the cap.
@@ -268,6 +271,7 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
         pixels: (0..n_pixels).collect(),
         mean: Vec3::ZERO,
         energy: 1.0,
+        estimate: Vec::new(),
     };
     let threshold = vec![t; n_pixels as usize];
     let sample = |px: u32, k: u32| {
@@ -314,4 +318,52 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
         "{v} vs {true_variance}"
     );
     assert!(r.converged || r.caps.samples, "{r:?}");
+}
+
+/// The pooled variance is spread over the pixels by the estimate: a component half bright
+/// (value 10, per-sample σ 1) and half dim (value 1, σ 0.1) under a Weber-like threshold
+/// (2 % of the value). Pooled evenly, the dim half is judged by the bright half's noise and
+/// needs ≈ 1,260 spp (capped at 1024); spread by the estimate (e² / mean e², floored at 1/16)
+/// the dim pixels expect 1/16 of the pooled variance, and the component converges at 256 spp.
+#[test]
+fn the_pooled_variance_is_spread_by_the_estimate() {
+    use glimpse::incremental::{PixelSums, pooled_spread, render_rounds};
+    use glimpse::sampling::hash4;
+    let n_pixels = 1024u32;
+    let value = |px: u32| if px % 2 == 0 { 10.0f32 } else { 1.0 };
+    let estimate: Vec<f32> = (0..n_pixels).map(value).collect();
+    let threshold: Vec<f32> = estimate.iter().map(|v| 0.02 * v).collect();
+    let add = |first: u32, n: u32, sums: &mut [PixelSums]| {
+        for (px, s) in sums.iter_mut().enumerate() {
+            let v = value(px as u32);
+            for k in first..first + n {
+                // Uniform noise of standard deviation v / 10.
+                let u = f64::from(hash4(px as u32, k, 3, 0xbead)) / 4_294_967_296.0;
+                let x = v * (1.0 + 0.1 * 3f32.sqrt() * (2.0 * u as f32 - 1.0));
+                s.add(Vec3::splat(x));
+            }
+        }
+    };
+    let spread = pooled_spread(&estimate).unwrap();
+    assert!((spread[0] - 200.0 / 101.0).abs() < 1e-9 && spread[1] == 1.0 / 16.0);
+    assert_eq!(pooled_spread(&[0.0, 0.0]), None);
+    assert_eq!(pooled_spread(&[2.0, 2.0]), Some(vec![1.0, 1.0]));
+    let params = ConvergenceParams {
+        max_seconds: 1e9,
+        ..Default::default()
+    };
+    let mut c = ComponentDef {
+        lpt: 0,
+        object: None,
+        pixels: (0..n_pixels).collect(),
+        mean: Vec3::ZERO,
+        energy: 1.0,
+        estimate: Vec::new(),
+    };
+    let even = render_rounds(&c, &threshold, &params, &|| false, add);
+    assert!(!even.converged && even.caps.samples, "{even:?}");
+    c.estimate = estimate;
+    let spread = render_rounds(&c, &threshold, &params, &|| false, add);
+    assert!(spread.converged, "{spread:?}");
+    assert_eq!(spread.spp, 256);
 }

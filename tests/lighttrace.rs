@@ -463,6 +463,7 @@ fn light_traced_component_matches_the_reference_layer() {
         pixels: pixels.clone(),
         mean: Vec3::ZERO,
         energy: 0.0,
+        estimate: Vec::new(),
     };
     let conv = ConvergenceParams {
         min_spp: 8,
@@ -516,6 +517,7 @@ fn banked_components_hold_the_light_image_of_the_shared_batches() {
             pixels: (a..b).collect(),
             mean: Vec3::ZERO,
             energy: 0.0,
+            estimate: Vec::new(),
         })
         .collect();
     let registered: Vec<(u32, &ComponentDef)> = defs
