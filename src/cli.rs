@@ -658,8 +658,9 @@ pub enum MeanShiftPreset {
     Thesis,
     /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
     Edison,
-    /// EDISON's filter and pruning with fusion by region means and boundary refinement (robust
-    /// to noise up to half the contrast at hr = contrast / 2), no thesis refinements.
+    /// EDISON's filter (its range bandwidth at least the image's noise σ̂) and pruning, with
+    /// fusion by region means and boundary refinement (robust to noise up to 0.9 × the
+    /// contrast at hr = contrast / 2), no thesis refinements.
     Robust,
 }
 
@@ -703,13 +704,14 @@ pub struct SegmentArgs {
     /// of the region's core (which keeps caustic spots whose brightness ramps down to 0).
     #[arg(long)]
     pub thesis_pruning: bool,
-    /// Mean shift: fuse neighbouring regions by their means with standard errors (into the
-    /// closest larger neighbour, passes to a fixed point) instead of EDISON's transitive fusion
-    /// of mean modes (on in `--preset robust`).
+    /// Mean shift: fuse neighbouring regions by their means with standard errors (closest
+    /// pair first, one merge at a time) instead of EDISON's transitive fusion of mean modes
+    /// (on in `--preset robust`).
     #[arg(long)]
     pub means_fusion: bool,
     /// Mean shift: after pruning, move border pixels to the neighbouring region whose mean is
-    /// closest to their 5×5 local mean (on in `--preset robust`).
+    /// closest to their 5×5 local mean (7×7 when the image's noise exceeds hr; on in
+    /// `--preset robust`).
     #[arg(long)]
     pub boundary_refinement: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).

@@ -92,12 +92,33 @@ fn mean_shift_timings_at_512() {
         });
         let t = seg.timings;
         println!(
-            "robust preset (Flat/Medium, fusion by means, boundaries): core {} [cpu/run {cpu}] (filter {} connect {} fuse {} prune {} boundaries {}) | regions {} ARI {:.4}",
+            "robust preset (Flat/Medium, noise floor, fusion by means closest first, boundaries): core {} [cpu/run {cpu}] (noise {} filter {} connect {} fuse {} prune {} boundaries {}) | regions {} ARI {:.4}",
             ms(t.core()),
+            ms(t.noise),
             ms(t.filter),
             ms(t.connect),
             ms(t.fuse),
             ms(t.prune),
+            ms(t.boundaries),
+            seg.labels.count,
+            adjusted_rand_index(&seg.labels, &image.truth)
+        );
+        // Fusion by means in passes, as `robust` fused before closest-first.
+        let passes = MeanShiftParams {
+            fusion: Fusion::Means(MeanFusion {
+                order: FusionOrder::Passes,
+                ..MeanFusion::DEFAULT
+            }),
+            ..robust
+        };
+        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &passes));
+        let t = seg.timings;
+        println!(
+            "robust, fusion by means in passes: core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
+            ms(t.core()),
+            ms(t.noise),
+            ms(t.filter),
+            ms(t.fuse),
             ms(t.boundaries),
             seg.labels.count,
             adjusted_rand_index(&seg.labels, &image.truth)
@@ -270,17 +291,27 @@ fn report(method: &str, aris: &[f64]) {
 }
 
 /// The grid of the "ARI ≥ 0.9 where the noise is below the contrast" claim: one-step shapes
-/// (every edge exactly `contrast`, soft edges of blur 2), noise σ (the fixed list and
-/// 0.75 · contrast), hr = contrast / 2, four images per cell; per preset the median and
+/// (every edge exactly `contrast`, soft edges of blur 2), noise σ (the fixed list, 0.75 and
+/// 0.9 · contrast), hr = contrast / 2, four images per cell; per preset the median and
 /// minimum ARI. `edison` is EDISON's pipeline (transitive fusion, no boundary refinement),
-/// `robust` the same with fusion by region means and boundary refinement.
+/// `robust` the same with the filter's bandwidth raised to σ̂, fusion by region means
+/// (closest pair first) and boundary refinement.
 #[test]
 #[ignore = "quality grid: run by hand in release"]
 fn noise_contrast_grid() {
     println!("| contrast | σ | hr | preset | ARI median | ARI min |");
     println!("|---|---|---|---|---|---|");
     for contrast in [0.1f32, 0.2, 0.4] {
-        for sigma in [0.005f32, 0.01, 0.02, 0.05, 0.1, 0.2, 0.75 * contrast] {
+        for sigma in [
+            0.005f32,
+            0.01,
+            0.02,
+            0.05,
+            0.1,
+            0.2,
+            0.75 * contrast,
+            0.9 * contrast,
+        ] {
             let hr = contrast / 2.0;
             let images: Vec<Synthetic> = (1..=4)
                 .map(|seed| {

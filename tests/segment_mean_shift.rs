@@ -143,6 +143,14 @@ fn filtering_does_not_depend_on_the_thread_count() {
             },
         ),
         (rgb.clone(), edison(0.1)),
+        // Noise above hr: the filter's noise floor, closest-first fusion, the 7×7 box.
+        (
+            one_step_shapes(0.2, 0.18, 1).image,
+            MeanShiftParams {
+                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+                ..MeanShiftParams::robust()
+            },
+        ),
         (
             rgb,
             MeanShiftParams {
@@ -582,25 +590,28 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
 }
 
 /// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
-/// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning, fusion by
-/// region means, boundary refinement). Every image with σ ≤ contrast / 2 = hr scores ARI ≥ 0.9
-/// (the BENCHMARKS grid: minimum 0.939). EDISON's transitive fusion without boundary refinement
-/// does not: at σ = contrast / 2 the modes scatter across the window, fusion chains across
-/// edges, and the median of the four images is below 0.9 (0.17–0.82); it held only for
-/// σ ≤ contrast / 5.
+/// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
+/// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
+/// refinement with a 7×7 box above σ̂ = hr). Every image with σ ≤ 0.9 × contrast scores
+/// ARI ≥ 0.9 (the BENCHMARKS grid: minimum 0.907, at contrast 0.2, σ = 0.18). The `robust()`
+/// of before (passes, no noise floor, 5×5 box) held only to σ = contrast / 2 (σ = 0.75 c:
+/// one image 0.252 at contrast 0.1; σ = 0.9 c: 0.000). EDISON's transitive fusion without
+/// boundary refinement does not hold even there: at σ = contrast / 2 the modes scatter across
+/// the window, fusion chains across edges, and the median of the four images is below 0.9
+/// (0.17–0.82); it held only for σ ≤ contrast / 5.
 #[test]
-fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_half_the_contrast() {
+fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
     let robust = |hr: f32| MeanShiftParams {
         bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
         ..MeanShiftParams::robust()
     };
     for (contrast, sigmas) in [
-        (0.1f32, &[0.005f32, 0.02, 0.05][..]),
-        (0.2, &[0.01, 0.05, 0.1][..]),
-        (0.4, &[0.02, 0.1, 0.2][..]),
+        (0.1f32, &[0.005f32, 0.05, 0.075, 0.09][..]),
+        (0.2, &[0.01, 0.1, 0.15, 0.18][..]),
+        (0.4, &[0.02, 0.2, 0.3, 0.36][..]),
     ] {
         for &sigma in sigmas {
-            assert!(sigma <= contrast / 2.0 + 1e-6);
+            assert!(sigma <= 0.9 * contrast + 1e-6);
             for seed in 1..=4 {
                 let a = ari_of(
                     &one_step_shapes(contrast, sigma, seed),
@@ -630,12 +641,60 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_half_the_contrast() {
     }
 }
 
+/// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast
+/// is needed at σ = 0.9 c: without it one image falls below 0.9 (BENCHMARKS; with all three
+/// the same images score 0.92–0.93). Fusion in passes lets a disc's largest fragment, whose only
+/// larger neighbour is the background, take the disc across the edge (contrast 0.4, seed 3:
+/// 0.851); without the noise floor each pixel climbs to a mode beside its own noisy value and
+/// the fragments' means are too mixed (contrast 0.1, seed 3: 0.790); with the 5×5 box at this
+/// noise too many edge pixels end on the wrong side (contrast 0.4, seed 2: 0.883).
+#[test]
+fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_the_contrast() {
+    let robust = |contrast: f32| MeanShiftParams {
+        bandwidth: Bandwidth::Fixed {
+            hs: 5.0,
+            hr: contrast / 2.0,
+        },
+        ..MeanShiftParams::robust()
+    };
+    let passes = |contrast: f32| MeanShiftParams {
+        fusion: Fusion::Means(MeanFusion {
+            order: FusionOrder::Passes,
+            ..MeanFusion::DEFAULT
+        }),
+        ..robust(contrast)
+    };
+    let no_floor = |contrast: f32| MeanShiftParams {
+        filter_noise_floor: None,
+        ..robust(contrast)
+    };
+    let narrow_box = |contrast: f32| MeanShiftParams {
+        boundaries: Some(BoundaryRefinement {
+            noisy_radius: 2,
+            ..BoundaryRefinement::DEFAULT
+        }),
+        ..robust(contrast)
+    };
+    for (name, contrast, seed, without) in [
+        ("fusion in passes", 0.4, 3, passes(0.4)),
+        ("no noise floor", 0.1, 3, no_floor(0.1)),
+        ("5×5 box", 0.4, 2, narrow_box(0.4)),
+    ] {
+        let s = one_step_shapes(contrast, 0.9 * contrast, seed);
+        let (with, without) = (ari_of(&s, &robust(contrast)), ari_of(&s, &without));
+        assert!(
+            with >= 0.9 && without < 0.9,
+            "{name}, contrast {contrast} seed {seed}: ARI {with} with, {without} without"
+        );
+    }
+}
+
 /// Each of the two stages of `robust()` on its own, at contrast 0.2 (hr 0.1): fusion by region
 /// means keeps σ = hr = 0.1 images apart where the transitive fusion of mean modes chains
-/// across edges (every image ARI ≥ 0.85 against a median ≤ 0.3 — measured 0.855–0.899 against
-/// 0.195), and boundary refinement by local means gains ≥ 0.02 of ARI on every image at
-/// σ = 0.05 (0.929–0.943 → 0.970–0.990), where about a third of the pixels touching an edge
-/// were on the wrong side.
+/// across edges (every image ARI ≥ 0.85 against a median ≤ 0.3 — measured 0.857–0.887 closest
+/// pair first, 0.855–0.899 in passes, against 0.195), and boundary refinement by local means
+/// gains ≥ 0.02 of ARI on every image at σ = 0.05 (0.928–0.942 → 0.970–0.990), where about a
+/// third of the pixels touching an edge were on the wrong side.
 #[test]
 fn fusion_by_means_and_boundary_refinement_each_help() {
     let hr = 0.1;

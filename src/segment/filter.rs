@@ -13,6 +13,7 @@ use glam::Vec4;
 use rayon::prelude::*;
 
 use super::image::{Image, Rect};
+use super::noise::estimate_noise;
 use super::params::{Bandwidth, Kernel, MeanShiftParams, SpeedUp};
 
 /// Side of the square tiles that carry their own basin-of-attraction tables.
@@ -27,7 +28,8 @@ pub struct Filtered {
     pub scale: Vec<f32>,
     /// Spatial bandwidth used.
     pub hs: f32,
-    /// Range bandwidth used, per channel.
+    /// Range bandwidth the filter used, per channel (the bandwidth's hr, or more with a
+    /// [`filter_noise_floor`](MeanShiftParams::filter_noise_floor)).
     pub hr: Vec<f32>,
     /// Work counters.
     pub stats: FilterStats,
@@ -573,11 +575,28 @@ fn filter_tile<const C: usize, const VAR: bool, P: Profile>(
     TileOutput { modes, stats }
 }
 
-/// Mean-shift filtering of `image` with the kernel, bandwidth, speed-up and stopping rule of
-/// `params`. Deterministic and independent of the rayon thread count.
+/// Mean-shift filtering of `image` with the kernel, bandwidth (raised to
+/// [`filter_noise_floor`](MeanShiftParams::filter_noise_floor) · σ̂ when set), speed-up and
+/// stopping rule of `params`. Deterministic and independent of the rayon thread count.
 pub fn mean_shift_filter(image: &Image, params: &MeanShiftParams) -> Filtered {
+    let noise = params.filter_noise_floor.map(|_| estimate_noise(image));
+    mean_shift_filter_with_noise(image, params, noise.as_deref())
+}
+
+/// [`mean_shift_filter`] with the noise estimate σ̂ per channel already at hand (needed only
+/// with a [`filter_noise_floor`](MeanShiftParams::filter_noise_floor)).
+pub(crate) fn mean_shift_filter_with_noise(
+    image: &Image,
+    params: &MeanShiftParams,
+    noise: Option<&[f32]>,
+) -> Filtered {
     let (w, h, c) = (image.width, image.height, image.channels);
-    let (hs, hr) = resolve_bandwidth(image, &params.bandwidth);
+    let (hs, mut hr) = resolve_bandwidth(image, &params.bandwidth);
+    if let (Some(k), Some(noise)) = (params.filter_noise_floor, noise) {
+        for (h, &s) in hr.iter_mut().zip(noise) {
+            *h = h.max(k * s);
+        }
+    }
     assert!(
         hs > 0.0 && hr.iter().all(|&h| h > 0.0),
         "bandwidths must be positive"

@@ -1,25 +1,28 @@
 //! The mean-shift segmentation pipeline (thesis §5.5–§5.7, SPEC §5): filter → connected regions
-//! of close modes → transitive fusion → pruning → rounding → refinement by the geometry.
+//! of close modes → fusion (transitive, or by region means) → pruning → boundary refinement →
+//! rounding → refinement by the geometry.
 
 use std::time::{Duration, Instant};
 
 use super::boundary::refine_boundaries;
-use super::filter::{Filtered, mean_shift_filter};
+use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
-use super::params::{Fusion, MeanOf, MeanShiftParams, RoundingMode};
+use super::params::{Fusion, FusionOrder, MeanOf, MeanShiftParams, RoundingMode};
 use super::regions::relabel_contiguous;
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
 /// Wall-clock time of each stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MeanShiftTimings {
+    /// The noise estimate σ̂ (when a stage needs it).
+    pub noise: Duration,
     /// Mean-shift filtering.
     pub filter: Duration,
     /// Connected regions of close modes.
     pub connect: Duration,
-    /// Transitive fusion.
+    /// Fusion of neighbouring regions.
     pub fuse: Duration,
     /// Pruning of small regions.
     pub prune: Duration,
@@ -32,10 +35,10 @@ pub struct MeanShiftTimings {
 }
 
 impl MeanShiftTimings {
-    /// Filtering + fusion + pruning (with connecting and boundary refinement): the stage of
-    /// the speed target.
+    /// Filtering + fusion + pruning (with the noise estimate, connecting and boundary
+    /// refinement): the stage of the speed target.
     pub fn core(&self) -> Duration {
-        self.filter + self.connect + self.fuse + self.prune + self.boundaries
+        self.noise + self.filter + self.connect + self.fuse + self.prune + self.boundaries
     }
 
     /// All stages.
@@ -73,13 +76,27 @@ pub fn segment_mean_shift(
         *slot = now - clock;
         clock = now;
     };
-    let filtered = mean_shift_filter(image, params);
+    // σ̂ for the filter's noise floor, the standard errors of fusion by means and the
+    // boundary box; estimated once.
+    let noise = (params.filter_noise_floor.is_some()
+        || matches!(params.fusion, Fusion::Means(_))
+        || params.boundaries.is_some())
+    .then(|| estimate_noise(image));
+    lap(&mut timings.noise);
+    let filtered = mean_shift_filter_with_noise(image, params, noise.as_deref());
     lap(&mut timings.filter);
     let connected = connect_modes(&filtered, params);
     lap(&mut timings.connect);
+    // Fusion, pruning and boundaries judge distances in the bandwidth's hr, not the filter's.
+    let hr = if params.filter_noise_floor.is_some() {
+        resolve_bandwidth(image, &params.bandwidth).1
+    } else {
+        filtered.hr.clone()
+    };
+    let inv_hr: Vec<f32> = hr.iter().map(|h| 1.0 / h).collect();
+    let noise = noise.unwrap_or_default();
     // One region graph for fusion and pruning: built from the connected regions, contracted in
     // place, pixels relabelled once.
-    let inv_hr = filtered.inv_hr();
     let mut graph = match params.fusion {
         Fusion::Transitive => {
             let mut graph = RegionGraph::new(&connected, &filtered, params.connectivity);
@@ -90,7 +107,12 @@ pub fn segment_mean_shift(
             let input = (fusion.mean_of == MeanOf::Input).then_some(image);
             let mut graph =
                 RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
-            graph.fuse_by_means(&inv_hr, &estimate_noise(image), &fusion, params);
+            match fusion.order {
+                FusionOrder::Passes => graph.fuse_by_means(&inv_hr, &noise, &fusion, params),
+                FusionOrder::ClosestFirst => {
+                    graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params)
+                }
+            }
             graph
         }
     };
@@ -104,7 +126,7 @@ pub fn segment_mean_shift(
             &labels,
             image,
             &inv_hr,
-            b.radius,
+            b.radius_for(&noise, &hr),
             b.max_passes,
             params.connectivity,
         );

@@ -246,7 +246,8 @@ impl RegionGraph {
             .collect()
     }
 
-    /// [`Fusion::Means`] on the graph: passes until no region joins. `noise` is σ̂ per channel.
+    /// [`Fusion::Means`] in [`FusionOrder::Passes`](super::FusionOrder::Passes): passes until
+    /// no region joins. `noise` is σ̂ per channel.
     pub(crate) fn fuse_by_means(
         &mut self,
         inv_hr: &[f32],
@@ -298,6 +299,125 @@ impl RegionGraph {
             if !joined {
                 return;
             }
+            self.contract(&mut sets);
+        }
+    }
+
+    /// [`FusionOrder::ClosestFirst`](super::FusionOrder::ClosestFirst): one merge at a time,
+    /// the pair of neighbours whose means are closest (in units of hr) first, among the pairs
+    /// that pass the test of [`fuse_by_means`](Self::fuse_by_means) with the current
+    /// statistics; after each merge the merged region's pairs are tested again. A failing pair
+    /// can only come to pass when one of its regions changes, and then it is tested again, so
+    /// only passing pairs are queued. Works on a copy of the graph's sums; the merges are then
+    /// contracted in one go.
+    pub(crate) fn fuse_by_means_closest_first(
+        &mut self,
+        inv_hr: &[f32],
+        noise: &[f32],
+        fusion: &MeanFusion,
+        params: &MeanShiftParams,
+    ) {
+        let n = self.len();
+        let mut state = ClosestFirst {
+            channels: self.channels,
+            inv_hr,
+            fusion,
+            params,
+            unit_var: noise
+                .iter()
+                .zip(inv_hr)
+                .map(|(&s, &i)| (s * i).powi(2))
+                .sum(),
+            area: self.area.clone(),
+            sum: match fusion.mean_of {
+                MeanOf::Modes => self.sum.clone(),
+                MeanOf::Input => self.value_sum.clone(),
+            },
+            mode_sum: self.sum.clone(),
+            scale_sum: self.scale_sum.clone(),
+            means: Vec::new(),
+            near_zero: Vec::new(),
+            version: vec![0; n],
+        };
+        state.means = (0..n).map(|r| state.mean(r)).collect();
+        state.near_zero = (0..n).map(|r| state.is_near_zero(r)).collect();
+        let mut first_pixel = self.first_pixel.clone();
+        let mut adjacency = self.adjacency.clone();
+        let mut alive = vec![true; n];
+        // Min-heap on (distance, the pair's first pixels): no region id decides the order.
+        // The versions tell a stale entry (one of the pair has merged since) from a live one.
+        type Entry = Reverse<(u32, usize, usize, u32, u32, u32, u32)>;
+        let entry = |d2: f32, a: usize, b: usize, fp: &[usize], version: &[u32]| -> Entry {
+            let (lo, hi) = if fp[a] < fp[b] { (a, b) } else { (b, a) };
+            // d2 ≥ 0, so its bits order like the value.
+            Reverse((
+                d2.to_bits(),
+                fp[lo],
+                fp[hi],
+                lo as u32,
+                hi as u32,
+                version[lo],
+                version[hi],
+            ))
+        };
+        let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
+        for (a, neighbours) in adjacency.iter().enumerate() {
+            for &b in neighbours {
+                let b = b as usize;
+                if b > a
+                    && let Some(d2) = state.test(a, b)
+                {
+                    heap.push(entry(d2, a, b, &first_pixel, &state.version));
+                }
+            }
+        }
+        let mut sets = UnionFind::new(n);
+        let mut joined = false;
+        while let Some(Reverse((_, _, _, a, b, va, vb))) = heap.pop() {
+            let (a, b) = (a as usize, b as usize);
+            if !alive[a] || !alive[b] || state.version[a] != va || state.version[b] != vb {
+                continue;
+            }
+            joined |= sets.union(a as u32, b as u32);
+            // The slot with the longer neighbour list survives (cheaper; ids decide nothing).
+            let (keep, gone) = if adjacency[a].len() >= adjacency[b].len() {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            state.absorb(keep, gone);
+            first_pixel[keep] = first_pixel[keep].min(first_pixel[gone]);
+            alive[gone] = false;
+            let gone_list = std::mem::take(&mut adjacency[gone]);
+            for &x in &gone_list {
+                let x = x as usize;
+                if x == keep {
+                    continue;
+                }
+                let list = &mut adjacency[x];
+                if let Ok(at) = list.binary_search(&(gone as u32)) {
+                    list.remove(at);
+                }
+                if let Err(at) = list.binary_search(&(keep as u32)) {
+                    list.insert(at, keep as u32);
+                }
+            }
+            let mut union: Vec<u32> = adjacency[keep]
+                .iter()
+                .chain(&gone_list)
+                .copied()
+                .filter(|&x| x as usize != keep && x as usize != gone)
+                .collect();
+            union.sort_unstable();
+            union.dedup();
+            adjacency[keep] = union;
+            for &x in &adjacency[keep] {
+                if let Some(d2) = state.test(keep, x as usize) {
+                    heap.push(entry(d2, keep, x as usize, &first_pixel, &state.version));
+                }
+            }
+        }
+        if joined {
             self.contract(&mut sets);
         }
     }
@@ -469,6 +589,82 @@ impl RegionGraph {
         if joined {
             self.contract(&mut sets);
         }
+    }
+}
+
+/// The running statistics of [`RegionGraph::fuse_by_means_closest_first`].
+struct ClosestFirst<'a> {
+    channels: usize,
+    inv_hr: &'a [f32],
+    fusion: &'a MeanFusion,
+    params: &'a MeanShiftParams,
+    /// Variance of one pixel's value in units of hr², summed over channels.
+    unit_var: f32,
+    area: Vec<usize>,
+    /// Σ of the values the means are taken over (modes or input).
+    sum: Vec<f64>,
+    /// Σ modes, for the near-zero test (judged on the modes, as in connecting).
+    mode_sum: Vec<f64>,
+    scale_sum: Vec<f64>,
+    means: Vec<Vec<f32>>,
+    near_zero: Vec<bool>,
+    /// Bumped at every merge a region takes part in as the survivor.
+    version: Vec<u32>,
+}
+
+impl ClosestFirst<'_> {
+    fn mean_of(&self, sum: &[f64], r: usize) -> Vec<f32> {
+        let (c, a) = (self.channels, self.area[r].max(1) as f64);
+        sum[r * c..(r + 1) * c]
+            .iter()
+            .map(|&s| (s / a) as f32)
+            .collect()
+    }
+
+    fn mean(&self, r: usize) -> Vec<f32> {
+        self.mean_of(&self.sum, r)
+    }
+
+    fn scale(&self, r: usize) -> f32 {
+        (self.scale_sum[r] / self.area[r].max(1) as f64) as f32
+    }
+
+    fn is_near_zero(&self, r: usize) -> bool {
+        self.params.near_zero.is_some_and(|eps| {
+            is_near_zero(
+                &self.mean_of(&self.mode_sum, r),
+                self.inv_hr,
+                self.scale(r),
+                eps,
+            )
+        })
+    }
+
+    /// The squared distance of the means of `a` and `b` (units of hr) when the pair passes
+    /// `radius · hr + z · SE`, else `None`.
+    fn test(&self, a: usize, b: usize) -> Option<f32> {
+        if self.near_zero[a] != self.near_zero[b] {
+            return None;
+        }
+        let d2 = scaled_dist2(&self.means[a], &self.means[b], self.inv_hr);
+        let se2 = self.unit_var * (1.0 / self.area[a] as f32 + 1.0 / self.area[b] as f32);
+        let scale = 0.5 * (self.scale(a) + self.scale(b));
+        let limit = scale * self.fusion.radius + self.fusion.z * se2.sqrt();
+        (d2 < limit * limit).then_some(d2)
+    }
+
+    /// Adds region `gone`'s sums to `keep`'s and refreshes `keep`'s mean and version.
+    fn absorb(&mut self, keep: usize, gone: usize) {
+        let c = self.channels;
+        self.area[keep] += self.area[gone];
+        self.scale_sum[keep] += self.scale_sum[gone];
+        for k in 0..c {
+            self.sum[keep * c + k] += self.sum[gone * c + k];
+            self.mode_sum[keep * c + k] += self.mode_sum[gone * c + k];
+        }
+        self.means[keep] = self.mean(keep);
+        self.near_zero[keep] = self.is_near_zero(keep);
+        self.version[keep] += 1;
     }
 }
 

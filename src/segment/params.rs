@@ -187,16 +187,35 @@ pub enum MeanOf {
     Input,
 }
 
-/// Fusion by region means with standard errors, in passes to a fixed point: each region joins
-/// its closest neighbour in range among those *larger* than itself (area, ties: the earlier
-/// first pixel), when the distance between their means is below
-/// `radius · hr + z · σ̂ · √(1/nₐ + 1/n_b)` (σ̂ the image's noise estimate,
-/// [`estimate_noise`](super::estimate_noise), per channel in units of hr). Means average the
-/// noise out in proportion to region size, so large fragments of one region fuse while
-/// regions `2·radius·hr` apart stay apart, and small fragments (whose means are uncertain)
-/// join their most similar larger neighbour. Joining only into a larger neighbour keeps chains
-/// from crossing an edge: the two sides of an edge are each larger than the strips of
-/// intermediate modes between them, so a strip joins one side and never links the two.
+/// The order in which [`Fusion::Means`] joins regions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FusionOrder {
+    /// Passes to a fixed point: in each pass every region joins its closest neighbour in range
+    /// among those *larger* than itself (area, ties: the earlier first pixel) when the pair
+    /// passes the test, all choices at once. Joining only into a larger neighbour keeps
+    /// chains from crossing an edge: the two sides of an edge are each larger than the strips
+    /// of intermediate modes between them, so a strip joins one side and never links the two.
+    /// But when noise of the order of the contrast breaks a region into many fragments, its
+    /// largest fragment has only the other side as a larger neighbour, and when that fragment
+    /// is mixed enough to pass the test the whole region follows it across the edge.
+    Passes,
+    /// One merge at a time, the passing pair of neighbours whose means are closest first
+    /// (ties: the pair's first pixels), the merged region's pairs tested again after each
+    /// merge (statistical region merging's order, Nock & Nielsen 2004). A region's fragments,
+    /// whose means are far closer than hr, join each other before any pair across an edge
+    /// (2·radius·hr apart) comes up, so by then each side is judged by the mean and size of
+    /// all its fragments together: about 0.9 c of noise where the passes held c / 2
+    /// (BENCHMARKS).
+    #[default]
+    ClosestFirst,
+}
+
+/// Fusion by region means with standard errors: neighbouring regions join when the distance
+/// between their means is below `radius · hr + z · σ̂ · √(1/nₐ + 1/n_b)` (σ̂ the image's noise
+/// estimate, [`estimate_noise`](super::estimate_noise), per channel in units of hr), in the
+/// [`FusionOrder`] of `order`. Means average the noise out in proportion to region size, so
+/// large fragments of one region fuse while regions `2·radius·hr` apart stay apart, and small
+/// fragments (whose means are uncertain) join their most similar neighbour.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeanFusion {
     /// Distance between means, in units of hr, below which regions fuse for sure (1: half
@@ -206,14 +225,17 @@ pub struct MeanFusion {
     pub z: f32,
     /// Modes or input values.
     pub mean_of: MeanOf,
+    /// Passes, or closest pair first.
+    pub order: FusionOrder,
 }
 
 impl MeanFusion {
-    /// radius 1, z = 3, means of the modes.
+    /// radius 1, z = 3, means of the modes, closest pair first.
     pub const DEFAULT: Self = Self {
         radius: 1.0,
         z: 3.0,
         mean_of: MeanOf::Modes,
+        order: FusionOrder::ClosestFirst,
     };
 }
 
@@ -235,16 +257,32 @@ pub enum Fusion {
 pub struct BoundaryRefinement {
     /// Box half-width (2: the ramp of a blur of half-width ≥ 2 stays linear across the box).
     pub radius: usize,
+    /// Box half-width when the image's noise σ̂ ([`estimate_noise`](super::estimate_noise))
+    /// exceeds hr on some channel (3: with truth's own regions as the start, a 7×7 box leaves
+    /// ARI 0.92–0.95 at σ = 0.9 c against 0.90–0.95 for 5×5, while at σ ≤ c/2 the 5×5 box is
+    /// as good or better — BENCHMARKS).
+    pub noisy_radius: usize,
     /// At most this many passes (a border moves at most one pixel per pass).
     pub max_passes: u32,
 }
 
 impl BoundaryRefinement {
-    /// Box 5×5, up to 8 passes.
+    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes.
     pub const DEFAULT: Self = Self {
         radius: 2,
+        noisy_radius: 3,
         max_passes: 8,
     };
+
+    /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
+    /// `hr` (per channel).
+    pub fn radius_for(&self, noise: &[f32], hr: &[f32]) -> usize {
+        if noise.iter().zip(hr).any(|(s, h)| s > h) {
+            self.noisy_radius
+        } else {
+            self.radius
+        }
+    }
 }
 
 /// Which regions pruning merges away.
@@ -285,6 +323,13 @@ pub struct MeanShiftParams {
     pub kernel: Kernel,
     /// Bandwidth selection.
     pub bandwidth: Bandwidth,
+    /// With `Some(k)`, the *filter's* range bandwidth is at least `k · σ̂` per channel (σ̂ from
+    /// [`estimate_noise`](super::estimate_noise)), so that with noise above hr the window
+    /// still averages the noise instead of each pixel climbing to a mode beside its own noisy
+    /// value; connecting works at the filter's bandwidth, while fusion, pruning and boundary
+    /// refinement keep the bandwidth's hr (the contrast that may be fused). Below σ̂ = hr / k
+    /// nothing changes.
+    pub filter_noise_floor: Option<f32>,
     /// Basin-of-attraction reuse.
     pub speedup: SpeedUp,
     /// Normalised distance within which a trajectory claims or adopts a pixel's basin: range
@@ -334,6 +379,7 @@ impl MeanShiftParams {
         Self {
             kernel: Kernel::Flat,
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.02 },
+            filter_noise_floor: None,
             speedup: SpeedUp::Medium,
             basin_radius: 0.5,
             convergence: 0.02,
@@ -392,12 +438,15 @@ impl MeanShiftParams {
         }
     }
 
-    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] and
-    /// [`BoundaryRefinement`]: the mean-shift segmentation that stays at ARI ≥ 0.9 with noise
-    /// up to half the contrast at hr = contrast / 2 (BENCHMARKS, "Mean shift ≥ 0.9 where the
-    /// noise is below the contrast"). No thesis refinements.
+    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first),
+    /// [`BoundaryRefinement`] and the filter's range bandwidth at least σ̂
+    /// ([`filter_noise_floor`](Self::filter_noise_floor) 1): the mean-shift segmentation that
+    /// stays at ARI ≥ 0.9 with noise up to 0.9 × the contrast at hr = contrast / 2
+    /// (BENCHMARKS, "Mean shift ≥ 0.9 where the noise is below the contrast"). No thesis
+    /// refinements.
     pub fn robust() -> Self {
         Self {
+            filter_noise_floor: Some(1.0),
             fusion: Fusion::Means(MeanFusion::DEFAULT),
             boundaries: Some(BoundaryRefinement::DEFAULT),
             ..Self::edison()
