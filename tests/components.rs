@@ -289,8 +289,10 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
     let needed_spp = true_variance / f64::from(t * t);
     assert!((60.0..70.0).contains(&needed_spp), "{needed_spp}");
 
+    // The thesis's fraction, 95 % of the pixels (the default asks 99 %).
     let per_pixel = ConvergenceParams {
         pooled_variance: false,
+        fraction: 0.95,
         max_seconds: 1e9,
         ..Default::default()
     };
@@ -301,6 +303,7 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
     assert!(zero as f64 > 0.95 * f64::from(n_pixels), "{zero}");
 
     let pooled = ConvergenceParams {
+        fraction: 0.95,
         max_seconds: 1e9,
         ..Default::default()
     };
