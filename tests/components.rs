@@ -252,6 +252,19 @@ fn a_pass_at_the_sample_cap_is_capped_and_a_stable_pass_at_the_cap_is_converged(
     assert_eq!(r.status().name(), "capped-time");
 }
 
+/// A component of type 0 over pixels 0..n, without an estimate (for tests that drive
+/// `render_rounds` with synthetic samples).
+fn pixel_block(n: u32) -> ComponentDef {
+    ComponentDef {
+        lpt: 0,
+        object: None,
+        pixels: (0..n).collect(),
+        mean: Vec3::ZERO,
+        energy: 1.0,
+        estimate: Vec::new(),
+    }
+}
+
 /// A component lit only by a rare bright path (a caustic found by a BSDF-sampled hit on a small
 /// light): each sample is `F` with probability `p`, else 0, so after 8 or 16 samples most
 /// pixels hold only zeros and a zero sample variance. Judged by its own variance alone, such a
@@ -265,14 +278,7 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
     use glimpse::sampling::hash4;
     let (p, f, t) = (0.002f64, 200.0f32, 1.118f32);
     let n_pixels = 4096u32;
-    let c = ComponentDef {
-        lpt: 0,
-        object: None,
-        pixels: (0..n_pixels).collect(),
-        mean: Vec3::ZERO,
-        energy: 1.0,
-        estimate: Vec::new(),
-    };
+    let c = pixel_block(n_pixels);
     let threshold = vec![t; n_pixels as usize];
     let sample = |px: u32, k: u32| {
         let u = f64::from(hash4(px, k, 7, 0x5eed)) / 4_294_967_296.0;
@@ -355,14 +361,7 @@ fn the_pooled_variance_is_spread_by_the_estimate() {
         max_seconds: 1e9,
         ..Default::default()
     };
-    let mut c = ComponentDef {
-        lpt: 0,
-        object: None,
-        pixels: (0..n_pixels).collect(),
-        mean: Vec3::ZERO,
-        energy: 1.0,
-        estimate: Vec::new(),
-    };
+    let mut c = pixel_block(n_pixels);
     let even = render_rounds(&c, &threshold, &params, &|| false, add);
     assert!(!even.converged && even.caps.samples, "{even:?}");
     c.estimate = estimate;

@@ -17,7 +17,7 @@ use glimpse::{
     lights::Lights,
     lighttrace::{LightImage, LightTracer, Paths, split_to_light},
     lpt::LptSet,
-    pipeline::{RenderJob, render},
+    pipeline::{RenderJob, RenderOutcome, render},
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene, SurfaceKind},
 };
 
@@ -273,38 +273,6 @@ fn out_of_reach_light_tracing_is_the_mirror_caustic() {
     assert!(layer.iter().any(|v| v.max_element() > 0.0));
 }
 
-/// Path tracing + out-of-reach light tracing = every path, once: on pixels that see only the
-/// floor (every path ends … D E), PT + LT(out of reach) matches LT with the restriction lifted
-/// (which books every such path) within noise, at four segments (L S D E, L D D E, L S D D E, …
-/// all present). Counting a path twice would add the whole direct light again.
-#[test]
-fn path_tracing_and_light_tracing_count_every_path_once() {
-    let scene = mirror_scene();
-    let floor_only = analytic(&scene, |_| Some(0.0));
-    let pt = common::render_scene(scene.clone(), SIZE, SIZE, 512, 4, 11);
-    let lt = light_image(&scene, 4, Paths::Split, 64, 13);
-    let all = light_image(&scene, 4, Paths::All, 64, 17);
-    let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
-    let var: Vec<f32> = (0..sum.len())
-        .map(|i| pt.variance[i] + lt.variance[i] + all.variance[i])
-        .collect();
-    let expected: Vec<Option<f64>> = floor_only
-        .iter()
-        .enumerate()
-        .map(|(i, e)| e.map(|_| f64::from(luminance(all.rgb[i]))))
-        .collect();
-    let n = z_test("pt + lt vs all", &sum, &var, &expected);
-    assert!(n > 200);
-    // The out-of-reach part is a visible share of the image (else the test proves little).
-    let share: f64 = lt.rgb.iter().map(|c| f64::from(luminance(*c))).sum::<f64>()
-        / all
-            .rgb
-            .iter()
-            .map(|c| f64::from(luminance(*c)))
-            .sum::<f64>();
-    assert!(share > 0.02, "out-of-reach share {share}");
-}
-
 /// [`mirror_scene`] lit by a small emissive square (object 2, facing down, where the point
 /// light was, of the same intensity straight down) instead of the point light: its mirror
 /// caustic `L S D E` is within the path tracer's reach, by rare BSDF-sampled hits on the light.
@@ -338,6 +306,48 @@ fn mirror_scene_area() -> Scene {
     scene
 }
 
+/// The split's check on `scene`'s floor pixels: the path-traced image `pt` + the split's
+/// light-traced image match the light tracer with the restriction lifted (which books every
+/// path ending … D E) within noise, over more than `min_pixels` pixels, and the light-traced
+/// part is a visible share of the image (else the check proves little). Returns the split's
+/// light image.
+fn split_matches_all(
+    what: &str,
+    scene: &Scene,
+    pt: &RenderOutcome,
+    min_pixels: usize,
+) -> LightImage {
+    let floor_only = analytic(scene, |_| Some(0.0));
+    let lt = light_image(scene, 4, Paths::Split, 64, 13);
+    let all = light_image(scene, 4, Paths::All, 64, 17);
+    let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
+    let var: Vec<f32> = (0..sum.len())
+        .map(|i| pt.variance[i] + lt.variance[i] + all.variance[i])
+        .collect();
+    let expected: Vec<Option<f64>> = floor_only
+        .iter()
+        .enumerate()
+        .map(|(i, e)| e.map(|_| f64::from(luminance(all.rgb[i]))))
+        .collect();
+    let n = z_test(what, &sum, &var, &expected);
+    assert!(n > min_pixels, "{what}: only {n} floor pixels checked");
+    let total = |rgb: &[Vec3]| rgb.iter().map(|c| f64::from(luminance(*c))).sum::<f64>();
+    let share = total(&lt.rgb) / total(&all.rgb);
+    assert!(share > 0.02, "{what}: light-traced share {share}");
+    lt
+}
+
+/// Path tracing + out-of-reach light tracing = every path, once: on pixels that see only the
+/// floor (every path ends … D E), PT + LT(split) matches LT with the restriction lifted within
+/// noise, at four segments (L S D E, L D D E, L S D D E, … all present). Counting a path twice
+/// would add the whole direct light again.
+#[test]
+fn path_tracing_and_light_tracing_count_every_path_once() {
+    let scene = mirror_scene();
+    let pt = common::render_scene(scene.clone(), SIZE, SIZE, 512, 4, 11);
+    split_matches_all("pt + lt vs all", &scene, &pt, 200);
+}
+
 /// With an area light the split holds too: the path tracer with `caustics_by_light` (which
 /// drops the light hits after a specular vertex on paths whose primary hit is D/G) + the
 /// light tracer's split (every path whose first hit after the light is specular, emitted from
@@ -348,26 +358,10 @@ fn mirror_scene_area() -> Scene {
 #[test]
 fn with_an_area_light_path_and_light_tracing_split_every_path_once() {
     let scene = mirror_scene_area();
-    let floor_only = analytic(&scene, |_| Some(0.0));
     let mut job = RenderJob::in_memory(Arc::new(scene.clone()), SIZE, SIZE, 512, 4, 11);
     job.settings.path.caustics_by_light = true;
     let pt = render(job).unwrap();
-    let lt = light_image(&scene, 4, Paths::Split, 64, 13);
-    let all = light_image(&scene, 4, Paths::All, 64, 17);
-    let sum: Vec<Vec3> = pt.image.iter().zip(&lt.rgb).map(|(a, b)| *a + *b).collect();
-    let var: Vec<f32> = (0..sum.len())
-        .map(|i| pt.variance[i] + lt.variance[i] + all.variance[i])
-        .collect();
-    let expected: Vec<Option<f64>> = floor_only
-        .iter()
-        .enumerate()
-        .map(|(i, e)| e.map(|_| f64::from(luminance(all.rgb[i]))))
-        .collect();
-    let n = z_test("area light: pt + lt vs all", &sum, &var, &expected);
-    assert!(n > 150, "only {n} floor pixels checked");
-    let total = |rgb: &[Vec3]| rgb.iter().map(|c| f64::from(luminance(*c))).sum::<f64>();
-    let share = total(&lt.rgb) / total(&all.rgb);
-    assert!(share > 0.02, "light-traced share {share}");
+    let lt = split_matches_all("area light: pt + lt vs all", &scene, &pt, 150);
     // Every light-traced contribution starts `L S`: none is of type `direct` or `indirect`.
     let lpt = LptSet::thesis_default();
     for name in ["direct", "indirect"] {

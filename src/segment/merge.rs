@@ -388,29 +388,7 @@ impl RegionGraph {
             state.absorb(keep, gone);
             first_pixel[keep] = first_pixel[keep].min(first_pixel[gone]);
             alive[gone] = false;
-            let gone_list = std::mem::take(&mut adjacency[gone]);
-            for &x in &gone_list {
-                let x = x as usize;
-                if x == keep {
-                    continue;
-                }
-                let list = &mut adjacency[x];
-                if let Ok(at) = list.binary_search(&(gone as u32)) {
-                    list.remove(at);
-                }
-                if let Err(at) = list.binary_search(&(keep as u32)) {
-                    list.insert(at, keep as u32);
-                }
-            }
-            let mut union: Vec<u32> = adjacency[keep]
-                .iter()
-                .chain(&gone_list)
-                .copied()
-                .filter(|&x| x as usize != keep && x as usize != gone)
-                .collect();
-            union.sort_unstable();
-            union.dedup();
-            adjacency[keep] = union;
+            merge_adjacency(&mut adjacency, keep, gone);
             for &x in &adjacency[keep] {
                 if let Some(d2) = state.test(keep, x as usize) {
                     heap.push(entry(d2, keep, x as usize, &first_pixel, &state.version));
@@ -555,29 +533,7 @@ impl RegionGraph {
             }
             first_pixel[keep] = first_pixel[keep].min(first_pixel[gone]);
             alive[gone] = false;
-            let gone_list = std::mem::take(&mut adjacency[gone]);
-            for &x in &gone_list {
-                let x = x as usize;
-                if x == keep {
-                    continue;
-                }
-                let list = &mut adjacency[x];
-                if let Ok(at) = list.binary_search(&(gone as u32)) {
-                    list.remove(at);
-                }
-                if let Err(at) = list.binary_search(&(keep as u32)) {
-                    list.insert(at, keep as u32);
-                }
-            }
-            let mut union: Vec<u32> = adjacency[keep]
-                .iter()
-                .chain(&gone_list)
-                .copied()
-                .filter(|&x| x as usize != keep && x as usize != gone)
-                .collect();
-            union.sort_unstable();
-            union.dedup();
-            adjacency[keep] = union;
+            merge_adjacency(&mut adjacency, keep, gone);
             let merged_mean = mean(&sum, &area, keep);
             core[keep] = core[keep]
                 .max(core[gone])
@@ -738,4 +694,32 @@ pub fn prune_regions(labels: &Labels, filtered: &Filtered, params: &MeanShiftPar
     let mut graph = RegionGraph::new(labels, filtered, params.connectivity);
     graph.prune(&filtered.inv_hr(), labels.len(), params);
     graph.relabel(labels)
+}
+
+/// Region `gone` merged into `keep` in sorted adjacency lists: `gone`'s neighbours now list
+/// `keep` instead, and `keep` lists the union of both (neither itself nor `gone`).
+fn merge_adjacency(adjacency: &mut [Vec<u32>], keep: usize, gone: usize) {
+    let gone_list = std::mem::take(&mut adjacency[gone]);
+    for &x in &gone_list {
+        let x = x as usize;
+        if x == keep {
+            continue;
+        }
+        let list = &mut adjacency[x];
+        if let Ok(at) = list.binary_search(&(gone as u32)) {
+            list.remove(at);
+        }
+        if let Err(at) = list.binary_search(&(keep as u32)) {
+            list.insert(at, keep as u32);
+        }
+    }
+    let mut union: Vec<u32> = adjacency[keep]
+        .iter()
+        .chain(&gone_list)
+        .copied()
+        .filter(|&x| x as usize != keep && x as usize != gone)
+        .collect();
+    union.sort_unstable();
+    union.dedup();
+    adjacency[keep] = union;
 }
