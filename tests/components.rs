@@ -339,7 +339,7 @@ fn the_pooled_variance_is_spread_by_the_estimate() {
     use glimpse::incremental::{PixelSums, pooled_spread, render_rounds};
     use glimpse::sampling::hash4;
     let n_pixels = 1024u32;
-    let value = |px: u32| if px % 2 == 0 { 10.0f32 } else { 1.0 };
+    let value = |px: u32| if px.is_multiple_of(2) { 10.0f32 } else { 1.0 };
     let estimate: Vec<f32> = (0..n_pixels).map(value).collect();
     let threshold: Vec<f32> = estimate.iter().map(|v| 0.02 * v).collect();
     let add = |first: u32, n: u32, sums: &mut [PixelSums]| {
