@@ -4,6 +4,7 @@
 
 use glimpse::segment::synthetic::{self, ShapesSpec, Synthetic};
 use glimpse::segment::*;
+use rayon::prelude::*;
 
 /// EDISON's pipeline with a range bandwidth for the synthetic set: hr = contrast / 2.
 fn edison(hr: f32) -> MeanShiftParams {
@@ -592,8 +593,10 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
 /// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
 /// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
 /// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
-/// refinement with a 7×7 box above σ̂ = hr). Every image with σ ≤ 0.9 × contrast scores
-/// ARI ≥ 0.9 (the BENCHMARKS grid: minimum 0.907, at contrast 0.2, σ = 0.18). The `robust()`
+/// refinement with a 7×7 box above σ̂ = hr, the filter's window reflected at the border, the
+/// input means checked up to σ̂ = 1.25 hr). Every image of seeds 1–12 with σ ≤ contrast / 2
+/// and of seeds 1–4 with σ ≤ 0.9 × contrast scores ARI ≥ 0.9 (the BENCHMARKS grids; over
+/// seeds 1–12, σ = 0.75 c and 0.9 c have images at 0.76–0.82). The `robust()`
 /// of before (passes, no noise floor, 5×5 box) held only to σ = contrast / 2 (σ = 0.75 c:
 /// one image 0.252 at contrast 0.1; σ = 0.9 c: 0.000). EDISON's transitive fusion without
 /// boundary refinement does not hold even there: at σ = contrast / 2 the modes scatter across
@@ -610,18 +613,32 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
         (0.2, &[0.01, 0.1, 0.15, 0.18][..]),
         (0.4, &[0.02, 0.2, 0.3, 0.36][..]),
     ] {
-        for &sigma in sigmas {
-            assert!(sigma <= 0.9 * contrast + 1e-6);
-            for seed in 1..=4 {
-                let a = ari_of(
+        // σ = c/2: seeds 1–12 (third round); c/20, 0.75 c and 0.9 c: seeds 1–4 (over seeds
+        // 1–12 one to three images per cell of 0.75 c and 0.9 c fall to 0.76–0.82 —
+        // BENCHMARKS). The images in parallel (each is deterministic).
+        let cases: Vec<(f32, u64)> = sigmas
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &sigma)| {
+                assert!(sigma <= 0.9 * contrast + 1e-6);
+                let seeds = if i == 1 { 12 } else { 4 };
+                (1..=seeds).map(move |seed| (sigma, seed))
+            })
+            .collect();
+        let aris: Vec<f64> = cases
+            .par_iter()
+            .map(|&(sigma, seed)| {
+                ari_of(
                     &one_step_shapes(contrast, sigma, seed),
                     &robust(contrast / 2.0),
-                );
-                assert!(
-                    a >= 0.9,
-                    "contrast {contrast} σ {sigma} seed {seed}: ARI {a}"
-                );
-            }
+                )
+            })
+            .collect();
+        for (&(sigma, seed), &a) in cases.iter().zip(&aris) {
+            assert!(
+                a >= 0.9,
+                "contrast {contrast} σ {sigma} seed {seed}: ARI {a}"
+            );
         }
         // The change is not idle: EDISON's pipeline at σ = hr has a median below 0.9.
         let mut noisy: Vec<f64> = (1..=4)
@@ -637,6 +654,43 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
         assert!(
             median < 0.9,
             "edison, contrast {contrast} σ = hr: median ARI {median}"
+        );
+    }
+}
+
+/// The third round's two changes, each needed at σ = c/2 over seeds 1–12: without the
+/// reflected border (EDISON's clipped window) the background strip between seed 6's square
+/// and the right border climbs towards the square and stays a region of its own (contrast
+/// 0.2: 0.852 against 0.926); without the check of the input means, seed 10's inner
+/// rectangle, at the background's level, joins the background through a fragment of the
+/// 4-pixel-wide frame strip between them whose modes lie within hr of both (contrast 0.1:
+/// 0.833 against 0.961).
+#[test]
+fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
+    let robust = |contrast: f32| MeanShiftParams {
+        bandwidth: Bandwidth::Fixed {
+            hs: 5.0,
+            hr: contrast / 2.0,
+        },
+        ..MeanShiftParams::robust()
+    };
+    let clipped = |contrast: f32| MeanShiftParams {
+        filter_border: FilterBorder::Clip,
+        ..robust(contrast)
+    };
+    let no_check = |contrast: f32| MeanShiftParams {
+        fusion: Fusion::Means(MeanFusion::DEFAULT),
+        ..robust(contrast)
+    };
+    for (name, contrast, seed, without) in [
+        ("clipped window", 0.2, 6, clipped(0.2)),
+        ("no input check", 0.1, 10, no_check(0.1)),
+    ] {
+        let s = one_step_shapes(contrast, contrast / 2.0, seed);
+        let (with, without) = (ari_of(&s, &robust(contrast)), ari_of(&s, &without));
+        assert!(
+            with >= 0.9 && without < 0.9,
+            "{name}, contrast {contrast} seed {seed}: ARI {with} with, {without} without"
         );
     }
 }

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::image::{Image, Rect};
 use super::noise::estimate_noise;
-use super::params::{Bandwidth, Kernel, MeanShiftParams, SpeedUp};
+use super::params::{Bandwidth, FilterBorder, Kernel, MeanShiftParams, SpeedUp};
 
 /// Side of the square tiles that carry their own basin-of-attraction tables.
 pub const TILE: usize = 32;
@@ -607,14 +607,31 @@ pub(crate) fn mean_shift_filter_with_noise(
     } else {
         Vec::new()
     };
-    let inv_s2: Vec<f32> = scale.iter().map(|s| 1.0 / (s * s)).collect();
-    let wnorm: Vec<f32> = scale.iter().map(|s| s.powi(-(c as i32 + 2))).collect();
+    // With a reflected border the lattice is the image mirrored by `pad` pixels on every
+    // side (twice the window radius, so a trajectory that wanders a little past the border
+    // still sees a full window); trajectories start only at the image's own pixels.
+    let pad = match params.filter_border {
+        FilterBorder::Clip => 0,
+        FilterBorder::Reflect => 2 * hs.ceil() as usize,
+    };
+    let (pw, ph) = (w + 2 * pad, h + 2 * pad);
+    let padded = (pad > 0).then(|| reflect_pad(&image.data, w, h, c, pad));
+    let data: &[f32] = padded.as_deref().unwrap_or(&image.data);
+    let pad_scale = |v: Vec<f32>| -> Vec<f32> {
+        if pad > 0 && !v.is_empty() {
+            reflect_pad(&v, w, h, 1, pad)
+        } else {
+            v
+        }
+    };
+    let inv_s2: Vec<f32> = pad_scale(scale.iter().map(|s| 1.0 / (s * s)).collect());
+    let wnorm: Vec<f32> = pad_scale(scale.iter().map(|s| s.powi(-(c as i32 + 2))).collect());
     let inv_hr2: Vec<f32> = hr.iter().map(|h| 1.0 / (h * h)).collect();
     let lat = Lattice {
-        width: w,
-        height: h,
+        width: pw,
+        height: ph,
         channels: c,
-        data: &image.data,
+        data,
         inv_hr2: &inv_hr2,
         hs,
         hs2: hs * hs,
@@ -640,18 +657,27 @@ pub(crate) fn mean_shift_filter_with_noise(
         })
         .collect();
 
+    // The tiles in the lattice's coordinates.
+    let work: Vec<Rect> = tiles
+        .iter()
+        .map(|t| Rect {
+            x: t.x + pad,
+            y: t.y + pad,
+            ..*t
+        })
+        .collect();
     macro_rules! dispatch {
         ($c:literal, $var:literal) => {
             match params.kernel {
-                Kernel::Flat => tiles
+                Kernel::Flat => work
                     .par_iter()
                     .map(|&t| filter_tile::<$c, $var, FlatProfile>(&lat, &run, t))
                     .collect(),
-                Kernel::Epanechnikov => tiles
+                Kernel::Epanechnikov => work
                     .par_iter()
                     .map(|&t| filter_tile::<$c, $var, EpanechnikovProfile>(&lat, &run, t))
                     .collect(),
-                Kernel::Gaussian => tiles
+                Kernel::Gaussian => work
                     .par_iter()
                     .map(|&t| filter_tile::<$c, $var, GaussianProfile>(&lat, &run, t))
                     .collect(),
@@ -688,10 +714,51 @@ pub(crate) fn mean_shift_filter_with_noise(
     }
 }
 
+/// Index `i` (which may lie outside `0..n`) mirrored about the outermost pixels
+/// (`…, 2, 1, 0, 1, 2, …, n − 2, n − 1, n − 2, …`), repeatedly for offsets beyond `n`.
+fn reflect(i: isize, n: usize) -> usize {
+    if n == 1 {
+        return 0;
+    }
+    let period = 2 * (n as isize - 1);
+    let m = i.rem_euclid(period);
+    (if m < n as isize { m } else { period - m }) as usize
+}
+
+/// `data` (`w × h` pixels of `c` floats) mirrored by `pad` pixels on every side.
+fn reflect_pad(data: &[f32], w: usize, h: usize, c: usize, pad: usize) -> Vec<f32> {
+    let (pw, ph) = (w + 2 * pad, h + 2 * pad);
+    let mut out = vec![0.0f32; pw * ph * c];
+    for y in 0..ph {
+        let sy = reflect(y as isize - pad as isize, h);
+        for x in 0..pw {
+            let sx = reflect(x as isize - pad as isize, w);
+            let (src, dst) = ((sy * w + sx) * c, (y * pw + x) * c);
+            out[dst..dst + c].copy_from_slice(&data[src..src + c]);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::segment::synthetic::SplitMix64;
+
+    #[test]
+    fn reflection_mirrors_about_the_outermost_pixels() {
+        let got: Vec<usize> = (-5..9).map(|i| reflect(i, 4)).collect();
+        assert_eq!(got, [1, 2, 3, 2, 1, 0, 1, 2, 3, 2, 1, 0, 1, 2]);
+        assert_eq!(reflect(-3, 1), 0);
+        let data: Vec<f32> = (0..6).map(|v| v as f32).collect(); // 3 × 2
+        let padded = reflect_pad(&data, 3, 2, 1, 1);
+        assert_eq!(
+            padded,
+            [
+                4., 3., 4., 5., 4., 1., 0., 1., 2., 1., 4., 3., 4., 5., 4., 1., 0., 1., 2., 1.
+            ]
+        );
+    }
 
     /// The window sums by brute force over every pixel of the image.
     fn brute(

@@ -9,7 +9,7 @@ use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
-use super::params::{Fusion, FusionOrder, MeanOf, MeanShiftParams, RoundingMode};
+use super::params::{Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RoundingMode};
 use super::regions::relabel_contiguous;
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -104,7 +104,12 @@ pub fn segment_mean_shift(
             graph
         }
         Fusion::Means(fusion) => {
-            let input = (fusion.mean_of == MeanOf::Input).then_some(image);
+            let fusion = MeanFusion {
+                input_check: fusion.input_check.filter(|c| c.applies(&noise, &hr)),
+                ..fusion
+            };
+            let input =
+                (fusion.mean_of == MeanOf::Input || fusion.input_check.is_some()).then_some(image);
             let mut graph =
                 RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
             match fusion.order {

@@ -292,7 +292,15 @@ impl RegionGraph {
                 let se2 = unit_var * (1.0 / self.area[r] as f32 + 1.0 / self.area[q] as f32);
                 let scale = 0.5 * (scales[r] + scales[q]);
                 let limit = scale * fusion.radius + fusion.z * se2.sqrt();
-                if d2 < limit * limit {
+                let input_ok = || {
+                    fusion.input_check.is_none_or(|check| {
+                        let radius = check.radius;
+                        let limit = scale * radius + fusion.z * se2.sqrt();
+                        scaled_dist2(&self.input_mean(r), &self.input_mean(q), inv_hr)
+                            < limit * limit
+                    })
+                };
+                if d2 < limit * limit && input_ok() {
                     joined |= sets.union(r as u32, q as u32);
                 }
             }
@@ -334,12 +342,21 @@ impl RegionGraph {
                 MeanOf::Input => self.value_sum.clone(),
             },
             mode_sum: self.sum.clone(),
+            input_sum: if fusion.input_check.is_some() {
+                self.value_sum.clone()
+            } else {
+                Vec::new()
+            },
             scale_sum: self.scale_sum.clone(),
             means: Vec::new(),
+            input_means: Vec::new(),
             near_zero: Vec::new(),
             version: vec![0; n],
         };
         state.means = (0..n).map(|r| state.mean(r)).collect();
+        if fusion.input_check.is_some() {
+            state.input_means = (0..n).map(|r| state.mean_of(&state.input_sum, r)).collect();
+        }
         state.near_zero = (0..n).map(|r| state.is_near_zero(r)).collect();
         let mut first_pixel = self.first_pixel.clone();
         let mut adjacency = self.adjacency.clone();
@@ -561,8 +578,11 @@ struct ClosestFirst<'a> {
     sum: Vec<f64>,
     /// Σ modes, for the near-zero test (judged on the modes, as in connecting).
     mode_sum: Vec<f64>,
+    /// Σ input values, for [`MeanFusion::input_check`] (empty without it).
+    input_sum: Vec<f64>,
     scale_sum: Vec<f64>,
     means: Vec<Vec<f32>>,
+    input_means: Vec<Vec<f32>>,
     near_zero: Vec<bool>,
     /// Bumped at every merge a region takes part in as the survivor.
     version: Vec<u32>,
@@ -606,7 +626,15 @@ impl ClosestFirst<'_> {
         let se2 = self.unit_var * (1.0 / self.area[a] as f32 + 1.0 / self.area[b] as f32);
         let scale = 0.5 * (self.scale(a) + self.scale(b));
         let limit = scale * self.fusion.radius + self.fusion.z * se2.sqrt();
-        (d2 < limit * limit).then_some(d2)
+        let input_ok = || {
+            self.fusion.input_check.is_none_or(|check| {
+                let radius = check.radius;
+                let limit = scale * radius + self.fusion.z * se2.sqrt();
+                scaled_dist2(&self.input_means[a], &self.input_means[b], self.inv_hr)
+                    < limit * limit
+            })
+        };
+        (d2 < limit * limit && input_ok()).then_some(d2)
     }
 
     /// Adds region `gone`'s sums to `keep`'s and refreshes `keep`'s mean and version.
@@ -617,6 +645,12 @@ impl ClosestFirst<'_> {
         for k in 0..c {
             self.sum[keep * c + k] += self.sum[gone * c + k];
             self.mode_sum[keep * c + k] += self.mode_sum[gone * c + k];
+        }
+        if !self.input_sum.is_empty() {
+            for k in 0..c {
+                self.input_sum[keep * c + k] += self.input_sum[gone * c + k];
+            }
+            self.input_means[keep] = self.mean_of(&self.input_sum, keep);
         }
         self.means[keep] = self.mean(keep);
         self.near_zero[keep] = self.is_near_zero(keep);

@@ -48,9 +48,9 @@ pub use mean_shift::{MeanShiftSegmentation, MeanShiftTimings, segment_mean_shift
 pub use merge::{connect_modes, fuse_regions, prune_regions};
 pub use noise::estimate_noise;
 pub use params::{
-    AdaptiveMinRegion, Bandwidth, BoundaryRefinement, Fusion, FusionOrder, Kernel, MeanFusion,
-    MeanOf, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON, PruneOrder, Rounding, RoundingMode,
-    SpeedUp,
+    AdaptiveMinRegion, Bandwidth, BoundaryRefinement, FilterBorder, Fusion, FusionOrder,
+    InputCheck, Kernel, MeanFusion, MeanOf, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
+    PruneOrder, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};

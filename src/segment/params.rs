@@ -227,6 +227,41 @@ pub struct MeanFusion {
     pub mean_of: MeanOf,
     /// Passes, or closest pair first.
     pub order: FusionOrder,
+    /// With `Some`, a pair must also pass the test on the means of its *input* values
+    /// ([`InputCheck`]); the order, and the first test, stay on `mean_of`.
+    pub input_check: Option<InputCheck>,
+}
+
+/// The second test of [`MeanFusion::input_check`]: the distance of the two regions' mean
+/// *input* values must also be below `radius · hr + z · SE`, on images whose noise σ̂ is at
+/// most `max_noise · hr` (every channel). Why: the mean shift filter pulls the modes of a
+/// thin strip or a small shape between two levels towards the nearer side, so a strip of a
+/// frame between a background and an inner rectangle of the background's level can have mean
+/// modes within hr of both, join one, and link the two; its input values keep the full
+/// contrast. Above `max_noise · hr` the fragments, formed by modes that follow their own
+/// noisy values, have input means further apart than the test allows and the background
+/// falls apart (σ = 0.9 c: several images below 0.9 — BENCHMARKS, third round).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputCheck {
+    /// Radius of the second test, in units of hr.
+    pub radius: f32,
+    /// The check applies when σ̂ ≤ `max_noise` · hr on every channel.
+    pub max_noise: f32,
+}
+
+impl InputCheck {
+    /// Radius 1, up to σ̂ = 1.25 hr (between σ = c/2, where it helps, and 0.75 c, where it
+    /// neither helps nor harms, at hr = c/2).
+    pub const DEFAULT: Self = Self {
+        radius: 1.0,
+        max_noise: 1.25,
+    };
+
+    /// Whether the check applies to an image of noise σ̂ `noise` at bandwidth `hr` (per
+    /// channel).
+    pub fn applies(&self, noise: &[f32], hr: &[f32]) -> bool {
+        noise.iter().zip(hr).all(|(s, h)| *s <= self.max_noise * h)
+    }
 }
 
 impl MeanFusion {
@@ -236,6 +271,7 @@ impl MeanFusion {
         z: 3.0,
         mean_of: MeanOf::Modes,
         order: FusionOrder::ClosestFirst,
+        input_check: None,
     };
 }
 
@@ -316,6 +352,22 @@ pub struct Rounding {
     pub mode: RoundingMode,
 }
 
+/// What the filter's spatial window sees beyond the image border.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FilterBorder {
+    /// The window is clipped to the image (EDISON). Near the border it holds only the pixels
+    /// on the image side, so their spatial mean lies inward of the window's centre: a
+    /// trajectory started at a border pixel drifts into the image even in a flat region, and a
+    /// strip of background between a shape and the border climbs towards the shape's mode.
+    #[default]
+    Clip,
+    /// The image is mirrored about its outermost pixels (`…, 2, 1, 0, 1, 2, …`), so a window
+    /// near the border is full and a flat region's spatial mean stays at the centre: the
+    /// density seen from a border pixel is that of an image continued smoothly, and no pixel
+    /// drifts because of the border alone.
+    Reflect,
+}
+
 /// Every knob of [`segment_mean_shift`](super::segment_mean_shift).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeanShiftParams {
@@ -330,6 +382,8 @@ pub struct MeanShiftParams {
     /// refinement keep the bandwidth's hr (the contrast that may be fused). Below σ̂ = hr / k
     /// nothing changes.
     pub filter_noise_floor: Option<f32>,
+    /// The filter's window at the image border.
+    pub filter_border: FilterBorder,
     /// Basin-of-attraction reuse.
     pub speedup: SpeedUp,
     /// Normalised distance within which a trajectory claims or adopts a pixel's basin: range
@@ -380,6 +434,7 @@ impl MeanShiftParams {
             kernel: Kernel::Flat,
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.02 },
             filter_noise_floor: None,
+            filter_border: FilterBorder::Clip,
             speedup: SpeedUp::Medium,
             basin_radius: 0.5,
             convergence: 0.02,
@@ -438,16 +493,22 @@ impl MeanShiftParams {
         }
     }
 
-    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first),
-    /// [`BoundaryRefinement`] and the filter's range bandwidth at least σ̂
-    /// ([`filter_noise_floor`](Self::filter_noise_floor) 1): the mean-shift segmentation that
-    /// stays at ARI ≥ 0.9 with noise up to 0.9 × the contrast at hr = contrast / 2
-    /// (BENCHMARKS, "Mean shift ≥ 0.9 where the noise is below the contrast"). No thesis
-    /// refinements.
+    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first,
+    /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`], the filter's range
+    /// bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its window
+    /// reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2 every
+    /// one-step shapes image of seeds 1–12 scores ARI ≥ 0.9 with noise up to contrast / 2, and
+    /// those of seeds 1–4 up to 0.9 × the contrast (over seeds 1–12 one to three images per
+    /// cell of σ = 0.75–0.9 c fall to 0.76–0.82: BENCHMARKS, "Mean shift ≥ 0.9 where the noise
+    /// is below the contrast"). No thesis refinements.
     pub fn robust() -> Self {
         Self {
             filter_noise_floor: Some(1.0),
-            fusion: Fusion::Means(MeanFusion::DEFAULT),
+            filter_border: FilterBorder::Reflect,
+            fusion: Fusion::Means(MeanFusion {
+                input_check: Some(InputCheck::DEFAULT),
+                ..MeanFusion::DEFAULT
+            }),
             boundaries: Some(BoundaryRefinement::DEFAULT),
             ..Self::edison()
         }
