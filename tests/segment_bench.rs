@@ -103,10 +103,29 @@ fn mean_shift_timings_at_512() {
             seg.labels.count,
             adjusted_rand_index(&seg.labels, &image.truth)
         );
+        // `robust` before the third round: EDISON's clipped window, no input check.
+        let before = MeanShiftParams {
+            filter_border: FilterBorder::Clip,
+            fusion: Fusion::Means(MeanFusion::DEFAULT),
+            ..robust
+        };
+        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &before));
+        let t = seg.timings;
+        println!(
+            "robust before the third round (clipped window, no input check): core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
+            ms(t.core()),
+            ms(t.noise),
+            ms(t.filter),
+            ms(t.fuse),
+            ms(t.boundaries),
+            seg.labels.count,
+            adjusted_rand_index(&seg.labels, &image.truth)
+        );
         // Fusion by means in passes, as `robust` fused before closest-first.
         let passes = MeanShiftParams {
             fusion: Fusion::Means(MeanFusion {
                 order: FusionOrder::Passes,
+                input_check: Some(InputCheck::DEFAULT),
                 ..MeanFusion::DEFAULT
             }),
             ..robust
@@ -350,6 +369,241 @@ fn noise_contrast_grid() {
                     aris[0]
                 );
             }
+        }
+    }
+}
+
+/// Seeds `GRID_SEED_FROM ..= GRID_SEED_FROM + GRID_SEEDS − 1` (defaults 1 and 12).
+fn grid_seeds() -> Vec<u64> {
+    let var = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
+    };
+    let (from, count) = (var("GRID_SEED_FROM", 1), var("GRID_SEEDS", 12));
+    (from..from + count).collect()
+}
+
+/// The `robust` preset over many seeds: per contrast and σ ∈ {c/20, c/2, 0.75 c, 0.9 c, c}
+/// (hr = c / 2, one-step shapes as in [`noise_contrast_grid`]), the minimum and median ARI
+/// and the seed of the minimum. Seeds from `GRID_SEED_FROM` (1) and `GRID_SEEDS` (12), e.g.
+/// `GRID_SEED_FROM=13 GRID_SEEDS=12` for the held-out seeds 13–24. `robust, clipped window`
+/// is `robust` with EDISON's clipped spatial window at the image border (the `robust` of
+/// before the third round).
+#[test]
+#[ignore = "quality grid: run by hand in release"]
+fn robust_seed_grid() {
+    use rayon::prelude::*;
+    let seeds = grid_seeds();
+    // σ / contrast, `GRID_FACTORS=0.5,0.6` to override.
+    let factors: Vec<f32> = std::env::var("GRID_FACTORS")
+        .map(|v| v.split(',').map(|f| f.parse().expect("factor")).collect())
+        .unwrap_or_else(|_| vec![0.05, 0.5, 0.75, 0.9, 1.0]);
+    println!(
+        "seeds {}–{}: ARI min (seed) / median [images below 0.9]",
+        seeds[0],
+        seeds[seeds.len() - 1]
+    );
+    println!("| contrast, variant | σ = c/20 | c/2 | 0.75 c | 0.9 c | c |");
+    println!("|---|---|---|---|---|---|");
+    for contrast in [0.1f32, 0.2, 0.4] {
+        let hr = contrast / 2.0;
+        for (variant, base) in robust_variants() {
+            let params = MeanShiftParams {
+                bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+                ..base
+            };
+            let mut row = format!("| {contrast}, {variant} |");
+            for &factor in &factors {
+                let sigma = factor * contrast;
+                let mut aris: Vec<(f64, u64)> = seeds
+                    .par_iter()
+                    .map(|&seed| {
+                        let s = synthetic::shapes(&ShapesSpec {
+                            one_step_edges: true,
+                            shapes: 12,
+                            contrast,
+                            noise_sigma: sigma,
+                            seed,
+                            ..Default::default()
+                        });
+                        let labels = segment_mean_shift(&s.image, None, &params).labels;
+                        (adjusted_rand_index(&labels, &s.truth), seed)
+                    })
+                    .collect();
+                aris.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let n = aris.len();
+                let median = 0.5 * (aris[(n - 1) / 2].0 + aris[n / 2].0);
+                let below = aris.iter().filter(|a| a.0 < 0.9).count();
+                row += &format!(
+                    " {:.3} ({}) / {median:.3} [{below}] |",
+                    aris[0].0, aris[0].1
+                );
+            }
+            println!("{row}");
+        }
+    }
+}
+
+/// The variants [`robust_seed_grid`] compares.
+fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
+    vec![
+        ("robust", MeanShiftParams::robust()),
+        (
+            "robust, clipped window",
+            MeanShiftParams {
+                filter_border: FilterBorder::Clip,
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
+            "robust, no input check",
+            MeanShiftParams {
+                fusion: Fusion::Means(MeanFusion::DEFAULT),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
+            "robust before (clipped, no check)",
+            MeanShiftParams {
+                filter_border: FilterBorder::Clip,
+                fusion: Fusion::Means(MeanFusion::DEFAULT),
+                ..MeanShiftParams::robust()
+            },
+        ),
+    ]
+}
+
+/// Writes `truth | noisy input | modes | result before boundary refinement | result` false-colour pictures of one one-step
+/// shapes image for `robust` to `$SEGMENT_PNG_DIR` (default `target/segment-png`):
+/// `SEGMENT_CASE=contrast,sigma,seed` (default `0.1,0.075,10`).
+#[test]
+#[ignore = "pictures: run by hand"]
+fn robust_label_pictures() {
+    let case = std::env::var("SEGMENT_CASE").unwrap_or_else(|_| "0.1,0.075,10".into());
+    let v: Vec<f32> = case
+        .split(',')
+        .map(|s| s.parse().expect("number"))
+        .collect();
+    let (contrast, sigma, seed) = (v[0], v[1], v[2] as u64);
+    let dir = std::path::PathBuf::from(
+        std::env::var("SEGMENT_PNG_DIR").unwrap_or_else(|_| "target/segment-png".into()),
+    );
+    std::fs::create_dir_all(&dir).expect("png dir");
+    let s = synthetic::shapes(&ShapesSpec {
+        one_step_edges: true,
+        shapes: 12,
+        contrast,
+        noise_sigma: sigma,
+        seed,
+        ..Default::default()
+    });
+    let (w, h) = (s.image.width, s.image.height);
+    let grey = |img: &Image| -> Vec<u8> {
+        img.data
+            .iter()
+            .flat_map(|&v| {
+                let b = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+                [b, b, b]
+            })
+            .collect()
+    };
+    for (variant, base) in robust_variants() {
+        let params = MeanShiftParams {
+            bandwidth: Bandwidth::Fixed {
+                hs: 5.0,
+                hr: contrast / 2.0,
+            },
+            ..base
+        };
+        let seg = segment_mean_shift(&s.image, None, &params);
+        let ari = adjusted_rand_index(&seg.labels, &s.truth);
+        let unrefined = segment_mean_shift(
+            &s.image,
+            None,
+            &MeanShiftParams {
+                boundaries: None,
+                ..params
+            },
+        );
+        let panels = [
+            label_colours(&s.truth),
+            grey(&s.image),
+            grey(&seg.filtered.modes),
+            label_colours(&unrefined.labels),
+            label_colours(&seg.labels),
+        ];
+        // Three times enlarged, 8 px apart.
+        let (z, gap) = (3, 8);
+        let width = panels.len() * (z * w + gap) - gap;
+        let mut bytes = vec![255u8; width * z * h * 3];
+        for (p, panel) in panels.iter().enumerate() {
+            for y in 0..z * h {
+                for x in 0..z * w {
+                    let src = ((y / z) * w + x / z) * 3;
+                    let dst = (y * width + p * (z * w + gap) + x) * 3;
+                    bytes[dst..dst + 3].copy_from_slice(&panel[src..src + 3]);
+                }
+            }
+        }
+        let name = format!(
+            "c{contrast}-s{sigma}-seed{seed}-{}.png",
+            variant.replace([' ', ','], "_")
+        );
+        glimpse::image::write_png_rgb8(&dir.join(&name), width, z * h, &bytes).expect("png");
+        println!(
+            "{name}: ARI {ari:.3}, {} connected → {} fused → {} regions",
+            seg.connected_regions, seg.fused_regions, seg.labels.count
+        );
+        // Overlaps of truth and result regions (pixels), with each region's bounding box.
+        let mut overlap = std::collections::BTreeMap::<(u32, u32), usize>::new();
+        for (&t, &r) in s.truth.labels.iter().zip(&seg.labels.labels) {
+            *overlap.entry((t, r)).or_default() += 1;
+        }
+        let bbox = |labels: &Labels, id: u32| {
+            let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+            for (i, _) in labels.labels.iter().enumerate().filter(|(_, l)| **l == id) {
+                x0 = x0.min(i % w);
+                x1 = x1.max(i % w);
+                y0 = y0.min(i / w);
+                y1 = y1.max(i / w);
+            }
+            format!("x {x0}–{x1} y {y0}–{y1}")
+        };
+        for t in 0..s.truth.count as u32 {
+            let area: usize = overlap
+                .iter()
+                .filter(|((a, _), _)| *a == t)
+                .map(|(_, n)| n)
+                .sum();
+            let parts: Vec<String> = overlap
+                .iter()
+                .filter(|((a, _), n)| *a == t && **n * 50 >= area)
+                .map(|((_, r), n)| format!("r{r}:{n}"))
+                .collect();
+            println!(
+                "  truth {t} ({area} px, {}): {}",
+                bbox(&s.truth, t),
+                parts.join(" ")
+            );
+        }
+        for r in 0..seg.labels.count as u32 {
+            let area: usize = overlap
+                .iter()
+                .filter(|((_, b), _)| *b == r)
+                .map(|(_, n)| n)
+                .sum();
+            let parts: Vec<String> = overlap
+                .iter()
+                .filter(|((_, b), n)| *b == r && **n * 50 >= area)
+                .map(|((t, _), n)| format!("t{t}:{n}"))
+                .collect();
+            println!(
+                "  result {r} ({area} px, {}): {}",
+                bbox(&seg.labels, r),
+                parts.join(" ")
+            );
         }
     }
 }
