@@ -405,6 +405,19 @@ pub struct ReferenceArgs {
     /// existing reference of SCENE in place, and its `<stem>.features.png`.
     #[arg(long, value_name = "REF.exr", conflicts_with_all = ["spp", "time", "output"])]
     pub masks_of: Option<PathBuf>,
+    /// Render nothing: combine these references of SCENE — made with different --seed and
+    /// otherwise the same parameters — into one of their summed samples at -o (the mean of
+    /// each channel, the variance divided by N², the masks recomputed). Also prints how far
+    /// the parts differ (relMSE and HDR-FLIP of the first against the second): the floor any
+    /// image reaches measured against one of them.
+    #[arg(
+        long,
+        value_name = "REF.exr",
+        num_args = 2..,
+        requires = "output",
+        conflicts_with_all = ["spp", "time", "masks_of"]
+    )]
+    pub combine: Vec<PathBuf>,
 }
 
 /// `glimpse chart`.
@@ -666,9 +679,10 @@ pub enum MeanShiftPreset {
     Thesis,
     /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
     Edison,
-    /// EDISON's filter (its range bandwidth at least the image's noise σ̂) and pruning, with
-    /// fusion by region means and boundary refinement (robust to noise up to 0.9 × the
-    /// contrast at hr = contrast / 2), no thesis refinements.
+    /// EDISON's filter (its range bandwidth at least the image's noise σ̂, its window
+    /// reflected at the image border) and pruning, with fusion by region means and boundary
+    /// refinement (at hr = contrast / 2, ARI ≥ 0.9 on synthetic seeds 1–12 with noise up to
+    /// half the contrast; BENCHMARKS), no thesis refinements.
     Robust,
 }
 

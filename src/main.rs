@@ -205,6 +205,13 @@ fn run_reference(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<
     if let Some(path) = &args.masks_of {
         return remask_reference(&args.scene, path, quiet);
     }
+    if !args.combine.is_empty() {
+        let output = args
+            .output
+            .as_deref()
+            .expect("clap requires -o with --combine");
+        return combine_references(&args.scene, &args.combine, output, quiet);
+    }
     // Every render flag at its default, then the reference's own.
     let Command::Render(mut r) = Cli::parse_from(["glimpse", "render"]).command else {
         unreachable!("`glimpse render` parses as a render")
@@ -317,6 +324,92 @@ fn remask_reference(scene_args: &SceneArgs, path: &std::path::Path, quiet: bool)
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// `glimpse reference SCENE --combine A.exr B.exr … -o OUT.exr`: independent references
+/// combined into one (`glimpse::measure::combine_references`), its masks recomputed, written
+/// atomically; prints the combined header and how far the first two parts differ.
+fn combine_references(
+    scene_args: &SceneArgs,
+    parts: &[PathBuf],
+    output: &std::path::Path,
+    quiet: bool,
+) -> Result<()> {
+    for p in parts {
+        if same_file(p, output) {
+            bail!(
+                "{}: -o names one of the --combine parts; write the combined reference elsewhere",
+                output.display()
+            );
+        }
+    }
+    let named = parts
+        .iter()
+        .map(|p| {
+            glimpse::image::read_exr(p)
+                .with_context(|| format!("{}: cannot read the reference (--combine)", p.display()))
+                .map(|img| (p.display().to_string(), img))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut img = glimpse::measure::combine_references(&named)?;
+    let scene = load_scene(scene_args)?;
+    let rgb = img.rgb("").expect("checked by combine_references");
+    let (w, h) = (img.width, img.height);
+    let data = glimpse::pipeline::prepare_scene(scene);
+    let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w as u32, h as u32);
+    glimpse::features::add_masks(
+        &mut img,
+        &rgb,
+        &data.scene,
+        &data.accel,
+        &data.lights,
+        &camera,
+    );
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+    }
+    glimpse::image::write_exr(output, &img)?;
+    glimpse::image::write_png(&output.with_extension("png"), w, h, &rgb)?;
+    glimpse::features::write_overlay(&output.with_extension("features.png"), &img, &rgb)?;
+    // How far the parts are apart: the floor of an image judged against one of them.
+    let (a, b) = (
+        named[0].1.rgb("").expect("checked"),
+        named[1].1.rgb("").expect("checked"),
+    );
+    let rel = glimpse::metrics::rel_mse(&a, &b, glimpse::metrics::DEFAULT_REL_MSE_EPS);
+    let flip = glimpse::metrics::hdr_flip(&a, &b, w, h, &Default::default());
+    let attr = |k: &str| match img.attribute(k) {
+        Some(glimpse::image::Attribute::Text(t)) => t.clone(),
+        Some(glimpse::image::Attribute::I32(v)) => v.to_string(),
+        Some(glimpse::image::Attribute::F32(v)) => format!("{v:.5}"),
+        None => "undefined".into(),
+    };
+    if !quiet {
+        eprintln!("wrote {}", output.display());
+    }
+    println!(
+        "reference {w}×{h}: {} parts combined, {} spp + {} light-traced particles, seeds {}, mean relative standard error {}",
+        named.len(),
+        attr("referenceSpp"),
+        attr("referenceLightParticles"),
+        attr("referenceSeed"),
+        attr("referenceStdErr"),
+    );
+    println!(
+        "{} against {}: relMSE {:.6}, HDR-FLIP {:.4} (two independent references' own disagreement)",
+        named[0].0, named[1].0, rel.value, flip.mean
+    );
+    Ok(())
+}
+
+/// Whether `a` and `b` name the same file (the same canonical path; a path that does not exist
+/// yet is the same only when spelled the same).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
 }
 
 /// `reference_light`: a `glimpse reference` run, with its light tracing (`None` inside: none).

@@ -241,6 +241,189 @@ pub fn light_attributes(light: Option<&crate::lighttrace::LightImage>) -> Vec<(S
     ]
 }
 
+/// Independent references of one scene, made with different `--seed`s and otherwise the same
+/// parameters (`referenceSpp`, `referenceLightParticles`, size and channels), combined into one:
+/// every channel the mean of theirs, `variance` (of the mean luminance) Σv / N², the header's
+/// samples, particles, batches and seconds summed, the seeds listed (`"a+b"`) and the standard
+/// error recomputed. A reference made in parts — on two machines, or two runs of one — is then
+/// a reference of N× the samples, and the parts' disagreement is the floor any image measured
+/// against one of them reaches. The feature masks are dropped: they follow the combined image
+/// (the caller recomputes them from the scene). `named` pairs each image with the name its
+/// errors cite.
+pub fn combine_references(
+    named: &[(String, crate::image::ChannelImage)],
+) -> Result<crate::image::ChannelImage> {
+    if named.len() < 2 {
+        bail!(
+            "--combine needs at least two references (got {})",
+            named.len()
+        );
+    }
+    let (first_name, first) = &named[0];
+    let text = |img: &crate::image::ChannelImage, name: &str, key: &str| -> Result<String> {
+        match img.attribute(key) {
+            Some(Attribute::Text(t)) => Ok(t.clone()),
+            Some(Attribute::I32(v)) => Ok(v.to_string()),
+            Some(Attribute::F32(v)) => Ok(v.to_string()),
+            None => bail!(
+                "{name}: no `{key}` header attribute; give references written by `glimpse reference`"
+            ),
+        }
+    };
+    let mut seeds = Vec::new();
+    for (name, img) in named {
+        if (img.width, img.height) != (first.width, first.height) {
+            bail!(
+                "{name}: {}×{}, but {first_name} is {}×{}; combine references of one size",
+                img.width,
+                img.height,
+                first.width,
+                first.height
+            );
+        }
+        let channels = |i: &crate::image::ChannelImage| -> Vec<String> {
+            let mut c: Vec<String> = i
+                .channels
+                .iter()
+                .map(|(n, _)| n.clone())
+                .filter(|n| !Feature::ALL.iter().any(|f| f.channel() == n))
+                .collect();
+            c.sort();
+            c
+        };
+        if channels(img) != channels(first) {
+            bail!(
+                "{name}: its channels differ from {first_name}'s; combine references made with the same --aov and light path types"
+            );
+        }
+        if img.channel("variance").is_none() {
+            bail!("{name}: no `variance` channel; give references written by `glimpse reference`");
+        }
+        if img.attribute("maxDepth") != first.attribute("maxDepth") {
+            bail!(
+                "{name}: its maxDepth differs from {first_name}'s; make the parts with the same --max-depth"
+            );
+        }
+        for key in ["referenceSpp", "referenceLightParticles"] {
+            let (a, b) = (text(img, name, key)?, text(first, first_name, key)?);
+            if a != b {
+                bail!(
+                    "{name}: {key} {a}, but {first_name} has {b}; the parts are weighted equally, so make them with the same --spp and --light-particles"
+                );
+            }
+        }
+        let seed = text(img, name, "referenceSeed")?;
+        if let Some(k) = seeds.iter().position(|s| *s == seed) {
+            bail!(
+                "{name} and {}: the same seed {seed}, so the same samples — not independent; make the parts with different --seed",
+                named[k].0
+            );
+        }
+        seeds.push(seed);
+    }
+    let n = named.len() as f32;
+    let mut out = crate::image::ChannelImage::new(first.width, first.height);
+    for (channel, _) in &first.channels {
+        if Feature::ALL.iter().any(|f| f.channel() == channel) {
+            continue;
+        }
+        let parts: Vec<&[f32]> = named
+            .iter()
+            .map(|(_, img)| {
+                img.channel(channel)
+                    .expect("the same channels, checked above")
+            })
+            .collect();
+        // The parts are independent: the variance of their mean is Σv / N².
+        let scale = if channel == "variance" {
+            1.0 / (n * n)
+        } else {
+            1.0 / n
+        };
+        let data = (0..first.width * first.height)
+            .map(|i| parts.iter().map(|p| p[i]).sum::<f32>() * scale)
+            .collect();
+        out.push_channel(channel, data);
+    }
+    let sum_f32 = |key: &str| -> f32 {
+        named
+            .iter()
+            .filter_map(|(_, img)| match img.attribute(key) {
+                Some(Attribute::F32(v)) => Some(*v),
+                _ => None,
+            })
+            .sum()
+    };
+    let sum_int = |key: &str| -> Result<u64> {
+        named.iter().try_fold(0u64, |acc, (name, img)| {
+            let t = text(img, name, key)?;
+            let v: u64 = t
+                .parse()
+                .with_context(|| format!("{name}: `{key}` is {t:?}, not a count"))?;
+            Ok(acc + v)
+        })
+    };
+    let spp = sum_int("referenceSpp")?;
+    let rgb = out
+        .rgb("")
+        .context("the references have no R, G, B channels")?;
+    let std_error = relative_std_error(&rgb, out.channel("variance").expect("checked above"));
+    let mut attributes = reference_attributes(
+        u32::try_from(spp).context("more than 2³² samples per pixel")?,
+        f64::from(sum_f32("referenceSeconds")),
+        0,
+        std_error,
+    );
+    for (k, v) in attributes.iter_mut() {
+        if k == "referenceSeed" {
+            *v = Attribute::Text(seeds.join("+"));
+        }
+    }
+    if first.attribute("referenceLightParticles").is_some() {
+        attributes.extend([
+            (
+                "referenceLightParticles".to_string(),
+                Attribute::Text(sum_int("referenceLightParticles")?.to_string()),
+            ),
+            (
+                "referenceLightBatches".to_string(),
+                Attribute::I32(
+                    i32::try_from(sum_int("referenceLightBatches")?).context("too many batches")?,
+                ),
+            ),
+            (
+                "referenceLightSeconds".to_string(),
+                Attribute::F32(sum_f32("referenceLightSeconds")),
+            ),
+        ]);
+    }
+    // The render's own header: times and samples summed, seeds listed; the rest (method,
+    // maxDepth, light paths, …) is the first part's.
+    for (k, v) in &first.attributes {
+        if attributes.iter().any(|(a, _)| a == k) {
+            continue;
+        }
+        let v = match k.as_str() {
+            "renderTimeSeconds" => Attribute::F32(sum_f32(k)),
+            "samplesPerPixel" => {
+                Attribute::I32(i32::try_from(sum_int(k)?).context("too many samples per pixel")?)
+            }
+            "seed" => Attribute::Text(
+                named
+                    .iter()
+                    .map(|(name, img)| text(img, name, k))
+                    .collect::<Result<Vec<_>>>()?
+                    .join("+"),
+            ),
+            _ => v.clone(),
+        };
+        attributes.push((k.clone(), v));
+    }
+    attributes.sort_by(|a, b| a.0.cmp(&b.0));
+    out.attributes = attributes;
+    Ok(out)
+}
+
 /// What a reference's light-traced part holds.
 pub const LIGHT_PATHS: &str = "light tracing of the paths whose first hit after the light is specular (L S ... [DG] E): out of the path tracer's reach for point lights, left to the light tracer for area lights";
 
@@ -294,5 +477,93 @@ mod tests {
         nan[3] = Vec3::NAN;
         let e = r.measure(&nan);
         assert!(e.relmse.unwrap().is_finite() && e.flip.unwrap().is_finite());
+    }
+
+    /// A reference part: a 2×1 image of constant colour `v`, variance `var`, and the header of
+    /// `glimpse reference` with `spp` samples and `seed`.
+    fn part(v: f32, var: f32, spp: u32, seed: u64) -> crate::image::ChannelImage {
+        let mut img = crate::image::ChannelImage::new(2, 1);
+        img.push_rgb("", &[Vec3::splat(v); 2]);
+        img.push_channel("variance", vec![var; 2]);
+        img.push_channel(crate::features::SHADOW_CHANNEL, vec![1.0, 0.0]);
+        img.attributes = reference_attributes(spp, 10.0, seed, Some(0.5));
+        img.attributes.extend(light_attributes(None));
+        img.attributes
+            .push(("samplesPerPixel".into(), Attribute::I32(spp as i32)));
+        img.attributes
+            .push(("seed".into(), Attribute::Text(seed.to_string())));
+        img
+    }
+
+    #[test]
+    fn combined_references_average_and_their_variance_falls_as_one_over_n() {
+        let named = vec![
+            ("a".to_string(), part(1.0, 0.04, 16, 1)),
+            ("b".to_string(), part(3.0, 0.08, 16, 2)),
+        ];
+        let c = combine_references(&named).unwrap();
+        assert_eq!(c.rgb("").unwrap(), vec![Vec3::splat(2.0); 2]);
+        // (0.04 + 0.08) / 4.
+        assert!((c.channel("variance").unwrap()[0] - 0.03).abs() < 1e-7);
+        assert!(
+            c.channel(crate::features::SHADOW_CHANNEL).is_none(),
+            "masks are recomputed"
+        );
+        assert_eq!(c.attribute("referenceSpp"), Some(&Attribute::I32(32)));
+        assert_eq!(c.attribute("samplesPerPixel"), Some(&Attribute::I32(32)));
+        assert_eq!(
+            c.attribute("referenceSeed"),
+            Some(&Attribute::Text("1+2".into()))
+        );
+        assert_eq!(c.attribute("seed"), Some(&Attribute::Text("1+2".into())));
+        assert_eq!(c.attribute("referenceSeconds"), Some(&Attribute::F32(20.0)));
+        assert_eq!(
+            c.attribute("referenceLightParticles"),
+            Some(&Attribute::Text("0".into()))
+        );
+        // sqrt(0.03) / 2.
+        match c.attribute("referenceStdErr") {
+            Some(Attribute::F32(e)) => assert!((e - 0.03f32.sqrt() / 2.0).abs() < 1e-6, "{e}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn references_that_are_not_independent_equal_parts_are_refused() {
+        let err = |named: Vec<(String, crate::image::ChannelImage)>| {
+            combine_references(&named).unwrap_err().to_string()
+        };
+        let e = err(vec![
+            ("a".into(), part(1.0, 0.1, 16, 1)),
+            ("b".into(), part(1.0, 0.1, 16, 1)),
+        ]);
+        assert!(e.contains("same seed") && e.contains("--seed"), "{e}");
+        let e = err(vec![
+            ("a".into(), part(1.0, 0.1, 16, 1)),
+            ("b".into(), part(1.0, 0.1, 32, 2)),
+        ]);
+        assert!(
+            e.starts_with("b:") && e.contains("referenceSpp") && e.contains("--spp"),
+            "{e}"
+        );
+        let e = err(vec![("a".into(), part(1.0, 0.1, 16, 1))]);
+        assert!(e.contains("at least two"), "{e}");
+        let mut small = part(1.0, 0.1, 16, 2);
+        small.width = 1;
+        let e = err(vec![
+            ("a".into(), part(1.0, 0.1, 16, 1)),
+            ("b".into(), small),
+        ]);
+        assert!(e.contains("one size"), "{e}");
+        let mut bare = part(1.0, 0.1, 16, 2);
+        bare.attributes.retain(|(k, _)| k != "referenceSeed");
+        let e = err(vec![
+            ("a".into(), part(1.0, 0.1, 16, 1)),
+            ("b".into(), bare),
+        ]);
+        assert!(
+            e.contains("referenceSeed") && e.contains("glimpse reference"),
+            "{e}"
+        );
     }
 }

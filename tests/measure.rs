@@ -554,3 +554,64 @@ fn stats_json_and_bench_estimate_csv_feed_the_charts() {
     ]);
     assert_chart(&d.join("sweep"), &["adaptive", "full"], (1000, 750));
 }
+
+/// `glimpse reference --combine`: two 16-spp references of different seeds make one of 32 spp
+/// whose standard error is theirs / √2, with the masks and the parts' disagreement; the same
+/// seed twice, or -o naming a part, is refused before anything is written.
+#[test]
+fn combined_references_have_the_summed_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("quad-area.gltf");
+    let a = reference(dir.path(), &scene, 16, &["--seed", "11"]);
+    let b = dir.path().join("b.exr");
+    std::fs::rename(&a, &b).unwrap();
+    let a = reference(dir.path(), &scene, 16, &["--seed", "12"]);
+    let out = dir.path().join("combined.exr");
+    let stdout = run_ok(&[
+        "reference",
+        &scene,
+        "--combine",
+        s(&a),
+        s(&b),
+        "-o",
+        s(&out),
+        "--quiet",
+    ]);
+    assert!(
+        stdout.contains("2 parts combined, 32 spp") && stdout.contains("HDR-FLIP"),
+        "{stdout}"
+    );
+    let img = read_exr(&out).unwrap();
+    assert_eq!(img.attribute("referenceSpp"), Some(&Attribute::I32(32)));
+    assert_eq!(
+        img.attribute("referenceSeed"),
+        Some(&Attribute::Text("12+11".into()))
+    );
+    assert!(img.channel("mask.shadow").is_some());
+    let ratio = (std_error(&a) + std_error(&b)) / 2.0 / std_error(&out);
+    assert!((1.25..1.6).contains(&ratio), "√2 expected, got {ratio}");
+    // The combined pixel is the mean of the parts'.
+    let (ia, ib) = (read_exr(&a).unwrap(), read_exr(&b).unwrap());
+    let (ra, rb, rc) = (
+        ia.rgb("").unwrap(),
+        ib.rgb("").unwrap(),
+        img.rgb("").unwrap(),
+    );
+    for i in 0..rc.len() {
+        assert!((rc[i] - 0.5 * (ra[i] + rb[i])).abs().max_element() < 1e-5);
+    }
+    let twice = dir.path().join("twice.exr");
+    let err = run_err(&[
+        "reference",
+        &scene,
+        "--combine",
+        s(&a),
+        s(&a),
+        "-o",
+        s(&twice),
+    ]);
+    assert!(err.contains("same seed"), "{err}");
+    assert!(!twice.exists());
+    let err = run_err(&["reference", &scene, "--combine", s(&a), s(&b), "-o", s(&a)]);
+    assert!(err.contains("-o names one of the --combine parts"), "{err}");
+}
