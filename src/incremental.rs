@@ -290,7 +290,8 @@ pub fn component_seed(seed: u64, c: &ComponentDef) -> u64 {
 /// Renders component `c` until converged against `threshold` (per image pixel, luminance
 /// units) or a cap; `stop` is polled between rounds (Ctrl-C). Deterministic: the samples of
 /// each pixel depend only on (pixel, sample index, component seed), and the rounds do not
-/// depend on timing unless the time cap is hit.
+/// depend on timing unless the time cap is near: a round that would outlast it at the rate seen
+/// so far is shortened to what fits ([`samples_that_fit`]).
 pub fn render_component(
     ctx: &RenderContext,
     lpt: &LptSet,
@@ -358,20 +359,11 @@ pub fn render_rounds_from(
     debug_assert!(spread.as_ref().is_none_or(|w| w.len() == c.pixels.len()));
     // The fraction of the pixels under threshold.
     let test = |sums: &[PixelSums]| {
-        let pooled = if params.pooled_variance {
-            pooled_sample_variance(sums)
-        } else {
-            0.0
-        };
-        let under = sums
-            .iter()
+        let under = judged(sums, spread.as_deref(), params.pooled_variance)
             .zip(&c.pixels)
-            .enumerate()
-            .filter(|(k, (s, i))| {
+            .filter(|(v, i)| {
                 let t = f64::from(threshold[**i as usize]);
-                let n = f64::from(s.stats.count.max(1));
-                let share = spread.as_ref().map_or(1.0, |w| w[*k]);
-                s.guarded_variance_of_mean().max(pooled * share / n) <= t * t
+                *v <= t * t
             })
             .count();
         under as f32 / sums.len().max(1) as f32
@@ -423,6 +415,11 @@ pub fn render_rounds_from(
             break;
         }
         n = spp.min(params.max_spp - spp);
+        n = n.min(samples_that_fit(
+            t0.elapsed().as_secs_f64(),
+            spp - start,
+            params.max_seconds,
+        ));
     }
     ComponentRender {
         sums,
@@ -434,6 +431,82 @@ pub fn render_rounds_from(
         passing_rounds: stable,
         caps,
         light_part: None,
+    }
+}
+
+/// Per pixel (order of `sums`), the variance of the mean the convergence test judges it by:
+/// its own guarded variance of the mean, and with `pooled` at least its share (`spread`, by
+/// the estimate) of the pooled per-sample variance / n.
+fn judged<'a>(
+    sums: &'a [PixelSums],
+    spread: Option<&'a [f64]>,
+    pooled: bool,
+) -> impl Iterator<Item = f64> + 'a {
+    let pooled = if pooled {
+        pooled_sample_variance(sums)
+    } else {
+        0.0
+    };
+    sums.iter().enumerate().map(move |(k, s)| {
+        let n = f64::from(s.stats.count.max(1));
+        let share = spread.map_or(1.0, |w| w[k]);
+        s.guarded_variance_of_mean().max(pooled * share / n)
+    })
+}
+
+/// [`judged`] for a finished render of `c`: what its convergence test saw at the end.
+pub fn judged_variances(
+    c: &ComponentDef,
+    sums: &[PixelSums],
+    params: &ConvergenceParams,
+) -> Vec<f64> {
+    let spread = pooled_spread(&c.estimate);
+    judged(sums, spread.as_deref(), params.pooled_variance).collect()
+}
+
+/// The threshold map left for a second, independent part of component `c` once its first
+/// part `first` is rendered: per pixel of `c`, √(t² − v₁) with v₁ the variance the first part
+/// was judged by, so that the two parts' variances add up to at most t²; never below t / √2
+/// (the even split, where the first part fell short of its own t / √2). Elsewhere t / √2.
+/// A type only partly out of the path tracer's reach is light traced first to t / √2 — its
+/// `L S…` paths are usually a small part of the type, whose banked batches already leave
+/// little variance — and the path tracer, which carries the rest, gets the budget left: with
+/// an even split it needed twice the samples its own error allowed (two-rooms: 38 of its 40
+/// capped components were such path-traced halves at the 1024-spp cap).
+pub fn remaining_threshold(
+    c: &ComponentDef,
+    first: &ComponentRender,
+    threshold: &[f32],
+    params: &ConvergenceParams,
+) -> Vec<f32> {
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    let mut rest: Vec<f32> = threshold.iter().map(|t| t * half).collect();
+    for (v, &i) in judged_variances(c, &first.sums, params)
+        .into_iter()
+        .zip(&c.pixels)
+    {
+        let t = f64::from(threshold[i as usize]);
+        let left = (t * t - v).max(0.5 * t * t);
+        rest[i as usize] = left.sqrt() as f32;
+    }
+    rest
+}
+
+/// How many more samples fit in a render that has taken `elapsed` seconds for its first
+/// `rendered` samples, before its time cap `max_seconds`, at the rate seen so far — at least
+/// one, so that the cap, not a zero-sample round, ends the render. Doubling rounds alone
+/// would overshoot the cap by up to the whole render's time (a round is as long as all before
+/// it). Unbounded (`u32::MAX`) before any sample's time is known.
+pub fn samples_that_fit(elapsed: f64, rendered: u32, max_seconds: f64) -> u32 {
+    if rendered == 0 || !elapsed.is_finite() || elapsed <= 0.0 || !max_seconds.is_finite() {
+        return u32::MAX;
+    }
+    let per_sample = elapsed / f64::from(rendered);
+    let fit = ((max_seconds - elapsed) / per_sample).floor();
+    if fit >= f64::from(u32::MAX) {
+        u32::MAX
+    } else {
+        (fit as u32).max(1)
     }
 }
 

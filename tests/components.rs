@@ -369,3 +369,143 @@ fn the_pooled_variance_is_spread_by_the_estimate() {
     assert!(spread.converged, "{spread:?}");
     assert_eq!(spread.spp, 256);
 }
+
+/// The time cap cuts a component within a round, not only between rounds: with rounds of 4,
+/// 4, 8, 16, 32 … samples at 10 ms each, a 0.5 s cap would otherwise end the render after the
+/// 64th sample (0.64 s; a doubling round is as long as all before it). The round that would
+/// outlast the cap is shortened to the samples that fit at the rate seen so far.
+#[test]
+fn the_time_cap_shortens_the_round_that_would_outlast_it() {
+    use glimpse::incremental::{PixelSums, render_rounds, samples_that_fit};
+    assert_eq!(samples_that_fit(0.0, 0, 1.0), u32::MAX);
+    assert_eq!(samples_that_fit(0.32, 32, 0.5), 18);
+    assert_eq!(samples_that_fit(0.6, 32, 0.5), 1, "at least one sample");
+    assert_eq!(samples_that_fit(0.1, 10, f64::INFINITY), u32::MAX);
+    let c = pixel_block(16);
+    // A zero threshold: never converged, so only a cap ends it.
+    let threshold = vec![0.0f32; 16];
+    let add = |first: u32, n: u32, sums: &mut [PixelSums]| {
+        std::thread::sleep(std::time::Duration::from_millis(10 * u64::from(n)));
+        for (px, s) in sums.iter_mut().enumerate() {
+            for k in first..first + n {
+                s.add(Vec3::splat(((px as u32 + k) % 3) as f32));
+            }
+        }
+    };
+    let params = ConvergenceParams {
+        max_seconds: 0.5,
+        ..Default::default()
+    };
+    let r = render_rounds(&c, &threshold, &params, &|| false, add);
+    assert!(r.caps.time && !r.converged, "{r:?}");
+    assert!(
+        (32..64).contains(&r.spp),
+        "{} samples in {:.3} s: the last round was not fitted to the cap",
+        r.spp,
+        r.seconds
+    );
+}
+
+/// The path tracer's threshold for a type partly out of its reach is what the light-traced
+/// part leaves: √(t² − v_light) per pixel, so that the two variances add up to at most t², and
+/// never below the even split t / √2. A light part without variance leaves the whole t; one
+/// short of its own test (< 4 samples: infinite variance) the even split; pixels outside the
+/// component keep t / √2.
+#[test]
+fn the_path_traced_part_gets_the_error_budget_the_light_part_left() {
+    use glimpse::incremental::{ComponentRender, PixelSums, judged_variances, remaining_threshold};
+    use glimpse::sampling::hash4;
+    let n = 64u32;
+    let mut c = pixel_block(n);
+    // Pixels 0..64 of a 128-pixel image; 64..128 are another component's.
+    let threshold: Vec<f32> = (0..2 * n).map(|i| 0.05 + 0.001 * i as f32).collect();
+    let sums: Vec<PixelSums> = (0..n)
+        .map(|px| {
+            let mut s = PixelSums::default();
+            let count = match px % 4 {
+                0 => 2, // short of the test: infinite variance
+                _ => 16 + 4 * px,
+            };
+            for k in 0..count {
+                let u = f64::from(hash4(px, k, 5, 0xfeed)) / 4_294_967_296.0;
+                // Pixel 1 mod 4: constant (zero variance); the others noisy, more or less.
+                let x = if px % 4 == 1 {
+                    0.2
+                } else {
+                    0.2 + (u as f32 - 0.5) * 0.02 * (px % 7) as f32
+                };
+                s.add(Vec3::splat(x));
+            }
+            s
+        })
+        .collect();
+    let light = ComponentRender {
+        sums,
+        spp: 16,
+        rounds: 3,
+        seconds: 0.0,
+        converged: true,
+        fraction_converged: 1.0,
+        passing_rounds: 2,
+        caps: Default::default(),
+        light_part: None,
+    };
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    for params in [
+        ConvergenceParams::default(),
+        ConvergenceParams {
+            pooled_variance: false,
+            ..Default::default()
+        },
+    ] {
+        let rest = remaining_threshold(&c, &light, &threshold, &params);
+        let v = judged_variances(&c, &light.sums, &params);
+        let (mut budget_used, mut floored) = (0, 0);
+        for px in 0..n as usize {
+            let (t, r) = (f64::from(threshold[px]), f64::from(rest[px]));
+            assert!(
+                r >= f64::from(threshold[px] * half) * (1.0 - 1e-6),
+                "{px}: {r} < t/√2"
+            );
+            if v[px] <= 0.5 * t * t {
+                assert!(
+                    (r * r + v[px] - t * t).abs() <= 1e-6 * t * t,
+                    "{px}: {r}² + {} ≠ {t}²",
+                    v[px]
+                );
+                budget_used += 1;
+            } else {
+                assert!(
+                    (r - t * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-6,
+                    "{px}"
+                );
+                floored += 1;
+            }
+            if px % 4 == 0 {
+                assert!(v[px].is_infinite(), "two samples: no variance to trust");
+            }
+        }
+        assert!(
+            budget_used > 0 && floored >= (n / 4) as usize,
+            "{budget_used} {floored}"
+        );
+        // Outside the component: the even split.
+        for px in n as usize..2 * n as usize {
+            assert_eq!(rest[px], threshold[px] * half);
+        }
+        if !params.pooled_variance {
+            // A zero-variance light part leaves the whole threshold.
+            assert!(
+                (rest[1] - threshold[1]).abs() < 1e-6,
+                "{} {}",
+                rest[1],
+                threshold[1]
+            );
+        }
+    }
+    c.estimate = vec![1.0; n as usize];
+    assert_eq!(
+        judged_variances(&c, &light.sums, &ConvergenceParams::default()).len(),
+        n as usize
+    );
+}
