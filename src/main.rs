@@ -297,21 +297,7 @@ fn remask_reference(scene_args: &SceneArgs, path: &std::path::Path, quiet: bool)
             glimpse::features::CAUSTIC_TYPE
         );
     }
-    let data = glimpse::pipeline::prepare_scene(scene);
-    let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w, h);
-    img.channels.retain(|(n, _)| {
-        !glimpse::features::Feature::ALL
-            .iter()
-            .any(|f| f.channel() == n)
-    });
-    glimpse::features::add_masks(
-        &mut img,
-        &rgb,
-        &data.scene,
-        &data.accel,
-        &data.lights,
-        &camera,
-    );
+    add_reference_masks(scene, &mut img, &rgb, w, h);
     glimpse::image::write_exr(path, &img)?;
     glimpse::features::write_overlay(&path.with_extension("features.png"), &img, &rgb)?;
     if !quiet {
@@ -355,16 +341,7 @@ fn combine_references(
     let scene = load_scene(scene_args)?;
     let rgb = img.rgb("").expect("checked by combine_references");
     let (w, h) = (img.width, img.height);
-    let data = glimpse::pipeline::prepare_scene(scene);
-    let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w as u32, h as u32);
-    glimpse::features::add_masks(
-        &mut img,
-        &rgb,
-        &data.scene,
-        &data.accel,
-        &data.lights,
-        &camera,
-    );
+    add_reference_masks(scene, &mut img, &rgb, w as u32, h as u32);
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -401,6 +378,25 @@ fn combine_references(
         named[0].0, named[1].0, rel.value, flip.mean
     );
     Ok(())
+}
+
+/// A reference's feature masks (`mask.shadow`, `mask.caustic`), computed from `scene` and the
+/// image's `lpt` layers, replacing any it has.
+fn add_reference_masks(
+    scene: Arc<Scene>,
+    img: &mut glimpse::image::ChannelImage,
+    rgb: &[glam::Vec3],
+    w: u32,
+    h: u32,
+) {
+    let data = glimpse::pipeline::prepare_scene(scene);
+    let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w, h);
+    img.channels.retain(|(n, _)| {
+        !glimpse::features::Feature::ALL
+            .iter()
+            .any(|f| f.channel() == n)
+    });
+    glimpse::features::add_masks(img, rgb, &data.scene, &data.accel, &data.lights, &camera);
 }
 
 /// Whether `a` and `b` name the same file (the same canonical path; a path that does not exist

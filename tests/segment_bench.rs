@@ -571,39 +571,29 @@ fn robust_label_pictures() {
             }
             format!("x {x0}–{x1} y {y0}–{y1}")
         };
-        for t in 0..s.truth.count as u32 {
-            let area: usize = overlap
-                .iter()
-                .filter(|((a, _), _)| *a == t)
-                .map(|(_, n)| n)
-                .sum();
-            let parts: Vec<String> = overlap
-                .iter()
-                .filter(|((a, _), n)| *a == t && **n * 50 >= area)
-                .map(|((_, r), n)| format!("r{r}:{n}"))
-                .collect();
-            println!(
-                "  truth {t} ({area} px, {}): {}",
-                bbox(&s.truth, t),
-                parts.join(" ")
-            );
-        }
-        for r in 0..seg.labels.count as u32 {
-            let area: usize = overlap
-                .iter()
-                .filter(|((_, b), _)| *b == r)
-                .map(|(_, n)| n)
-                .sum();
-            let parts: Vec<String> = overlap
-                .iter()
-                .filter(|((_, b), n)| *b == r && **n * 50 >= area)
-                .map(|((t, _), n)| format!("t{t}:{n}"))
-                .collect();
-            println!(
-                "  result {r} ({area} px, {}): {}",
-                bbox(&seg.labels, r),
-                parts.join(" ")
-            );
-        }
+        // Per region of one labelling, its area and the other's regions covering ≥ 2 % of it.
+        let cover = |count: usize, side: usize, tag: &str, other: char, labels: &Labels| {
+            for a in 0..count as u32 {
+                let of = |k: &(u32, u32)| if side == 0 { k.0 } else { k.1 };
+                let by = |k: &(u32, u32)| if side == 0 { k.1 } else { k.0 };
+                let area: usize = overlap
+                    .iter()
+                    .filter(|(k, _)| of(k) == a)
+                    .map(|(_, n)| n)
+                    .sum();
+                let parts: Vec<String> = overlap
+                    .iter()
+                    .filter(|(k, n)| of(k) == a && **n * 50 >= area)
+                    .map(|(k, n)| format!("{other}{}:{n}", by(k)))
+                    .collect();
+                println!(
+                    "  {tag} {a} ({area} px, {}): {}",
+                    bbox(labels, a),
+                    parts.join(" ")
+                );
+            }
+        };
+        cover(s.truth.count, 0, "truth", 'r', &s.truth);
+        cover(seg.labels.count, 1, "result", 't', &seg.labels);
     }
 }
