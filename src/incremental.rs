@@ -454,44 +454,6 @@ fn judged<'a>(
     })
 }
 
-/// [`judged`] for a finished render of `c`: what its convergence test saw at the end.
-pub fn judged_variances(
-    c: &ComponentDef,
-    sums: &[PixelSums],
-    params: &ConvergenceParams,
-) -> Vec<f64> {
-    let spread = pooled_spread(&c.estimate);
-    judged(sums, spread.as_deref(), params.pooled_variance).collect()
-}
-
-/// The threshold map left for a second, independent part of component `c` once its first
-/// part `first` is rendered: per pixel of `c`, √(t² − v₁) with v₁ the variance the first part
-/// was judged by, so that the two parts' variances add up to at most t²; never below t / √2
-/// (the even split, where the first part fell short of its own t / √2). Elsewhere t / √2.
-/// A type only partly out of the path tracer's reach is light traced first to t / √2 — its
-/// `L S…` paths are usually a small part of the type, whose banked batches already leave
-/// little variance — and the path tracer, which carries the rest, gets the budget left: with
-/// an even split it needed twice the samples its own error allowed (two-rooms: 38 of its 40
-/// capped components were such path-traced halves at the 1024-spp cap).
-pub fn remaining_threshold(
-    c: &ComponentDef,
-    first: &ComponentRender,
-    threshold: &[f32],
-    params: &ConvergenceParams,
-) -> Vec<f32> {
-    let half = std::f32::consts::FRAC_1_SQRT_2;
-    let mut rest: Vec<f32> = threshold.iter().map(|t| t * half).collect();
-    for (v, &i) in judged_variances(c, &first.sums, params)
-        .into_iter()
-        .zip(&c.pixels)
-    {
-        let t = f64::from(threshold[i as usize]);
-        let left = (t * t - v).max(0.5 * t * t);
-        rest[i as usize] = left.sqrt() as f32;
-    }
-    rest
-}
-
 /// How many more samples fit in a render that has taken `elapsed` seconds for its first
 /// `rendered` samples, before its time cap `max_seconds`, at the rate seen so far — at least
 /// one, so that the cap, not a zero-sample round, ends the render. Doubling rounds alone

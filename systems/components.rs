@@ -717,20 +717,25 @@ pub fn render_next_component(
                 &stop,
             )
         } else if both {
-            // Partly out of reach: both renderers, their independent variances adding. The
-            // light tracer first, to the threshold / √2; the path tracer to what it leaves
-            // (`remaining_threshold`), in the time left.
+            // Partly out of reach: both renderers, each to the threshold / √2 (the two
+            // independent errors add).
             let half: Vec<f32> = threshold
                 .iter()
                 .map(|t| t * std::f32::consts::FRAC_1_SQRT_2)
                 .collect();
+            let pt = render_component(&ctx, &lpt.0, &c.def, &half, &params, run.seed, &stop);
+            let mut light_params = params;
+            light_params.max_seconds = (params.max_seconds - pt.seconds).max(0.0);
             let bank = bank.as_mut().expect("made above");
-            let lt =
-                bank.render_component(&tracer(), c.id, &c.def, &half, &params, run.seed, &stop);
-            let rest = crate::incremental::remaining_threshold(&c.def, &lt, &threshold, &params);
-            let mut path_params = params;
-            path_params.max_seconds = (params.max_seconds - lt.seconds).max(0.0);
-            let pt = render_component(&ctx, &lpt.0, &c.def, &rest, &path_params, run.seed, &stop);
+            let lt = bank.render_component(
+                &tracer(),
+                c.id,
+                &c.def,
+                &half,
+                &light_params,
+                run.seed,
+                &stop,
+            );
             pt.with_light_part(lt)
         } else {
             render_component(&ctx, &lpt.0, &c.def, &threshold, &params, run.seed, &stop)
