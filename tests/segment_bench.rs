@@ -109,17 +109,24 @@ fn mean_shift_timings_at_512() {
             fusion: Fusion::Means(MeanFusion::DEFAULT),
             ..robust
         };
-        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &before));
-        let t = seg.timings;
-        println!(
-            "robust before the third round (clipped window, no input check): core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
-            ms(t.core()),
-            ms(t.noise),
-            ms(t.filter),
-            ms(t.fuse),
-            ms(t.boundaries),
-            seg.labels.count,
-            adjusted_rand_index(&seg.labels, &image.truth)
+        // One variant of `robust`: best of 5, its stage times, regions and ARI.
+        let variant = |name: &str, params: &MeanShiftParams| {
+            let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, params));
+            let t = seg.timings;
+            println!(
+                "{name}: core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
+                ms(t.core()),
+                ms(t.noise),
+                ms(t.filter),
+                ms(t.fuse),
+                ms(t.boundaries),
+                seg.labels.count,
+                adjusted_rand_index(&seg.labels, &image.truth)
+            );
+        };
+        variant(
+            "robust before the third round (clipped window, no input check)",
+            &before,
         );
         // Fusion by means in passes, as `robust` fused before closest-first.
         let passes = MeanShiftParams {
@@ -130,18 +137,7 @@ fn mean_shift_timings_at_512() {
             }),
             ..robust
         };
-        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &passes));
-        let t = seg.timings;
-        println!(
-            "robust, fusion by means in passes: core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
-            ms(t.core()),
-            ms(t.noise),
-            ms(t.filter),
-            ms(t.fuse),
-            ms(t.boundaries),
-            seg.labels.count,
-            adjusted_rand_index(&seg.labels, &image.truth)
-        );
+        variant("robust, fusion by means in passes", &passes);
         let glimpse = MeanShiftParams {
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
             ..MeanShiftParams::glimpse()
