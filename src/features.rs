@@ -87,6 +87,11 @@ impl Feature {
         }
     }
 
+    /// Whether `name` is one of the reference's mask channels (recomputed, never averaged).
+    pub fn is_mask_channel(name: &str) -> bool {
+        Self::ALL.iter().any(|f| f.channel() == name)
+    }
+
     /// Its column in the CSV log.
     pub fn column(self) -> &'static str {
         match self {

@@ -391,11 +391,8 @@ fn add_reference_masks(
 ) {
     let data = glimpse::pipeline::prepare_scene(scene);
     let camera = glimpse::camera::RasterCamera::new(&data.scene.camera, w, h);
-    img.channels.retain(|(n, _)| {
-        !glimpse::features::Feature::ALL
-            .iter()
-            .any(|f| f.channel() == n)
-    });
+    img.channels
+        .retain(|(n, _)| !glimpse::features::Feature::is_mask_channel(n));
     glimpse::features::add_masks(img, rgb, &data.scene, &data.accel, &data.lights, &camera);
 }
 

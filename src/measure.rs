@@ -270,6 +270,18 @@ pub fn combine_references(
             ),
         }
     };
+    // The channels a part must share with the first (the masks are recomputed).
+    let channels = |i: &crate::image::ChannelImage| -> Vec<String> {
+        let mut c: Vec<String> = i
+            .channels
+            .iter()
+            .map(|(n, _)| n.clone())
+            .filter(|n| !Feature::is_mask_channel(n))
+            .collect();
+        c.sort();
+        c
+    };
+    let first_channels = channels(first);
     let mut seeds = Vec::new();
     for (name, img) in named {
         if (img.width, img.height) != (first.width, first.height) {
@@ -281,17 +293,7 @@ pub fn combine_references(
                 first.height
             );
         }
-        let channels = |i: &crate::image::ChannelImage| -> Vec<String> {
-            let mut c: Vec<String> = i
-                .channels
-                .iter()
-                .map(|(n, _)| n.clone())
-                .filter(|n| !Feature::ALL.iter().any(|f| f.channel() == n))
-                .collect();
-            c.sort();
-            c
-        };
-        if channels(img) != channels(first) {
+        if channels(img) != first_channels {
             bail!(
                 "{name}: its channels differ from {first_name}'s; combine references made with the same --aov and light path types"
             );
@@ -324,7 +326,7 @@ pub fn combine_references(
     let n = named.len() as f32;
     let mut out = crate::image::ChannelImage::new(first.width, first.height);
     for (channel, _) in &first.channels {
-        if Feature::ALL.iter().any(|f| f.channel() == channel) {
+        if Feature::is_mask_channel(channel) {
             continue;
         }
         let parts: Vec<&[f32]> = named

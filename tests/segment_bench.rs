@@ -329,16 +329,7 @@ fn noise_contrast_grid() {
         ] {
             let hr = contrast / 2.0;
             let images: Vec<Synthetic> = (1..=4)
-                .map(|seed| {
-                    synthetic::shapes(&ShapesSpec {
-                        one_step_edges: true,
-                        shapes: 12,
-                        contrast,
-                        noise_sigma: sigma,
-                        seed,
-                        ..Default::default()
-                    })
-                })
+                .map(|seed| synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed)))
                 .collect();
             for (preset, base) in [
                 ("edison", MeanShiftParams::edison()),
@@ -416,14 +407,7 @@ fn robust_seed_grid() {
                 let mut aris: Vec<(f64, u64)> = seeds
                     .par_iter()
                     .map(|&seed| {
-                        let s = synthetic::shapes(&ShapesSpec {
-                            one_step_edges: true,
-                            shapes: 12,
-                            contrast,
-                            noise_sigma: sigma,
-                            seed,
-                            ..Default::default()
-                        });
+                        let s = synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed));
                         let labels = segment_mean_shift(&s.image, None, &params).labels;
                         (adjusted_rand_index(&labels, &s.truth), seed)
                     })
@@ -487,14 +471,7 @@ fn robust_label_pictures() {
         std::env::var("SEGMENT_PNG_DIR").unwrap_or_else(|_| "target/segment-png".into()),
     );
     std::fs::create_dir_all(&dir).expect("png dir");
-    let s = synthetic::shapes(&ShapesSpec {
-        one_step_edges: true,
-        shapes: 12,
-        contrast,
-        noise_sigma: sigma,
-        seed,
-        ..Default::default()
-    });
+    let s = synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed));
     let (w, h) = (s.image.width, s.image.height);
     let grey = |img: &Image| -> Vec<u8> {
         img.data

@@ -576,14 +576,7 @@ fn a_smooth_caustic_spot_on_a_zero_floor_stays_a_region() {
 
 /// One-step shapes (every edge exactly `contrast`, blur 2) with noise σ.
 fn one_step_shapes(contrast: f32, sigma: f32, seed: u64) -> Synthetic {
-    synthetic::shapes(&ShapesSpec {
-        one_step_edges: true,
-        shapes: 12,
-        contrast,
-        noise_sigma: sigma,
-        seed,
-        ..Default::default()
-    })
+    synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed))
 }
 
 fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {

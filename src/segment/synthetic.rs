@@ -147,6 +147,21 @@ impl Default for ShapesSpec {
     }
 }
 
+impl ShapesSpec {
+    /// The quality grid's image (BENCHMARKS, "Mean shift ≥ 0.9 where the noise is below the
+    /// contrast"): 128², 12 shapes, every edge exactly `contrast`, blur 2, noise σ.
+    pub fn one_step(contrast: f32, noise_sigma: f32, seed: u64) -> Self {
+        Self {
+            one_step_edges: true,
+            shapes: 12,
+            contrast,
+            noise_sigma,
+            seed,
+            ..Default::default()
+        }
+    }
+}
+
 /// The palette 0.1, 0.1 + contrast, … ≤ 0.9.
 fn palette(contrast: f32) -> Vec<f32> {
     let mut levels = Vec::new();
