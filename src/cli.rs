@@ -64,6 +64,10 @@ pub enum Command {
         test: PathBuf,
         /// The reference (EXR, RGB; e.g. a long `--method pt` render).
         reference: PathBuf,
+        /// Also write the per-pixel HDR-FLIP error as a false-colour PNG (blue 0 → red 1, the
+        /// scale of FLIP's own maps) to see where the images differ.
+        #[arg(long, value_name = "OUT.png")]
+        map: Option<PathBuf>,
     },
     /// Segment an EXR image (any channels) with mean shift, the rectangular pyramid or edge
     /// detection; prints the region count and timings, writes a false-colour PNG and the labels.

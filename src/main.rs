@@ -149,7 +149,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Estimate(args) => run_estimate(args, cli.quiet, &timings),
         Command::Segment(args) => run_segment(args, cli.quiet),
         Command::Bench { what } => run_bench(what),
-        Command::Compare { test, reference } => run_compare(&test, &reference),
+        Command::Compare {
+            test,
+            reference,
+            map,
+        } => run_compare(&test, &reference, map.as_deref()),
     };
     drop(guard);
     result
@@ -656,7 +660,16 @@ fn write_render_stats_json(
     write_json(path, &report)
 }
 
-fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()> {
+fn run_compare(
+    test: &std::path::Path,
+    reference: &std::path::Path,
+    map: Option<&std::path::Path>,
+) -> Result<()> {
+    if let Some(m) = map
+        && m.extension().and_then(|e| e.to_str()) != Some("png")
+    {
+        bail!("{}: --map must be a .png path", m.display());
+    }
     let read = |p: &std::path::Path| {
         glimpse::image::read_exr(p).with_context(|| format!("cannot read {}", p.display()))
     };
@@ -697,6 +710,15 @@ fn run_compare(test: &std::path::Path, reference: &std::path::Path) -> Result<()
         "relMSE {:.6}  HDR-FLIP {:.4}{features}  ({w}×{h}; invalid pixels: {} / {})",
         rel.value, flip.mean, rel.invalid, flip.invalid
     );
+    if let Some(m) = map {
+        let bytes: Vec<u8> = flip
+            .error_map
+            .iter()
+            .flat_map(|&e| glimpse::estimate::false_colour(e))
+            .collect();
+        glimpse::image::write_png_rgb8(m, w, h, &bytes)?;
+        println!("wrote {} (HDR-FLIP per pixel, blue 0 → red 1)", m.display());
+    }
     Ok(())
 }
 

@@ -615,3 +615,41 @@ fn combined_references_have_the_summed_samples() {
     let err = run_err(&["reference", &scene, "--combine", s(&a), s(&b), "-o", s(&a)]);
     assert!(err.contains("-o names one of the --combine parts"), "{err}");
 }
+
+/// The RGB bytes of a PNG written by glimpse.
+fn png_rgb(path: &Path) -> Vec<u8> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    buf
+}
+
+/// `compare --map` pictures the per-pixel FLIP: all "no error" blue for an image against itself,
+/// other colours where two independent renders differ; a non-PNG path is refused up front.
+#[test]
+fn compare_map_shows_where_images_differ() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("quad-area.gltf");
+    let a = reference(dir.path(), &scene, 4, &["--seed", "21"]);
+    let b = dir.path().join("b.exr");
+    std::fs::rename(&a, &b).unwrap();
+    let a = reference(dir.path(), &scene, 4, &["--seed", "22"]);
+    let zero = glimpse::estimate::false_colour(0.0);
+    let same = dir.path().join("same.png");
+    let out = run_ok(&["compare", s(&a), s(&a), "--map", s(&same)]);
+    assert!(out.contains("HDR-FLIP 0.0000"), "{out}");
+    assert_eq!(png_size(&same), (16, 16));
+    assert!(png_rgb(&same).chunks(3).all(|p| p == zero));
+    let differ = dir.path().join("differ.png");
+    let out = run_ok(&["compare", s(&a), s(&b), "--map", s(&differ)]);
+    assert!(out.contains(&format!("wrote {}", s(&differ))), "{out}");
+    let off = png_rgb(&differ).chunks(3).filter(|p| *p != zero).count();
+    assert!(off > 16, "only {off} of 256 pixels differ at 4 spp");
+    let bad = dir.path().join("map.exr");
+    let err = run_err(&["compare", s(&a), s(&b), "--map", s(&bad)]);
+    assert!(err.contains("--map must be a .png path"), "{err}");
+    assert!(!bad.exists());
+}
