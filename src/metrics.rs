@@ -289,6 +289,9 @@ pub struct FlipResult {
     /// exposure that produced the maximum error (`0` where the error is 0,
     /// and everywhere when `count == 1`); empty for LDR-FLIP.
     pub exposure_map: Vec<f32>,
+    /// For HDR-FLIP, the mean LDR-FLIP at each exposure (in exposure order): which exposures
+    /// the per-pixel maximum, and so `mean`, comes from. Empty for LDR-FLIP.
+    pub exposure_means: Vec<f64>,
 }
 
 // FLIP constants (paper, Section 4; reference implementation).
@@ -761,6 +764,7 @@ pub fn ldr_flip(
         invalid,
         exposures: None,
         exposure_map: Vec::new(),
+        exposure_means: Vec::new(),
     }
 }
 
@@ -869,6 +873,7 @@ pub fn hdr_flip(
     let mut lt = vec![[0.0f32; 3]; n];
     let mut lr = vec![[0.0f32; 3]; n];
     let mut scratch = Scratch::default();
+    let mut exposure_means = Vec::with_capacity(count);
     for i in 0..count {
         let exposure = start + i as f32 * step;
         let scale = 2.0f64.powf(exposure as f64);
@@ -879,6 +884,7 @@ pub fn hdr_flip(
             .zip(r.par_iter())
             .for_each(|(o, &p)| *o = tm.apply(p, scale));
         kernel.evaluate(&mut lt, &mut lr, width, height, &mut scratch, &mut tmp);
+        exposure_means.push(mean_of(&tmp));
         let norm = if count > 1 {
             i as f32 / (count - 1) as f32
         } else {
@@ -902,6 +908,7 @@ pub fn hdr_flip(
         invalid,
         exposures: Some(ExposureRange { start, stop, count }),
         exposure_map,
+        exposure_means,
     }
 }
 
@@ -1337,6 +1344,36 @@ mod tests {
             },
         );
         assert!(one.mean.is_finite() && one.mean > 0.0);
+        // Each exposure's mean is that exposure alone (a one-exposure run at it), and none
+        // exceeds the mean of the per-pixel maximum.
+        assert_eq!(res.exposure_means.len(), 4);
+        for (i, &m) in res.exposure_means.iter().enumerate() {
+            let c = -2.0 + i as f32;
+            let alone = hdr_flip(
+                &t,
+                &r,
+                w,
+                h,
+                &FlipParams {
+                    start_exposure: Some(c),
+                    stop_exposure: Some(c),
+                    num_exposures: Some(1),
+                    ..p
+                },
+            );
+            assert_eq!(alone.exposure_means, [alone.mean]);
+            assert!(
+                (m - alone.mean).abs() < 1e-12,
+                "exposure {c}: {m} vs {}",
+                alone.mean
+            );
+            assert!(m <= res.mean + 1e-12);
+        }
+        assert!(
+            ldr_flip(&t, &r, w, h, LdrEncoding::Srgb, &p)
+                .exposure_means
+                .is_empty()
+        );
     }
 
     #[test]

@@ -646,6 +646,7 @@ fn compare_map_shows_where_images_differ() {
     let differ = dir.path().join("differ.png");
     let out = run_ok(&["compare", s(&a), s(&b), "--map", s(&differ)]);
     assert!(out.contains(&format!("wrote {}", s(&differ))), "{out}");
+    assert!(out.contains("per-pixel maximum over"), "{out}");
     let off = png_rgb(&differ).chunks(3).filter(|p| *p != zero).count();
     assert!(off > 16, "only {off} of 256 pixels differ at 4 spp");
     let bad = dir.path().join("map.exr");
