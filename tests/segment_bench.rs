@@ -431,6 +431,16 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
     vec![
         ("robust", MeanShiftParams::robust()),
         (
+            "robust, no split",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    split: false,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, clipped window",
             MeanShiftParams {
                 filter_border: FilterBorder::Clip,

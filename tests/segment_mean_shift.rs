@@ -587,9 +587,11 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
 /// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
 /// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
 /// refinement with a 7×7 box above σ̂ = hr, the filter's window reflected at the border, the
-/// input means checked up to σ̂ = 1.25 hr). Every image of seeds 1–12 with σ ≤ contrast / 2
-/// and of seeds 1–4 with σ ≤ 0.9 × contrast scores ARI ≥ 0.9 (the BENCHMARKS grids; over
-/// seeds 1–12, σ = 0.75 c and 0.9 c have images at 0.76–0.82). The `robust()`
+/// input means checked up to σ̂ = 1.25 hr, pieces the boundary refinement cuts apart split).
+/// Every image of seeds 1–12 with σ ≤ 0.75 × contrast and of seeds 1–4 with σ ≤ 0.9 × contrast
+/// scores ARI ≥ 0.9 (the BENCHMARKS grids; over seeds 1–12, σ = 0.9 c has two images per
+/// contrast at 0.76–0.82, and over seeds 13–24 seed 17's small shapes fall to 0.74–0.86 from
+/// σ = 0.75 c). The `robust()`
 /// of before (passes, no noise floor, 5×5 box) held only to σ = contrast / 2 (σ = 0.75 c:
 /// one image 0.252 at contrast 0.1; σ = 0.9 c: 0.000). EDISON's transitive fusion without
 /// boundary refinement does not hold even there: at σ = contrast / 2 the modes scatter across
@@ -606,15 +608,15 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
         (0.2, &[0.01, 0.1, 0.15, 0.18][..]),
         (0.4, &[0.02, 0.2, 0.3, 0.36][..]),
     ] {
-        // σ = c/2: seeds 1–12 (third round); c/20, 0.75 c and 0.9 c: seeds 1–4 (over seeds
-        // 1–12 one to three images per cell of 0.75 c and 0.9 c fall to 0.76–0.82 —
-        // BENCHMARKS). The images in parallel (each is deterministic).
+        // σ = c/2 and 0.75 c: seeds 1–12; c/20 and 0.9 c: seeds 1–4 (over seeds 1–12 two
+        // images per cell of 0.9 c fall to 0.76–0.82 — BENCHMARKS). The images in parallel
+        // (each is deterministic).
         let cases: Vec<(f32, u64)> = sigmas
             .iter()
             .enumerate()
             .flat_map(|(i, &sigma)| {
                 assert!(sigma <= 0.9 * contrast + 1e-6);
-                let seeds = if i == 1 { 12 } else { 4 };
+                let seeds = if i == 1 || i == 2 { 12 } else { 4 };
                 (1..=seeds).map(move |seed| (sigma, seed))
             })
             .collect();
@@ -654,10 +656,11 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
 /// The third round's two changes, each needed at σ = c/2 over seeds 1–12: without the
 /// reflected border (EDISON's clipped window) the background strip between seed 6's square
 /// and the right border climbs towards the square and stays a region of its own (contrast
-/// 0.2: 0.852 against 0.926); without the check of the input means, seed 10's inner
-/// rectangle, at the background's level, joins the background through a fragment of the
-/// 4-pixel-wide frame strip between them whose modes lie within hr of both (contrast 0.1:
-/// 0.833 against 0.961).
+/// 0.2: 0.852 against 0.926); without the check of the input means, two of seed 17's small
+/// shapes (the polygon at the top, the triangle at the bottom), whose modes the filter pulls
+/// towards the background's, fuse with it (contrast 0.1: 0.841 against 0.910). (The check was added for seed 10, whose framed inner
+/// rectangle joined the background through a fragment of the thin frame at 0.833; since the
+/// split of disconnected pieces — below — seed 10 stays ≥ 0.9 without it, 0.958.)
 #[test]
 fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
     let robust = |contrast: f32| MeanShiftParams {
@@ -677,7 +680,7 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
     };
     for (name, contrast, seed, without) in [
         ("clipped window", 0.2, 6, clipped(0.2)),
-        ("no input check", 0.1, 10, no_check(0.1)),
+        ("no input check", 0.1, 17, no_check(0.1)),
     ] {
         let s = one_step_shapes(contrast, contrast / 2.0, seed);
         let (with, without) = (ari_of(&s, &robust(contrast)), ari_of(&s, &without));
@@ -686,6 +689,38 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
             "{name}, contrast {contrast} seed {seed}: ARI {with} with, {without} without"
         );
     }
+}
+
+/// The split of the pieces boundary refinement cuts apart is needed at σ = 0.75 c: at
+/// contrast 0.1, seed 10, fusion runs through a gap in the 4-pixel frame around the inner
+/// rectangle (at the background's level) and the refinement closes the frame again, leaving the
+/// inner rectangle and the background two pieces of one region (0.821 without the split,
+/// ≥ 0.9 with it). On an image whose regions all stay connected the split changes nothing.
+#[test]
+fn splitting_the_pieces_refinement_cuts_apart_keeps_a_framed_rectangle_apart() {
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
+        ..MeanShiftParams::robust()
+    };
+    let no_split = MeanShiftParams {
+        boundaries: Some(BoundaryRefinement {
+            split: false,
+            ..BoundaryRefinement::DEFAULT
+        }),
+        ..robust
+    };
+    let s = one_step_shapes(0.1, 0.075, 10);
+    let (with, without) = (ari_of(&s, &robust), ari_of(&s, &no_split));
+    assert!(
+        with >= 0.9 && without < 0.85,
+        "ARI {with} with the split, {without} without"
+    );
+    let calm = one_step_shapes(0.1, 0.005, 10);
+    let (a, b) = (
+        segment_mean_shift(&calm.image, None, &robust).labels,
+        segment_mean_shift(&calm.image, None, &no_split).labels,
+    );
+    assert!(a.same_partition(&b));
 }
 
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast

@@ -86,6 +86,15 @@ pub fn refine_boundaries(
     current
 }
 
+/// One region per connected piece (under `connectivity`) of every region of `labels`: pieces
+/// are numbered by first occurrence in raster order. A partition of connected regions comes back
+/// unchanged up to its ids.
+pub fn split_disconnected(labels: &Labels, connectivity: Connectivity) -> Labels {
+    super::regions::connected_components(labels.width, labels.height, connectivity, |i, j| {
+        labels.labels[i] == labels.labels[j]
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -114,5 +123,27 @@ mod tests {
             refine_boundaries(&one, &image, &inv_hr, 2, 8, Connectivity::Eight),
             one
         );
+    }
+
+    /// A region in pieces becomes one region per piece; pixels touching only at a corner are
+    /// one piece under 8-connectivity and two under 4; a partition of connected regions keeps
+    /// its regions.
+    #[test]
+    fn split_gives_one_region_per_connected_piece() {
+        // 0 0 1 0
+        // 1 1 1 0
+        // 0 1 0 0   (label 0: the top-left pair, the corner-touching (0,2), the right part)
+        let l = Labels::new(4, 3, vec![0, 0, 1, 0, 1, 1, 1, 0, 0, 1, 0, 0]);
+        let eight = split_disconnected(&l, Connectivity::Eight);
+        let four = split_disconnected(&l, Connectivity::Four);
+        // Eight: the top-left pair, the right part (joined to (2,2) through (3,1)) and
+        // (0,2) touches (1,1)'s region only, so it is its own piece; label 1 is one piece.
+        assert_eq!(eight.labels, vec![0, 0, 1, 2, 1, 1, 1, 2, 3, 1, 2, 2]);
+        assert_eq!(four.count, 4);
+        let chequer = Labels::new(2, 2, vec![0, 1, 1, 0]);
+        assert_eq!(split_disconnected(&chequer, Connectivity::Eight).count, 2);
+        assert_eq!(split_disconnected(&chequer, Connectivity::Four).count, 4);
+        let connected = Labels::new(4, 1, vec![0, 0, 1, 1]);
+        assert!(split_disconnected(&connected, Connectivity::Eight).same_partition(&connected));
     }
 }

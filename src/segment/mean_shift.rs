@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::boundary::refine_boundaries;
+use super::boundary::{refine_boundaries, split_disconnected};
 use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
@@ -135,6 +135,14 @@ pub fn segment_mean_shift(
             b.max_passes,
             params.connectivity,
         );
+        if b.split {
+            let pieces = split_disconnected(&labels, params.connectivity);
+            if pieces.count != labels.count {
+                let mut graph = RegionGraph::new(&pieces, &filtered, params.connectivity);
+                graph.prune(&inv_hr, image.len(), params);
+                labels = graph.relabel(&pieces);
+            }
+        }
     }
     lap(&mut timings.boundaries);
     if let Some(rounding) = params.rounding {

@@ -37,7 +37,7 @@ mod segmenter;
 pub mod synthetic;
 
 pub use ari::adjusted_rand_index;
-pub use boundary::refine_boundaries;
+pub use boundary::{refine_boundaries, split_disconnected};
 pub use edges::{EdgeParams, EdgeSegmentation, box_blur, edge_segment, laplacian, zero_crossings};
 pub use filter::{
     FilterStats, Filtered, TILE, mean_shift_filter, pilot_density, resolve_bandwidth, silverman_hr,

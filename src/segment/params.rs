@@ -300,14 +300,21 @@ pub struct BoundaryRefinement {
     pub noisy_radius: usize,
     /// At most this many passes (a border moves at most one pixel per pass).
     pub max_passes: u32,
+    /// Split the regions the refinement leaves in several pieces into one region per connected
+    /// piece, then prune the pieces too small to be regions ([`split_disconnected`]
+    /// (super::split_disconnected)). A border that moves back across a thin part — the side of a
+    /// frame that fusion ran through — cuts a region in two; without the split the two pieces
+    /// keep one label.
+    pub split: bool,
 }
 
 impl BoundaryRefinement {
-    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes.
+    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, disconnected pieces split.
     pub const DEFAULT: Self = Self {
         radius: 2,
         noisy_radius: 3,
         max_passes: 8,
+        split: true,
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
