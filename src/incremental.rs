@@ -208,6 +208,17 @@ pub fn blend_weight(tau: f64, variance: f64) -> f64 {
     }
 }
 
+/// How [`Composite::add`] blends a time-constrained component out of time with its
+/// approximation.
+#[derive(Clone, Copy, Debug)]
+pub struct Blend<'a> {
+    /// The threshold map τ (per image pixel) the component was rendered to.
+    pub threshold: &'a [f32],
+    /// Whether the convergence test pooled the component's variance
+    /// ([`ConvergenceParams::pooled_variance`]); the blend judges R's variance the same way.
+    pub pooled_variance: bool,
+}
+
 /// The outcome of rendering one component.
 #[derive(Clone, Debug)]
 pub struct ComponentRender {
@@ -241,6 +252,20 @@ impl ComponentRender {
             for ((m, var), s) in v.iter_mut().zip(&l.sums) {
                 *m += s.mean();
                 *var += s.variance_of_mean();
+            }
+        }
+        v
+    }
+
+    /// Per pixel (order of `def`'s pixels): the variance of the mean the convergence test
+    /// judges — the guarded variance and, with `pooled`, at least the pixel's share of the
+    /// component's pooled variance — the light part's added. ∞ below four samples.
+    pub fn judged_variances(&self, def: &ComponentDef, pooled: bool) -> Vec<f64> {
+        let spread = pooled_spread(&def.estimate);
+        let mut v: Vec<f64> = judged(&self.sums, spread.as_deref(), pooled).collect();
+        if let Some(l) = &self.light_part {
+            for (a, b) in v.iter_mut().zip(judged(&l.sums, spread.as_deref(), pooled)) {
+                *a += b;
             }
         }
         v
@@ -595,15 +620,18 @@ impl Composite {
 
     /// Adds a rendered component. With `blend` (a time-constrained component out of time),
     /// each pixel mixes the render R and the approximation A by R's variance:
-    /// `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7).
-    pub fn add(&mut self, c: &ComponentDef, render: &ComponentRender, blend: Option<&[f32]>) {
+    /// `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7), σ²_R the variance the
+    /// convergence test judges the pixel by ([`ComponentRender::judged_variances`]): a pixel
+    /// that has seen only zeros of a component lit by rare paths is not trusted on them.
+    pub fn add(&mut self, c: &ComponentDef, render: &ComponentRender, blend: Option<Blend<'_>>) {
         let t = c.lpt;
-        for ((mean, raw), &i) in render.pixel_values().into_iter().zip(&c.pixels) {
+        let judged = blend.map(|b| render.judged_variances(c, b.pooled_variance));
+        for (k, ((mean, raw), &i)) in render.pixel_values().into_iter().zip(&c.pixels).enumerate() {
             let i = i as usize;
             let mut v = mean;
             let mut var = if raw.is_finite() { raw } else { 0.0 };
-            if let Some(tau) = blend {
-                let w = blend_weight(f64::from(tau[i]), raw);
+            if let (Some(b), Some(judged)) = (blend, &judged) {
+                let w = blend_weight(f64::from(b.threshold[i]), judged[k]);
                 let own_share = 1.0 / f32::from(self.needed[t][i].max(1));
                 v = v * w as f32 + self.approx[t][i] * (1.0 - w as f32) * own_share;
                 var *= w * w;
@@ -829,7 +857,11 @@ mod tests {
             caps,
             light_part: None,
         };
-        comp.add(&def, &render, tau.as_ref().map(std::slice::from_ref));
+        let blend = tau.as_ref().map(|t| Blend {
+            threshold: std::slice::from_ref(t),
+            pooled_variance: true,
+        });
+        comp.add(&def, &render, blend);
         let (img, var) = comp.image();
         (img[0].x, var[0])
     }
@@ -849,8 +881,10 @@ mod tests {
         // σ = 0 (all samples equal): the rendered value, with no variance.
         let (v, var) = blended(a, m, 0.0, 0.1);
         assert_eq!((v, var), (m, 0.0));
-        // σ = τ: the midpoint, variance scaled by w² = ¼. Samples m ± d, n = 16: the unbiased
-        // sample variance is d²·16/15, the variance of the mean d²/15.
+        // σ = τ: the midpoint, the variance of the mean scaled by w² = ¼. σ is the variance
+        // the convergence test judges (guarded: the sample variance plus two standard
+        // deviations of it); samples m ± d, n = 16: the unbiased sample variance is d²·16/15,
+        // the variance of the mean d²/15.
         let d = 0.3f32;
         let var_of_mean = sums(m, d, 16).variance_of_mean();
         let expected = f64::from(d) * f64::from(d) / 15.0;
@@ -858,16 +892,86 @@ mod tests {
             (var_of_mean - expected).abs() < 1e-4 * expected,
             "{var_of_mean} vs {expected}"
         );
-        let sigma = var_of_mean.sqrt() as f32;
+        let guarded = sums(m, d, 16).guarded_variance_of_mean();
+        assert!(guarded >= var_of_mean);
+        let sigma = guarded.sqrt() as f32;
         let (v, var) = blended(a, m, d, sigma);
         assert!((v - 0.5 * (a + m)).abs() < 1e-4, "{v}");
-        assert!((var - 0.25 * sigma * sigma).abs() < 1e-6, "{var}");
+        assert!((var - 0.25 * var_of_mean as f32).abs() < 1e-6, "{var}");
         // σ ≫ τ: the approximation.
         let (v, _) = blended(a, m, 1e4, 1e-3);
         assert!((v - a).abs() < 1e-3, "{v}");
         // Without the blend the render is taken as is, whatever its variance.
         let (v, _) = composed(a, m, 1e4, CapHits::default(), None);
         assert!((v - m).abs() < 1e-2);
+    }
+
+    /// The time-constrained blend judges the render's variance as the convergence test does:
+    /// in a component lit by rare bright paths, a pixel that has seen only zeros (σ² = 0 on its
+    /// own) keeps its approximation by the pooled variance, instead of being replaced by its
+    /// zeros — which darkened a 102,457-px two-rooms component cut at 5 spp (HDR-FLIP 0.25 →
+    /// 0.35 at the end of a 40 s run).
+    #[test]
+    fn a_pixel_that_saw_only_zeros_is_blended_by_the_pooled_variance() {
+        let a = 0.5f32;
+        let def = ComponentDef {
+            lpt: 0,
+            object: None,
+            pixels: vec![0, 1],
+            mean: Vec3::splat(a),
+            energy: 1.0,
+            estimate: Vec::new(),
+        };
+        // Pixel 0: 15 zeros and one 8 (mean 0.5, sample variance 4); pixel 1: 16 zeros.
+        let mut lit = PixelSums::default();
+        for k in 0..16 {
+            lit.add(Vec3::splat(if k == 7 { 8.0 } else { 0.0 }));
+        }
+        let mut dark = PixelSums::default();
+        for _ in 0..16 {
+            dark.add(Vec3::ZERO);
+        }
+        let render = ComponentRender {
+            sums: vec![lit, dark],
+            spp: 16,
+            rounds: 3,
+            seconds: 1.0,
+            converged: false,
+            fraction_converged: 0.0,
+            passing_rounds: 0,
+            caps: CapHits {
+                time: true,
+                ..Default::default()
+            },
+            light_part: None,
+        };
+        let tau = [0.05f32, 0.05];
+        let dark_value = |pooled_variance| {
+            let mut comp = Composite::new(
+                2,
+                1,
+                vec![vec![Vec3::splat(a); 2]],
+                vec![vec![0, 1]],
+                std::slice::from_ref(&def),
+                BlurMode::None,
+                0,
+            );
+            let blend = Blend {
+                threshold: &tau,
+                pooled_variance,
+            };
+            comp.add(&def, &render, Some(blend));
+            comp.image().0[1].x
+        };
+        // Pooled: 2 (the mean of 4 and 0) / 16 samples → w = 0.0025 / 0.1275.
+        let w = 0.0025 / (0.0025 + 2.0 / 16.0);
+        assert!(
+            (dark_value(true) - (1.0 - w) * a).abs() < 1e-4,
+            "{}",
+            dark_value(true)
+        );
+        // Judged on its own zeros, the pixel takes them.
+        assert_eq!(dark_value(false), 0.0);
     }
 
     #[test]

@@ -26,7 +26,7 @@ use crate::{
         luminance,
     },
     incremental::{
-        BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams, render_component,
+        Blend, BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams, render_component,
     },
     integrator::{PathParams, RenderContext},
     perception::ThresholdParams,
@@ -763,7 +763,10 @@ pub fn render_next_component(
         } else {
             (r.spp.to_string(), "spp")
         };
-        let blend = ((budgeted || limited) && r.caps.time).then_some(threshold.as_slice());
+        let blend = ((budgeted || limited) && r.caps.time).then_some(Blend {
+            threshold: &threshold,
+            pooled_variance: params.pooled_variance,
+        });
         composite.0.add(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
         progress.spp_done = progress.spp_done.max(r.spp);
