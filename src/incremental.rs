@@ -825,6 +825,21 @@ mod tests {
         s
     }
 
+    /// A 16-spp render of `sums` that did not converge, stopped by `caps`.
+    fn unconverged_render(sums: Vec<PixelSums>, caps: CapHits) -> ComponentRender {
+        ComponentRender {
+            sums,
+            spp: 16,
+            rounds: 3,
+            seconds: 1.0,
+            converged: false,
+            fraction_converged: 0.0,
+            passing_rounds: 0,
+            caps,
+            light_part: None,
+        }
+    }
+
     /// The composite of one 1×1 type with approximation `a` after adding a render whose
     /// single pixel has samples `m ± d` (16 of them), stopped by `caps`, blended with threshold
     /// `tau` when given (the time-constrained strategy) and taken as is otherwise.
@@ -846,17 +861,7 @@ mod tests {
             BlurMode::None,
             0,
         );
-        let render = ComponentRender {
-            sums: vec![sums(m, d, 16)],
-            spp: 16,
-            rounds: 3,
-            seconds: 1.0,
-            converged: false,
-            fraction_converged: 0.0,
-            passing_rounds: 0,
-            caps,
-            light_part: None,
-        };
+        let render = unconverged_render(vec![sums(m, d, 16)], caps);
         let blend = tau.as_ref().map(|t| Blend {
             threshold: std::slice::from_ref(t),
             pooled_variance: true,
@@ -931,20 +936,11 @@ mod tests {
         for _ in 0..16 {
             dark.add(Vec3::ZERO);
         }
-        let render = ComponentRender {
-            sums: vec![lit, dark],
-            spp: 16,
-            rounds: 3,
-            seconds: 1.0,
-            converged: false,
-            fraction_converged: 0.0,
-            passing_rounds: 0,
-            caps: CapHits {
-                time: true,
-                ..Default::default()
-            },
-            light_part: None,
+        let caps = CapHits {
+            time: true,
+            ..Default::default()
         };
+        let render = unconverged_render(vec![lit, dark], caps);
         let tau = [0.05f32, 0.05];
         let dark_value = |pooled_variance| {
             let mut comp = Composite::new(

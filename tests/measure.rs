@@ -69,6 +69,14 @@ fn reference(dir: &Path, scene: &str, spp: u32, extra: &[&str]) -> PathBuf {
     out
 }
 
+/// Two [`reference`]s of `scene` with `spp` and the two `seeds`: (`seeds[0]`'s, `seeds[1]`'s,
+/// the latter renamed to `b.exr`).
+fn two_references(dir: &Path, scene: &str, spp: u32, seeds: [&str; 2]) -> (PathBuf, PathBuf) {
+    let b = dir.join("b.exr");
+    std::fs::rename(reference(dir, scene, spp, &["--seed", seeds[1]]), &b).unwrap();
+    (reference(dir, scene, spp, &["--seed", seeds[0]]), b)
+}
+
 fn std_error(path: &Path) -> f64 {
     match read_exr(path).unwrap().attribute("referenceStdErr") {
         Some(Attribute::F32(e)) => f64::from(*e),
@@ -562,10 +570,7 @@ fn stats_json_and_bench_estimate_csv_feed_the_charts() {
 fn combined_references_have_the_summed_samples() {
     let dir = tempfile::tempdir().unwrap();
     let scene = test_scene("quad-area.gltf");
-    let a = reference(dir.path(), &scene, 16, &["--seed", "11"]);
-    let b = dir.path().join("b.exr");
-    std::fs::rename(&a, &b).unwrap();
-    let a = reference(dir.path(), &scene, 16, &["--seed", "12"]);
+    let (a, b) = two_references(dir.path(), &scene, 16, ["12", "11"]);
     let out = dir.path().join("combined.exr");
     let stdout = run_ok(&[
         "reference",
@@ -633,10 +638,7 @@ fn png_rgb(path: &Path) -> Vec<u8> {
 fn compare_map_shows_where_images_differ() {
     let dir = tempfile::tempdir().unwrap();
     let scene = test_scene("quad-area.gltf");
-    let a = reference(dir.path(), &scene, 4, &["--seed", "21"]);
-    let b = dir.path().join("b.exr");
-    std::fs::rename(&a, &b).unwrap();
-    let a = reference(dir.path(), &scene, 4, &["--seed", "22"]);
+    let (a, b) = two_references(dir.path(), &scene, 4, ["22", "21"]);
     let zero = glimpse::estimate::false_colour(0.0);
     let same = dir.path().join("same.png");
     let out = run_ok(&["compare", s(&a), s(&a), "--map", s(&same)]);
