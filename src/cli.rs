@@ -195,6 +195,12 @@ pub struct IncrementalArgs {
     /// Cap on seconds per component.
     #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
     pub max_seconds: f64,
+    /// cd/m² of radiance 1 on the display the threshold map judges noise for (100: an office
+    /// monitor's white). Dark pixels' thresholds are relatively higher (the eye sees a smaller
+    /// fraction of the luminance above ≈ 80 cd/m²), so a dark scene that will be viewed
+    /// brighter — or judged brighter, as HDR-FLIP does — needs more: 800 judges it 3 stops up.
+    #[arg(long, value_name = "NITS", default_value_t = 100.0)]
+    pub display_nits: f32,
     /// Judge each pixel by its own sample variance only, not at least by its component's
     /// pooled one (lets components of rare bright paths pass with most pixels still zero).
     #[arg(long)]
@@ -262,7 +268,14 @@ impl IncrementalArgs {
                 self.overlap
             ));
         }
+        if !(self.display_nits > 0.0 && self.display_nits.is_finite()) {
+            return Err(format!(
+                "--display-nits must be a positive luminance in cd/m² (got {})",
+                self.display_nits
+            ));
+        }
         let mut s = crate::systems::components::IncrementalSettings::for_preset(kind);
+        s.threshold.nits_per_unit = self.display_nits;
         if let Some(p) = self.priority {
             s.priority = p;
         }
@@ -905,6 +918,36 @@ mod tests {
         {
             Command::Segment(a) => a.segment.segmenter(),
             _ => unreachable!(),
+        }
+    }
+
+    fn incremental(
+        args: &[&str],
+    ) -> Result<crate::systems::components::IncrementalSettings, String> {
+        let mut argv = vec!["glimpse", "render"];
+        argv.extend(args);
+        match Cli::try_parse_from(argv)
+            .map_err(|e| e.to_string())?
+            .command
+        {
+            Command::Render(a) => a.incremental.settings(crate::components::PresetKind::Vc),
+            _ => unreachable!(),
+        }
+    }
+
+    /// `--display-nits` sets the threshold map's luminance scale (default 100 cd/m²); zero,
+    /// negative or non-finite values are refused naming the flag.
+    #[test]
+    fn display_nits_reach_the_threshold_map() {
+        assert_eq!(incremental(&[]).unwrap().threshold.nits_per_unit, 100.0);
+        let s = incremental(&["--display-nits", "800"]).unwrap();
+        assert_eq!(s.threshold.nits_per_unit, 800.0);
+        for bad in ["0", "-5", "inf", "NaN"] {
+            let e = incremental(&[&format!("--display-nits={bad}")]).unwrap_err();
+            assert!(
+                e.contains("--display-nits must be a positive"),
+                "{bad}: {e}"
+            );
         }
     }
 

@@ -718,6 +718,27 @@ mod tests {
         }
     }
 
+    /// A brighter display lowers a dark pixel's threshold relative to its luminance (towards
+    /// Weber's 5.6 %), and never raises it: what `--display-nits` asks of a dark scene.
+    #[test]
+    fn a_brighter_display_lowers_dark_thresholds_relative_to_luminance() {
+        let relative = |nits: f32, v: f32| {
+            let p = ThresholdParams {
+                nits_per_unit: nits,
+                ..Default::default()
+            };
+            threshold_map(&[v; 16], 4, 4, &p)[0] / v
+        };
+        for v in [0.005f32, 0.05, 0.5] {
+            let (dim, bright) = (relative(100.0, v), relative(800.0, v));
+            assert!(bright <= dim * 1.0001, "{v}: {dim} → {bright}");
+        }
+        // A two-rooms wall (0.058 ↦ 5.8 cd/m²): ≈ 14 % at 100 cd/m², ≈ 5.6 % at 1600.
+        let (dim, bright) = (relative(100.0, 0.058), relative(1600.0, 0.058));
+        assert!((0.12..0.16).contains(&dim), "{dim}");
+        assert!((bright / 10f32.powf(-1.255) - 1.0).abs() < 0.02, "{bright}");
+    }
+
     #[test]
     fn units_follow_nits_per_unit() {
         // Photopic uniform images: the threshold in input units is Weber's fraction of the input,
