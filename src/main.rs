@@ -711,16 +711,11 @@ fn run_compare(
         rel.value, flip.mean, rel.invalid, flip.invalid
     );
     if let Some(e) = flip.exposures {
-        let step = if e.count > 1 {
-            (e.stop - e.start) / (e.count - 1) as f32
-        } else {
-            0.0
-        };
         let each: Vec<String> = flip
             .exposure_means
             .iter()
             .enumerate()
-            .map(|(i, m)| format!("{:+.1}: {m:.4}", e.start + i as f32 * step))
+            .map(|(i, m)| format!("{:+.1}: {m:.4}", e.exposure(i)))
             .collect();
         println!(
             "  HDR-FLIP is the per-pixel maximum over {} exposures (stops, mean FLIP at each): {}",

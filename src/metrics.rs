@@ -272,6 +272,17 @@ pub struct ExposureRange {
     pub count: usize,
 }
 
+impl ExposureRange {
+    /// The `i`-th exposure in stops (`start` when there is only one).
+    pub fn exposure(&self, i: usize) -> f32 {
+        if self.count > 1 {
+            self.start + i as f32 * ((self.stop - self.start) / (self.count - 1) as f32)
+        } else {
+            self.start
+        }
+    }
+}
+
 /// Output of [`ldr_flip`] / [`hdr_flip`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlipResult {
@@ -865,17 +876,13 @@ pub fn hdr_flip(
     let mut error_map = vec![0.0f32; n];
     let mut exposure_map = vec![0.0f32; n];
     let mut tmp = vec![0.0f32; n];
-    let step = if count > 1 {
-        (stop - start) / (count - 1) as f32
-    } else {
-        0.0
-    };
+    let range = ExposureRange { start, stop, count };
     let mut lt = vec![[0.0f32; 3]; n];
     let mut lr = vec![[0.0f32; 3]; n];
     let mut scratch = Scratch::default();
     let mut exposure_means = Vec::with_capacity(count);
     for i in 0..count {
-        let exposure = start + i as f32 * step;
+        let exposure = range.exposure(i);
         let scale = 2.0f64.powf(exposure as f64);
         lt.par_iter_mut()
             .zip(t.par_iter())
@@ -906,7 +913,7 @@ pub fn hdr_flip(
         error_map,
         mean,
         invalid,
-        exposures: Some(ExposureRange { start, stop, count }),
+        exposures: Some(range),
         exposure_map,
         exposure_means,
     }

@@ -85,45 +85,38 @@ fn mean_shift_timings_at_512() {
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
             ..MeanShiftParams::robust()
         };
-        let cpu0 = cpu_seconds();
-        let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &robust));
-        let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
-            format!("{:.0} ms", (b - a) * 200.0)
-        });
-        let t = seg.timings;
-        println!(
-            "robust preset (Flat/Medium, noise floor, fusion by means closest first, boundaries): core {} [cpu/run {cpu}] (noise {} filter {} connect {} fuse {} prune {} boundaries {}) | regions {} ARI {:.4}",
-            ms(t.core()),
-            ms(t.noise),
-            ms(t.filter),
-            ms(t.connect),
-            ms(t.fuse),
-            ms(t.prune),
-            ms(t.boundaries),
-            seg.labels.count,
-            adjusted_rand_index(&seg.labels, &image.truth)
-        );
         // `robust` before the third round: EDISON's clipped window, no input check.
         let before = MeanShiftParams {
             filter_border: FilterBorder::Clip,
             fusion: Fusion::Means(MeanFusion::DEFAULT),
             ..robust
         };
-        // One variant of `robust`: best of 5, its stage times, regions and ARI.
+        // One variant of `robust`: best of 5, its CPU time per run, stage times, regions and
+        // ARI.
         let variant = |name: &str, params: &MeanShiftParams| {
+            let cpu0 = cpu_seconds();
             let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, params));
+            let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
+                format!("{:.0} ms", (b - a) * 200.0)
+            });
             let t = seg.timings;
             println!(
-                "{name}: core {} (noise {} filter {} fuse {} boundaries {}) | regions {} ARI {:.4}",
+                "{name}: core {} [cpu/run {cpu}] (noise {} filter {} connect {} fuse {} prune {} boundaries {}) | regions {} ARI {:.4}",
                 ms(t.core()),
                 ms(t.noise),
                 ms(t.filter),
+                ms(t.connect),
                 ms(t.fuse),
+                ms(t.prune),
                 ms(t.boundaries),
                 seg.labels.count,
                 adjusted_rand_index(&seg.labels, &image.truth)
             );
         };
+        variant(
+            "robust preset (Flat/Medium, noise floor, fusion by means closest first, boundaries)",
+            &robust,
+        );
         variant(
             "robust before the third round (clipped window, no input check)",
             &before,

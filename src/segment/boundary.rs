@@ -132,12 +132,11 @@ mod tests {
     fn split_gives_one_region_per_connected_piece() {
         // 0 0 1 0
         // 1 1 1 0
-        // 0 1 0 0   (label 0: the top-left pair, the corner-touching (0,2), the right part)
+        // 0 1 0 0   (label 0 in three pieces: the top-left pair, the right column with (2,2),
+        //            and (0,2), whose every neighbour is label 1; label 1 is one piece)
         let l = Labels::new(4, 3, vec![0, 0, 1, 0, 1, 1, 1, 0, 0, 1, 0, 0]);
         let eight = split_disconnected(&l, Connectivity::Eight);
         let four = split_disconnected(&l, Connectivity::Four);
-        // Eight: the top-left pair, the right part (joined to (2,2) through (3,1)) and
-        // (0,2) touches (1,1)'s region only, so it is its own piece; label 1 is one piece.
         assert_eq!(eight.labels, vec![0, 0, 1, 2, 1, 1, 1, 2, 3, 1, 2, 2]);
         assert_eq!(four.count, 4);
         let chequer = Labels::new(2, 2, vec![0, 1, 1, 0]);
