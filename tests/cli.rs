@@ -807,3 +807,21 @@ fn a_tiny_budget_run_states_which_components_finished() {
         "{csv}"
     );
 }
+
+/// A reader that has already gone (`glimpse … | head -1` once head exits) ends glimpse the way
+/// it ends any Unix filter — by SIGPIPE, or a clean exit — never by a panic in `println!`.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let out = glimpse()
+        .args(["info", "two-rooms"])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run glimpse");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+}

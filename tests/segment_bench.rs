@@ -51,6 +51,11 @@ fn mean_shift_timings_at_512() {
     for (name, image, hr) in [
         ("σ 0.01, hr 0.02 (thesis hr)", big(0.01), 0.02f32),
         ("σ 0.02, hr 0.1", big(0.02), 0.1),
+        (
+            "σ 0.15, hr 0.1 (σ = 0.75 c: robust's blob split on)",
+            big(0.15),
+            0.1,
+        ),
     ] {
         println!("\n512² {name}: filter + connect + fuse + prune (best of 5, wall)");
         for kernel in [Kernel::Flat, Kernel::Epanechnikov, Kernel::Gaussian] {
@@ -85,10 +90,12 @@ fn mean_shift_timings_at_512() {
             bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
             ..MeanShiftParams::robust()
         };
-        // `robust` before the third round: EDISON's clipped window, no input check.
+        // `robust` before the fifth round: no blob split.
         let before = MeanShiftParams {
-            filter_border: FilterBorder::Clip,
-            fusion: Fusion::Means(MeanFusion::DEFAULT),
+            boundaries: Some(BoundaryRefinement {
+                blobs: None,
+                ..BoundaryRefinement::DEFAULT
+            }),
             ..robust
         };
         // One variant of `robust`: best of 5, its CPU time per run, stage times, regions and
@@ -114,13 +121,10 @@ fn mean_shift_timings_at_512() {
             );
         };
         variant(
-            "robust preset (Flat/Medium, noise floor, fusion by means closest first, boundaries)",
+            "robust preset (Flat/Medium, noise floor, fusion by means closest first, blob split, boundaries)",
             &robust,
         );
-        variant(
-            "robust before the third round (clipped window, no input check)",
-            &before,
-        );
+        variant("robust before the fifth round (no blob split)", &before);
         // Fusion by means in passes, as `robust` fused before closest-first.
         let passes = MeanShiftParams {
             fusion: Fusion::Means(MeanFusion {
@@ -434,6 +438,16 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
             },
         ),
         (
+            "robust, no blob split",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    blobs: None,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, clipped window",
             MeanShiftParams {
                 filter_border: FilterBorder::Clip,
@@ -443,14 +457,6 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
         (
             "robust, no input check",
             MeanShiftParams {
-                fusion: Fusion::Means(MeanFusion::DEFAULT),
-                ..MeanShiftParams::robust()
-            },
-        ),
-        (
-            "robust before (clipped, no check)",
-            MeanShiftParams {
-                filter_border: FilterBorder::Clip,
                 fusion: Fusion::Means(MeanFusion::DEFAULT),
                 ..MeanShiftParams::robust()
             },

@@ -723,13 +723,46 @@ fn splitting_the_pieces_refinement_cuts_apart_keeps_a_framed_rectangle_apart() {
     assert!(a.same_partition(&b));
 }
 
+/// Splitting off the blobs a region's mean does not explain is needed at σ = 0.75 c: at
+/// contrast 0.1, seed 17 (nine shapes of 25–460 pixels on a dark background), the filter pulls
+/// the modes of the small shapes towards the background and their fragments join it one by one
+/// — a third of the shapes are gone (0.737 without the split, 0.881 with it). At σ = c/20 the
+/// split finds nothing to split.
+#[test]
+fn splitting_unexplained_blobs_gives_small_shapes_back_at_high_noise() {
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
+        ..MeanShiftParams::robust()
+    };
+    let no_blobs = MeanShiftParams {
+        boundaries: Some(BoundaryRefinement {
+            blobs: None,
+            ..BoundaryRefinement::DEFAULT
+        }),
+        ..robust
+    };
+    let s = one_step_shapes(0.1, 0.075, 17);
+    let (with, without) = (ari_of(&s, &robust), ari_of(&s, &no_blobs));
+    assert!(
+        with >= 0.85 && without < 0.8,
+        "ARI {with} with the blob split, {without} without"
+    );
+    let calm = one_step_shapes(0.1, 0.005, 17);
+    let (a, b) = (
+        segment_mean_shift(&calm.image, None, &robust).labels,
+        segment_mean_shift(&calm.image, None, &no_blobs).labels,
+    );
+    assert!(a.same_partition(&b));
+}
+
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast
-/// is needed at σ = 0.9 c: without it one image falls below 0.9 (BENCHMARKS; with all three
-/// the same images score 0.92–0.93). Fusion in passes lets a disc's largest fragment, whose only
-/// larger neighbour is the background, take the disc across the edge (contrast 0.4, seed 3:
-/// 0.851); without the noise floor each pixel climbs to a mode beside its own noisy value and
-/// the fragments' means are too mixed (contrast 0.1, seed 3: 0.790); with the 5×5 box at this
-/// noise too many edge pixels end on the wrong side (contrast 0.4, seed 2: 0.883).
+/// is needed at σ = 0.9 c: without it an image falls below 0.9 (BENCHMARKS). Fusion in passes
+/// lets a shape's largest fragment, whose only larger neighbour is the background, take the
+/// shape across the edge (contrast 0.1, seed 13: 0.790 against 0.948); without the noise floor
+/// each pixel climbs to a mode beside its own noisy value and the fragments' means are too
+/// mixed (contrast 0.1, seed 5: 0.478 against 0.927); with the 5×5 box at this noise too many
+/// edge pixels end on the wrong side (contrast 0.4, seed 8: 0.853 against 0.906). (Before the
+/// blob split the cases were seeds 3, 3 and 2; the split now gives those back either way.)
 #[test]
 fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_the_contrast() {
     let robust = |contrast: f32| MeanShiftParams {
@@ -758,9 +791,9 @@ fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_
         ..robust(contrast)
     };
     for (name, contrast, seed, without) in [
-        ("fusion in passes", 0.4, 3, passes(0.4)),
-        ("no noise floor", 0.1, 3, no_floor(0.1)),
-        ("5×5 box", 0.4, 2, narrow_box(0.4)),
+        ("fusion in passes", 0.1, 13, passes(0.1)),
+        ("no noise floor", 0.1, 5, no_floor(0.1)),
+        ("5×5 box", 0.4, 8, narrow_box(0.4)),
     ] {
         let s = one_step_shapes(contrast, 0.9 * contrast, seed);
         let (with, without) = (ari_of(&s, &robust(contrast)), ari_of(&s, &without));

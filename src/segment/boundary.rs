@@ -11,7 +11,8 @@
 //! two regions' means decides those pixels far better.
 
 use super::edges::box_blur;
-use super::image::{Connectivity, Image, Labels};
+use super::image::{Connectivity, Image, Labels, for_each_neighbour_pair};
+use super::params::BlobSplit;
 use super::regions::{RegionStats, scaled_dist2};
 
 /// Moves border pixels to the neighbouring region (under `connectivity`) whose mean input value
@@ -95,6 +96,121 @@ pub fn split_disconnected(labels: &Labels, connectivity: Connectivity) -> Labels
     })
 }
 
+/// Splits off the blobs a region's mean does not explain ([`BlobSplit`]): each such blob of
+/// `labels` becomes a region of its own (ids after the existing ones, in raster order of the
+/// blobs' first pixels). `noise` is σ̂ per channel (for the standard errors), `radius` the
+/// box half-width. Blobs that would fuse with a neighbouring region stay: those pixels belong
+/// to the neighbour, and boundary refinement moves them.
+///
+/// Why: at noise near the contrast the mean shift filter pulls the modes of a small shape
+/// towards its surroundings, the shape's fragments join the surroundings one by one while each
+/// is small enough for its standard error to excuse the step, and the shape is gone before
+/// boundary refinement could place its border (σ = 0.75 c: a third of seed 17's shapes);
+/// its box means, with σ/(2·radius+1) noise, still show it.
+pub fn split_unexplained(
+    labels: &Labels,
+    image: &Image,
+    inv_hr: &[f32],
+    noise: &[f32],
+    radius: usize,
+    blobs: &BlobSplit,
+    connectivity: Connectivity,
+) -> Labels {
+    let (w, h, c) = (image.width, image.height, image.channels);
+    let planes: Vec<Vec<f32>> = (0..c)
+        .map(|k| box_blur(&image.channel(k), w, h, radius))
+        .collect();
+    let local = |i: usize| -> Vec<f32> { planes.iter().map(|p| p[i]).collect() };
+    let stats = RegionStats::compute(labels, image);
+    let deviation2 = blobs.deviation * blobs.deviation;
+    let off: Vec<bool> = (0..w * h)
+        .map(|i| {
+            scaled_dist2(&local(i), stats.mean(labels.labels[i] as usize), inv_hr) > deviation2
+        })
+        .collect();
+    let pieces = super::regions::connected_components(w, h, connectivity, |i, j| {
+        off[i]
+            && off[j]
+            && labels.labels[i] == labels.labels[j]
+            && scaled_dist2(&local(i), &local(j), inv_hr) < deviation2
+    });
+    // Per piece of off pixels: area, Σ input, its region, the other regions it touches.
+    let n = pieces.count;
+    let mut area = vec![0usize; n];
+    let mut sum = vec![0f64; n * c];
+    let mut region = vec![u32::MAX; n];
+    let mut touches: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for (i, &p) in pieces.labels.iter().enumerate() {
+        if off[i] {
+            let p = p as usize;
+            area[p] += 1;
+            region[p] = labels.labels[i];
+            for (s, &v) in sum[p * c..(p + 1) * c].iter_mut().zip(image.pixel(i)) {
+                *s += f64::from(v);
+            }
+        }
+    }
+    for_each_neighbour_pair(w, h, connectivity, |i, j| {
+        let (li, lj) = (labels.labels[i], labels.labels[j]);
+        if li != lj {
+            for (p, other) in [(i, lj), (j, li)] {
+                let piece = &mut touches[pieces.labels[p] as usize];
+                if off[p] && !piece.contains(&other) {
+                    piece.push(other);
+                }
+            }
+        }
+    });
+    let unit_var: f32 = noise
+        .iter()
+        .zip(inv_hr)
+        .map(|(&s, &i)| (s * i).powi(2))
+        .sum();
+    let mut new_id = vec![u32::MAX; n];
+    let mut next = labels.count as u32;
+    for p in 0..n {
+        if area[p] < blobs.min_area.max(1) {
+            continue;
+        }
+        let r = region[p] as usize;
+        let rest = stats.area[r] - area[p];
+        if rest == 0 {
+            continue;
+        }
+        let mean: Vec<f32> = (0..c)
+            .map(|k| (sum[p * c + k] / area[p] as f64) as f32)
+            .collect();
+        let rest_mean: Vec<f32> = (0..c)
+            .map(|k| {
+                let total = f64::from(stats.mean(r)[k]) * stats.area[r] as f64;
+                ((total - sum[p * c + k]) / rest as f64) as f32
+            })
+            .collect();
+        let distinct = |other: &[f32], other_area: usize| {
+            let se = (unit_var * (1.0 / area[p] as f32 + 1.0 / other_area as f32)).sqrt();
+            let limit = blobs.radius + blobs.z * se;
+            scaled_dist2(&mean, other, inv_hr) > limit * limit
+        };
+        if distinct(&rest_mean, rest)
+            && touches[p]
+                .iter()
+                .all(|&q| distinct(stats.mean(q as usize), stats.area[q as usize]))
+        {
+            new_id[p] = next;
+            next += 1;
+        }
+    }
+    let mut out = labels.clone();
+    for (i, l) in out.labels.iter_mut().enumerate() {
+        let id = new_id[pieces.labels[i] as usize];
+        if off[i] && id != u32::MAX {
+            *l = id;
+        }
+    }
+    out.count = next as usize;
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -123,6 +239,73 @@ mod tests {
             refine_boundaries(&one, &image, &inv_hr, 2, 8, Connectivity::Eight),
             one
         );
+    }
+
+    /// A 14×14 square of contrast 0.1 (blur 2) under noise σ = 0.09, labelled one region with
+    /// its surroundings (what fusion leaves when a shape's fragments joined the background one
+    /// by one): the square's core comes back as a second region, with few pixels outside the
+    /// square (the box means spill a pixel or two past its edge). The same noise without the
+    /// square splits nothing.
+    #[test]
+    fn an_unexplained_blob_is_split_off_and_noise_is_not() {
+        let (w, h) = (64, 64);
+        let inside = |x: usize, y: usize| (25..39).contains(&x) && (25..39).contains(&y);
+        let clean = Image::from_fn(w, h, 1, |x, y, v| {
+            v[0] = if inside(x, y) { 0.6 } else { 0.5 }
+        });
+        let flat = Image::from_fn(w, h, 1, |_, _, v| v[0] = 0.5);
+        let one = Labels::constant(w, h);
+        let split = |image: &Image| {
+            split_unexplained(
+                &one,
+                image,
+                &[1.0 / 0.05],
+                &[0.09],
+                3,
+                &BlobSplit::DEFAULT,
+                Connectivity::Eight,
+            )
+        };
+        for seed in 1..=8 {
+            let s = split(&add_noise(&blur(&clean, 2), 0.09, seed, false));
+            assert_eq!(s.count, 2, "seed {seed}");
+            let (mut hits, mut strays) = (0, 0);
+            for (i, &l) in s.labels.iter().enumerate() {
+                if l == 1 {
+                    if inside(i % w, i / w) {
+                        hits += 1;
+                    } else {
+                        strays += 1;
+                    }
+                }
+            }
+            assert!(
+                hits >= 14 * 14 / 2 && strays * 5 <= hits,
+                "seed {seed}: {hits} pixels in the square, {strays} outside"
+            );
+            assert_eq!(split(&add_noise(&flat, 0.09, seed, false)).count, 1);
+        }
+    }
+
+    /// A border displaced six columns into the brighter side leaves a strip of the bright
+    /// level in the dark region: its box means deviate, but it would fuse with the region it
+    /// touches, so it is left for boundary refinement (no third region).
+    #[test]
+    fn a_strip_that_matches_its_neighbour_is_not_split_off() {
+        let (w, h) = (40, 32);
+        let clean = Image::from_fn(w, h, 1, |x, _, v| v[0] = if x < 20 { 0.5 } else { 0.6 });
+        let image = add_noise(&blur(&clean, 2), 0.02, 5, false);
+        let displaced = Labels::new(w, h, (0..w * h).map(|i| u32::from(i % w >= 26)).collect());
+        let s = split_unexplained(
+            &displaced,
+            &image,
+            &[1.0 / 0.05],
+            &[0.02],
+            2,
+            &BlobSplit::DEFAULT,
+            Connectivity::Eight,
+        );
+        assert_eq!(s, displaced);
     }
 
     /// A region in pieces becomes one region per piece; pixels touching only at a corner are

@@ -1,10 +1,10 @@
 //! The mean-shift segmentation pipeline (thesis §5.5–§5.7, SPEC §5): filter → connected regions
-//! of close modes → fusion (transitive, or by region means) → pruning → boundary refinement →
-//! rounding → refinement by the geometry.
+//! of close modes → fusion (transitive, or by region means) → pruning → unexplained blobs split
+//! off → boundary refinement → rounding → refinement by the geometry.
 
 use std::time::{Duration, Instant};
 
-use super::boundary::{refine_boundaries, split_disconnected};
+use super::boundary::{refine_boundaries, split_disconnected, split_unexplained};
 use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
@@ -127,11 +127,23 @@ pub fn segment_mean_shift(
     let mut labels = graph.relabel(&connected);
     lap(&mut timings.prune);
     if let Some(b) = params.boundaries {
+        let radius = b.radius_for(&noise, &hr);
+        if let Some(blobs) = b.blobs.filter(|s| s.applies(&noise, &hr)) {
+            labels = split_unexplained(
+                &labels,
+                image,
+                &inv_hr,
+                &noise,
+                radius,
+                &blobs,
+                params.connectivity,
+            );
+        }
         labels = refine_boundaries(
             &labels,
             image,
             &inv_hr,
-            b.radius_for(&noise, &hr),
+            radius,
             b.max_passes,
             params.connectivity,
         );

@@ -37,7 +37,7 @@ mod segmenter;
 pub mod synthetic;
 
 pub use ari::adjusted_rand_index;
-pub use boundary::{refine_boundaries, split_disconnected};
+pub use boundary::{refine_boundaries, split_disconnected, split_unexplained};
 pub use edges::{EdgeParams, EdgeSegmentation, box_blur, edge_segment, laplacian, zero_crossings};
 pub use filter::{
     FilterStats, Filtered, TILE, mean_shift_filter, pilot_density, resolve_bandwidth, silverman_hr,
@@ -48,7 +48,7 @@ pub use mean_shift::{MeanShiftSegmentation, MeanShiftTimings, segment_mean_shift
 pub use merge::{connect_modes, fuse_regions, prune_regions};
 pub use noise::estimate_noise;
 pub use params::{
-    AdaptiveMinRegion, Bandwidth, BoundaryRefinement, FilterBorder, Fusion, FusionOrder,
+    AdaptiveMinRegion, Bandwidth, BlobSplit, BoundaryRefinement, FilterBorder, Fusion, FusionOrder,
     InputCheck, Kernel, MeanFusion, MeanOf, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
     PruneOrder, Rounding, RoundingMode, SpeedUp,
 };

@@ -289,7 +289,7 @@ pub enum Fusion {
 /// Boundary refinement after pruning ([`refine_boundaries`](super::refine_boundaries)): a
 /// pixel on a region border joins the neighbouring region whose mean input value is closest to
 /// the pixel's (2·`radius`+1)² box mean, in passes until nothing moves.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BoundaryRefinement {
     /// Box half-width (2: the ramp of a blur of half-width ≥ 2 stays linear across the box).
     pub radius: usize,
@@ -306,15 +306,63 @@ pub struct BoundaryRefinement {
     /// frame that fusion ran through — cuts a region in two; without the split the two pieces
     /// keep one label.
     pub split: bool,
+    /// Before the refinement, give the blobs a region's mean does not explain a region of their
+    /// own ([`split_unexplained`](super::split_unexplained)); the refinement then places their
+    /// borders.
+    pub blobs: Option<BlobSplit>,
+}
+
+/// Which blobs [`split_unexplained`](super::split_unexplained) splits off: connected pixels of
+/// one region whose box means (the refinement's box) lie more than `deviation`·hr from the
+/// region's mean input value and within `deviation`·hr of each other, at least `min_area` of
+/// them, whose mean input value differs from the rest of the region — and from every other
+/// region they touch — by more than `radius`·hr + `z`·SE.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlobSplit {
+    /// In units of hr (1: at hr = c/2, half the contrast — the box mean is nearer a level one
+    /// contrast away than its region's).
+    pub deviation: f32,
+    /// Distance between means, in units of hr, a split blob must exceed besides `z` standard
+    /// errors (0.5: half of fusion's radius; 0 splits borders' strips at low noise).
+    pub radius: f32,
+    /// Standard errors of the difference of the two mean input values.
+    pub z: f32,
+    /// Smallest blob split off, in pixels.
+    pub min_area: usize,
+    /// Only on images whose noise σ̂ exceeds `min_noise · hr` on some channel (1.25: above
+    /// σ = c/2, where the input check keeps small shapes, at hr = c/2). With less noise fusion
+    /// keeps the shapes, and at hr well below the contrast a soft edge's ramp deviates by more
+    /// than hr from both sides — the split would cut it into strips (ARI 0.909 → 0.732 at
+    /// σ 0.01, hr 0.02, 512²).
+    pub min_noise: f32,
+}
+
+impl BlobSplit {
+    /// Deviation 1, radius 0.5, z = 3, at least 20 pixels, above σ̂ = 1.25 hr.
+    pub const DEFAULT: Self = Self {
+        deviation: 1.0,
+        radius: 0.5,
+        z: 3.0,
+        min_area: 20,
+        min_noise: 1.25,
+    };
+
+    /// Whether the split applies to an image of noise σ̂ `noise` at bandwidth `hr` (per
+    /// channel).
+    pub fn applies(&self, noise: &[f32], hr: &[f32]) -> bool {
+        noise.iter().zip(hr).any(|(s, h)| *s > self.min_noise * h)
+    }
 }
 
 impl BoundaryRefinement {
-    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, disconnected pieces split.
+    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, unexplained blobs and disconnected pieces
+    /// split.
     pub const DEFAULT: Self = Self {
         radius: 2,
         noisy_radius: 3,
         max_passes: 8,
         split: true,
+        blobs: Some(BlobSplit::DEFAULT),
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
@@ -501,13 +549,14 @@ impl MeanShiftParams {
     }
 
     /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first,
-    /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`], the filter's range
-    /// bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its window
-    /// reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2 every
-    /// one-step shapes image of seeds 1–12 scores ARI ≥ 0.9 with noise up to contrast / 2, and
-    /// those of seeds 1–4 up to 0.9 × the contrast (over seeds 1–12 one to three images per
-    /// cell of σ = 0.75–0.9 c fall to 0.76–0.82: BENCHMARKS, "Mean shift ≥ 0.9 where the noise
-    /// is below the contrast"). No thesis refinements.
+    /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`] (with the
+    /// [`BlobSplit`] above σ̂ = 1.25 hr and the split of disconnected pieces), the filter's
+    /// range bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its
+    /// window reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2
+    /// every one-step shapes image of seeds 1–24 scores ARI ≥ 0.9 with noise up to contrast / 2,
+    /// and those of seeds 1–12 up to 0.75 × the contrast (over seeds 1–24, a few images per cell
+    /// of σ = 0.75–0.9 c stay below: BENCHMARKS, "Mean shift ≥ 0.9 where the noise is below the
+    /// contrast"). No thesis refinements.
     pub fn robust() -> Self {
         Self {
             filter_noise_floor: Some(1.0),
