@@ -691,6 +691,40 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
     }
 }
 
+/// `robust()` at contrast 0.1 (hr 0.05) against it with one boundary-refinement stage changed
+/// by `without`: ARI on seed `seed` at σ = 0.75 c must reach `with_at_least` with the stage and
+/// stay under `without_below` without it, and on the same layout at σ = c/20 the stage must
+/// change nothing.
+fn boundary_stage_matters(
+    seed: u64,
+    without: impl FnOnce(&mut BoundaryRefinement),
+    with_at_least: f64,
+    without_below: f64,
+) {
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
+        ..MeanShiftParams::robust()
+    };
+    let mut stage_off = BoundaryRefinement::DEFAULT;
+    without(&mut stage_off);
+    let stage_off = MeanShiftParams {
+        boundaries: Some(stage_off),
+        ..robust
+    };
+    let s = one_step_shapes(0.1, 0.075, seed);
+    let (with, without) = (ari_of(&s, &robust), ari_of(&s, &stage_off));
+    assert!(
+        with >= with_at_least && without < without_below,
+        "seed {seed}: ARI {with} with the stage, {without} without"
+    );
+    let calm = one_step_shapes(0.1, 0.005, seed);
+    let (a, b) = (
+        segment_mean_shift(&calm.image, None, &robust).labels,
+        segment_mean_shift(&calm.image, None, &stage_off).labels,
+    );
+    assert!(a.same_partition(&b), "seed {seed}: the calm image changed");
+}
+
 /// The split of the pieces boundary refinement cuts apart is needed at σ = 0.75 c: at
 /// contrast 0.1, seed 10, fusion runs through a gap in the 4-pixel frame around the inner
 /// rectangle (at the background's level) and the refinement closes the frame again, leaving the
@@ -698,61 +732,17 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
 /// ≥ 0.9 with it). On an image whose regions all stay connected the split changes nothing.
 #[test]
 fn splitting_the_pieces_refinement_cuts_apart_keeps_a_framed_rectangle_apart() {
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
-        ..MeanShiftParams::robust()
-    };
-    let no_split = MeanShiftParams {
-        boundaries: Some(BoundaryRefinement {
-            split: false,
-            ..BoundaryRefinement::DEFAULT
-        }),
-        ..robust
-    };
-    let s = one_step_shapes(0.1, 0.075, 10);
-    let (with, without) = (ari_of(&s, &robust), ari_of(&s, &no_split));
-    assert!(
-        with >= 0.9 && without < 0.85,
-        "ARI {with} with the split, {without} without"
-    );
-    let calm = one_step_shapes(0.1, 0.005, 10);
-    let (a, b) = (
-        segment_mean_shift(&calm.image, None, &robust).labels,
-        segment_mean_shift(&calm.image, None, &no_split).labels,
-    );
-    assert!(a.same_partition(&b));
+    boundary_stage_matters(10, |b| b.split = false, 0.9, 0.85);
 }
 
 /// Splitting off the blobs a region's mean does not explain is needed at σ = 0.75 c: at
 /// contrast 0.1, seed 17 (nine shapes of 25–460 pixels on a dark background), the filter pulls
 /// the modes of the small shapes towards the background and their fragments join it one by one
-/// — a third of the shapes are gone (0.737 without the split, 0.881 with it). At σ = c/20 the
-/// split finds nothing to split.
+/// — four of the shapes are gone (0.737 without the split, 0.881 with it, the 25-px sliver
+/// still lost). At σ = c/20 the split does not run.
 #[test]
 fn splitting_unexplained_blobs_gives_small_shapes_back_at_high_noise() {
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
-        ..MeanShiftParams::robust()
-    };
-    let no_blobs = MeanShiftParams {
-        boundaries: Some(BoundaryRefinement {
-            blobs: None,
-            ..BoundaryRefinement::DEFAULT
-        }),
-        ..robust
-    };
-    let s = one_step_shapes(0.1, 0.075, 17);
-    let (with, without) = (ari_of(&s, &robust), ari_of(&s, &no_blobs));
-    assert!(
-        with >= 0.85 && without < 0.8,
-        "ARI {with} with the blob split, {without} without"
-    );
-    let calm = one_step_shapes(0.1, 0.005, 17);
-    let (a, b) = (
-        segment_mean_shift(&calm.image, None, &robust).labels,
-        segment_mean_shift(&calm.image, None, &no_blobs).labels,
-    );
-    assert!(a.same_partition(&b));
+    boundary_stage_matters(17, |b| b.blobs = None, 0.85, 0.8);
 }
 
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast

@@ -10,10 +10,9 @@
 //! is linear over 2b + 1 pixels, so for k ≤ b) and has σ/(2k+1) noise, so comparing it with the
 //! two regions' means decides those pixels far better.
 
-use super::edges::box_blur;
 use super::image::{Connectivity, Image, Labels, for_each_neighbour_pair};
 use super::params::BlobSplit;
-use super::regions::{RegionStats, scaled_dist2};
+use super::regions::{BoxMeans, RegionStats, scaled_dist2, unit_variance};
 
 /// Moves border pixels to the neighbouring region (under `connectivity`) whose mean input value
 /// is closest, in units of hr (`inv_hr` per channel), to the pixel's (2·`radius`+1)² box mean;
@@ -30,11 +29,9 @@ pub fn refine_boundaries(
     max_passes: u32,
     connectivity: Connectivity,
 ) -> Labels {
-    let (w, h, c) = (image.width, image.height, image.channels);
-    let planes: Vec<Vec<f32>> = (0..c)
-        .map(|k| box_blur(&image.channel(k), w, h, radius))
-        .collect();
-    let local = |i: usize| -> Vec<f32> { planes.iter().map(|p| p[i]).collect() };
+    let (w, h) = (image.width, image.height);
+    let boxes = BoxMeans::new(image, radius);
+    let local = |i: usize| boxes.at(i);
     let mut current = labels.clone();
     let offsets = connectivity.all();
     for _ in 0..max_passes {
@@ -117,10 +114,8 @@ pub fn split_unexplained(
     connectivity: Connectivity,
 ) -> Labels {
     let (w, h, c) = (image.width, image.height, image.channels);
-    let planes: Vec<Vec<f32>> = (0..c)
-        .map(|k| box_blur(&image.channel(k), w, h, radius))
-        .collect();
-    let local = |i: usize| -> Vec<f32> { planes.iter().map(|p| p[i]).collect() };
+    let boxes = BoxMeans::new(image, radius);
+    let local = |i: usize| boxes.at(i);
     let stats = RegionStats::compute(labels, image);
     let deviation2 = blobs.deviation * blobs.deviation;
     let off: Vec<bool> = (0..w * h)
@@ -161,11 +156,7 @@ pub fn split_unexplained(
             }
         }
     });
-    let unit_var: f32 = noise
-        .iter()
-        .zip(inv_hr)
-        .map(|(&s, &i)| (s * i).powi(2))
-        .sum();
+    let unit_var = unit_variance(noise, inv_hr);
     let mut new_id = vec![u32::MAX; n];
     let mut next = labels.count as u32;
     for p in 0..n {

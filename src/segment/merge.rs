@@ -11,7 +11,7 @@ use std::collections::BinaryHeap;
 
 use super::image::Image;
 use super::params::{MeanFusion, MeanOf, MeanShiftParams, MinRegion, PruneOrder};
-use super::regions::{Adjacency, UnionFind, connected_components, scaled_dist2};
+use super::regions::{Adjacency, UnionFind, connected_components, scaled_dist2, unit_variance};
 
 /// ‖m / hr‖² / s² < ε: the thesis's "near zero" test (§5.6.2), `s` the pixel's or region's
 /// bandwidth factor.
@@ -255,12 +255,7 @@ impl RegionGraph {
         fusion: &MeanFusion,
         params: &MeanShiftParams,
     ) {
-        // Variance of one pixel's value in units of hr², summed over channels.
-        let unit_var: f32 = noise
-            .iter()
-            .zip(inv_hr)
-            .map(|(&s, &i)| (s * i).powi(2))
-            .sum();
+        let unit_var = unit_variance(noise, inv_hr);
         loop {
             let n = self.len();
             let means: Vec<Vec<f32>> = (0..n)
@@ -331,11 +326,7 @@ impl RegionGraph {
             inv_hr,
             fusion,
             params,
-            unit_var: noise
-                .iter()
-                .zip(inv_hr)
-                .map(|(&s, &i)| (s * i).powi(2))
-                .sum(),
+            unit_var: unit_variance(noise, inv_hr),
             area: self.area.clone(),
             sum: match fusion.mean_of {
                 MeanOf::Modes => self.sum.clone(),

@@ -247,3 +247,35 @@ pub(crate) fn scaled_dist2(a: &[f32], b: &[f32], inv_h: &[f32]) -> f32 {
         .map(|((&p, &q), &s)| ((p - q) * s).powi(2))
         .sum()
 }
+
+/// Variance of one pixel's value in units of hr², summed over channels: σ̂ (`noise`, per
+/// channel) scaled by the bandwidths. The variance of the difference of two regions' means is
+/// this × (1/nₐ + 1/n_b).
+pub(crate) fn unit_variance(noise: &[f32], inv_h: &[f32]) -> f32 {
+    noise
+        .iter()
+        .zip(inv_h)
+        .map(|(&s, &i)| (s * i).powi(2))
+        .sum()
+}
+
+/// The per-channel (2·`radius`+1)² box means of an image, read per pixel.
+pub(crate) struct BoxMeans {
+    planes: Vec<Vec<f32>>,
+}
+
+impl BoxMeans {
+    pub(crate) fn new(image: &Image, radius: usize) -> Self {
+        let (w, h) = (image.width, image.height);
+        Self {
+            planes: (0..image.channels)
+                .map(|k| super::edges::box_blur(&image.channel(k), w, h, radius))
+                .collect(),
+        }
+    }
+
+    /// The box mean at pixel `i`, one value per channel.
+    pub(crate) fn at(&self, i: usize) -> Vec<f32> {
+        self.planes.iter().map(|p| p[i]).collect()
+    }
+}
