@@ -48,16 +48,19 @@ fn big(sigma: f32) -> Synthetic {
 #[ignore = "benchmark: run by hand in release"]
 fn mean_shift_timings_at_512() {
     println!("rayon threads: {}", rayon::current_num_threads());
-    for (name, image, hr) in [
-        ("σ 0.01, hr 0.02 (thesis hr)", big(0.01), 0.02f32),
-        ("σ 0.02, hr 0.1", big(0.02), 0.1),
+    // Runs per measurement: the σ = 0.75 c image's closest-first fusion takes about a minute
+    // (BENCHMARKS, fifth round), so it is timed once.
+    for (name, image, hr, runs) in [
+        ("σ 0.01, hr 0.02 (thesis hr)", big(0.01), 0.02f32, 5),
+        ("σ 0.02, hr 0.1", big(0.02), 0.1, 5),
         (
             "σ 0.15, hr 0.1 (σ = 0.75 c: robust's blob split on)",
             big(0.15),
             0.1,
+            1,
         ),
     ] {
-        println!("\n512² {name}: filter + connect + fuse + prune (best of 5, wall)");
+        println!("\n512² {name}: filter + connect + fuse + prune (best of {runs}, wall)");
         for kernel in [Kernel::Flat, Kernel::Epanechnikov, Kernel::Gaussian] {
             for speedup in [SpeedUp::None, SpeedUp::Medium, SpeedUp::High] {
                 let params = MeanShiftParams {
@@ -67,9 +70,9 @@ fn mean_shift_timings_at_512() {
                     ..MeanShiftParams::edison()
                 };
                 let cpu0 = cpu_seconds();
-                let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, &params));
+                let (_, seg) = best_of(runs, || segment_mean_shift(&image.image, None, &params));
                 let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
-                    format!("{:.0} ms", (b - a) * 200.0)
+                    format!("{:.0} ms", (b - a) * 1e3 / runs as f64)
                 });
                 let t = seg.timings;
                 println!(
@@ -98,13 +101,13 @@ fn mean_shift_timings_at_512() {
             }),
             ..robust
         };
-        // One variant of `robust`: best of 5, its CPU time per run, stage times, regions and
-        // ARI.
+        // One variant of `robust`: best of `runs`, its CPU time per run, stage times, regions
+        // and ARI.
         let variant = |name: &str, params: &MeanShiftParams| {
             let cpu0 = cpu_seconds();
-            let (_, seg) = best_of(5, || segment_mean_shift(&image.image, None, params));
+            let (_, seg) = best_of(runs, || segment_mean_shift(&image.image, None, params));
             let cpu = cpu0.zip(cpu_seconds()).map_or("n/a".to_string(), |(a, b)| {
-                format!("{:.0} ms", (b - a) * 200.0)
+                format!("{:.0} ms", (b - a) * 1e3 / runs as f64)
             });
             let t = seg.timings;
             println!(
