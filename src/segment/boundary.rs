@@ -102,7 +102,7 @@ pub fn split_disconnected(labels: &Labels, connectivity: Connectivity) -> Labels
 /// Why: at noise near the contrast the mean shift filter pulls the modes of a small shape
 /// towards its surroundings, the shape's fragments join the surroundings one by one while each
 /// is small enough for its standard error to excuse the step, and the shape is gone before
-/// boundary refinement could place its border (σ = 0.75 c: a third of seed 17's shapes);
+/// boundary refinement could place its border (σ = 0.75 c: four of seed 17's nine shapes);
 /// its box means, with σ/(2·radius+1) noise, still show it.
 pub fn split_unexplained(
     labels: &Labels,
