@@ -48,8 +48,8 @@ fn big(sigma: f32) -> Synthetic {
 #[ignore = "benchmark: run by hand in release"]
 fn mean_shift_timings_at_512() {
     println!("rayon threads: {}", rayon::current_num_threads());
-    // Runs per measurement: the σ = 0.75 c image's closest-first fusion takes about a minute
-    // (BENCHMARKS, fifth round), so it is timed once.
+    // Runs per measurement: fewer on the noisy image, where one run of every variant takes
+    // about 10 s in all.
     for (name, image, hr, runs) in [
         ("σ 0.01, hr 0.02 (thesis hr)", big(0.01), 0.02f32, 5),
         ("σ 0.02, hr 0.1", big(0.02), 0.1, 5),
@@ -57,7 +57,7 @@ fn mean_shift_timings_at_512() {
             "σ 0.15, hr 0.1 (σ = 0.75 c: robust's blob split on)",
             big(0.15),
             0.1,
-            1,
+            3,
         ),
     ] {
         println!("\n512² {name}: filter + connect + fuse + prune (best of {runs}, wall)");

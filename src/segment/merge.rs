@@ -321,44 +321,25 @@ impl RegionGraph {
         params: &MeanShiftParams,
     ) {
         let n = self.len();
-        let mut state = ClosestFirst {
-            channels: self.channels,
-            inv_hr,
-            fusion,
-            params,
-            unit_var: unit_variance(noise, inv_hr),
-            area: self.area.clone(),
-            sum: match fusion.mean_of {
-                MeanOf::Modes => self.sum.clone(),
-                MeanOf::Input => self.value_sum.clone(),
-            },
-            mode_sum: self.sum.clone(),
-            input_sum: if fusion.input_check.is_some() {
-                self.value_sum.clone()
-            } else {
-                Vec::new()
-            },
-            scale_sum: self.scale_sum.clone(),
-            means: Vec::new(),
-            input_means: Vec::new(),
-            near_zero: Vec::new(),
-            version: vec![0; n],
-        };
-        state.means = (0..n).map(|r| state.mean(r)).collect();
-        if fusion.input_check.is_some() {
-            state.input_means = (0..n).map(|r| state.mean_of(&state.input_sum, r)).collect();
-        }
-        state.near_zero = (0..n).map(|r| state.is_near_zero(r)).collect();
+        let mut state = ClosestFirst::new(self, inv_hr, noise, fusion, params);
         let mut first_pixel = self.first_pixel.clone();
         let mut adjacency = self.adjacency.clone();
         let mut alive = vec![true; n];
-        // Min-heap on (distance, the pair's first pixels): no region id decides the order.
-        // The versions tell a stale entry (one of the pair has merged since) from a live one.
-        type Entry = Reverse<(u32, usize, usize, u32, u32, u32, u32)>;
-        let entry = |d2: f32, a: usize, b: usize, fp: &[usize], version: &[u32]| -> Entry {
+        // The order is the closest passing pair first: (distance, the pair's first pixels, its
+        // ids) — the ids only separate pairs, no region id decides between two. The heap holds
+        // one entry per region, the key of its best (smallest-key) passing pair with the pair's
+        // versions; an entry stays a lower bound of the keys of all its region's pairs that no
+        // merge has touched since, and every pair a merge touches is a pair of the merged
+        // region, whose entry is recomputed. So the smallest entry, if its pair is unchanged,
+        // is the smallest pair; if its pair has changed, its region's entry is recomputed
+        // first. A merge re-tests the merged region's neighbours but pushes one entry, not one
+        // per neighbour (a background absorbing thousands of fragments made that quadratic in
+        // heap traffic).
+        type Key = (u32, usize, usize, u32, u32, u32, u32);
+        let key = |d2: f32, a: usize, b: usize, fp: &[usize], version: &[u32]| -> Key {
             let (lo, hi) = if fp[a] < fp[b] { (a, b) } else { (b, a) };
             // d2 ≥ 0, so its bits order like the value.
-            Reverse((
+            (
                 d2.to_bits(),
                 fp[lo],
                 fp[hi],
@@ -366,24 +347,38 @@ impl RegionGraph {
                 hi as u32,
                 version[lo],
                 version[hi],
-            ))
+            )
         };
-        let mut heap: BinaryHeap<Entry> = BinaryHeap::new();
-        for (a, neighbours) in adjacency.iter().enumerate() {
-            for &b in neighbours {
-                let b = b as usize;
-                if b > a
-                    && let Some(d2) = state.test(a, b)
-                {
-                    heap.push(entry(d2, a, b, &first_pixel, &state.version));
-                }
-            }
-        }
+        let best = |r: usize, state: &ClosestFirst, adjacency: &[Vec<u32>], fp: &[usize]| {
+            adjacency[r]
+                .iter()
+                .filter_map(|&x| {
+                    let x = x as usize;
+                    state.test(r, x).map(|d2| key(d2, r, x, fp, &state.version))
+                })
+                .min()
+        };
+        // (key, owner, owner's stamp): an entry older than its owner's latest is skipped.
+        let mut stamp = vec![0u32; n];
+        let mut heap: BinaryHeap<Reverse<(Key, u32, u32)>> = (0..n)
+            .filter_map(|r| {
+                best(r, &state, &adjacency, &first_pixel).map(|k| Reverse((k, r as u32, 0)))
+            })
+            .collect();
         let mut sets = UnionFind::new(n);
         let mut joined = false;
-        while let Some(Reverse((_, _, _, a, b, va, vb))) = heap.pop() {
+        while let Some(Reverse((k, owner, owner_stamp))) = heap.pop() {
+            let owner = owner as usize;
+            if !alive[owner] || stamp[owner] != owner_stamp {
+                continue;
+            }
+            let (_, _, _, a, b, va, vb) = k;
             let (a, b) = (a as usize, b as usize);
             if !alive[a] || !alive[b] || state.version[a] != va || state.version[b] != vb {
+                stamp[owner] += 1;
+                if let Some(k) = best(owner, &state, &adjacency, &first_pixel) {
+                    heap.push(Reverse((k, owner as u32, stamp[owner])));
+                }
                 continue;
             }
             joined |= sets.union(a as u32, b as u32);
@@ -397,10 +392,9 @@ impl RegionGraph {
             first_pixel[keep] = first_pixel[keep].min(first_pixel[gone]);
             alive[gone] = false;
             merge_adjacency(&mut adjacency, keep, gone);
-            for &x in &adjacency[keep] {
-                if let Some(d2) = state.test(keep, x as usize) {
-                    heap.push(entry(d2, keep, x as usize, &first_pixel, &state.version));
-                }
+            stamp[keep] += 1;
+            if let Some(k) = best(keep, &state, &adjacency, &first_pixel) {
+                heap.push(Reverse((k, keep as u32, stamp[keep])));
             }
         }
         if joined {
@@ -579,6 +573,48 @@ struct ClosestFirst<'a> {
     version: Vec<u32>,
 }
 
+impl<'a> ClosestFirst<'a> {
+    /// The statistics of every region of `graph`, none merged yet.
+    fn new(
+        graph: &RegionGraph,
+        inv_hr: &'a [f32],
+        noise: &[f32],
+        fusion: &'a MeanFusion,
+        params: &'a MeanShiftParams,
+    ) -> Self {
+        let n = graph.len();
+        let mut state = ClosestFirst {
+            channels: graph.channels,
+            inv_hr,
+            fusion,
+            params,
+            unit_var: unit_variance(noise, inv_hr),
+            area: graph.area.clone(),
+            sum: match fusion.mean_of {
+                MeanOf::Modes => graph.sum.clone(),
+                MeanOf::Input => graph.value_sum.clone(),
+            },
+            mode_sum: graph.sum.clone(),
+            input_sum: if fusion.input_check.is_some() {
+                graph.value_sum.clone()
+            } else {
+                Vec::new()
+            },
+            scale_sum: graph.scale_sum.clone(),
+            means: Vec::new(),
+            input_means: Vec::new(),
+            near_zero: Vec::new(),
+            version: vec![0; n],
+        };
+        state.means = (0..n).map(|r| state.mean(r)).collect();
+        if fusion.input_check.is_some() {
+            state.input_means = (0..n).map(|r| state.mean_of(&state.input_sum, r)).collect();
+        }
+        state.near_zero = (0..n).map(|r| state.is_near_zero(r)).collect();
+        state
+    }
+}
+
 impl ClosestFirst<'_> {
     fn mean_of(&self, sum: &[f64], r: usize) -> Vec<f32> {
         let (c, a) = (self.channels, self.area[r].max(1) as f64);
@@ -738,13 +774,135 @@ fn merge_adjacency(adjacency: &mut [Vec<u32>], keep: usize, gone: usize) {
             list.insert(at, keep as u32);
         }
     }
-    let mut union: Vec<u32> = adjacency[keep]
-        .iter()
-        .chain(&gone_list)
-        .copied()
-        .filter(|&x| x as usize != keep && x as usize != gone)
-        .collect();
-    union.sort_unstable();
-    union.dedup();
+    // Both lists are sorted: merge them in one pass.
+    let keep_list = std::mem::take(&mut adjacency[keep]);
+    let mut union = Vec::with_capacity(keep_list.len() + gone_list.len());
+    let (mut i, mut j) = (0, 0);
+    while i < keep_list.len() || j < gone_list.len() {
+        let x = match (keep_list.get(i), gone_list.get(j)) {
+            (Some(&p), Some(&q)) if p == q => {
+                i += 1;
+                j += 1;
+                p
+            }
+            (Some(&p), Some(&q)) if p < q => {
+                i += 1;
+                p
+            }
+            (Some(&p), None) => {
+                i += 1;
+                p
+            }
+            (_, Some(&q)) => {
+                j += 1;
+                q
+            }
+            (None, None) => unreachable!(),
+        };
+        if x as usize != keep && x as usize != gone {
+            union.push(x);
+        }
+    }
     adjacency[keep] = union;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::filter::{mean_shift_filter_with_noise, resolve_bandwidth};
+    use crate::segment::noise::estimate_noise;
+    use crate::segment::params::Fusion;
+    use crate::segment::synthetic::{self, ShapesSpec};
+
+    /// Closest-first fusion the slow way: after every merge, scan every pair of neighbours
+    /// for the passing pair of smallest (distance, first pixels).
+    fn closest_first_by_scanning(
+        graph: &mut RegionGraph,
+        inv_hr: &[f32],
+        noise: &[f32],
+        fusion: &MeanFusion,
+        params: &MeanShiftParams,
+    ) -> usize {
+        let n = graph.len();
+        let mut state = ClosestFirst::new(graph, inv_hr, noise, fusion, params);
+        let mut first_pixel = graph.first_pixel.clone();
+        let mut adjacency = graph.adjacency.clone();
+        let mut alive = vec![true; n];
+        let mut sets = UnionFind::new(n);
+        let mut merges = 0;
+        loop {
+            let mut best: Option<(u32, usize, usize, usize, usize)> = None;
+            for a in (0..n).filter(|&a| alive[a]) {
+                for &b in &adjacency[a] {
+                    let b = b as usize;
+                    if let Some(d2) = state.test(a, b) {
+                        let fp = (
+                            first_pixel[a].min(first_pixel[b]),
+                            first_pixel[a].max(first_pixel[b]),
+                        );
+                        let key = (d2.to_bits(), fp.0, fp.1, a, b);
+                        if best.is_none_or(|k| key < k) {
+                            best = Some(key);
+                        }
+                    }
+                }
+            }
+            let Some((_, _, _, a, b)) = best else { break };
+            sets.union(a as u32, b as u32);
+            state.absorb(a, b);
+            first_pixel[a] = first_pixel[a].min(first_pixel[b]);
+            alive[b] = false;
+            merge_adjacency(&mut adjacency, a, b);
+            merges += 1;
+        }
+        graph.contract(&mut sets);
+        merges
+    }
+
+    /// The heap's lazy keys (one entry per region) merge exactly the pairs the scan merges:
+    /// the same partition, sums and all, on images from calm to noisier than their contrast.
+    #[test]
+    fn closest_first_fusion_matches_a_full_scan_after_every_merge() {
+        let params = MeanShiftParams::robust();
+        let Fusion::Means(fusion) = params.fusion else {
+            panic!("robust fuses by means")
+        };
+        let mut total_merges = 0;
+        for (contrast, sigma, seed) in [
+            (0.1, 0.005, 1),
+            (0.1, 0.05, 2),
+            (0.1, 0.09, 3),
+            (0.2, 0.2, 4),
+        ] {
+            let image = synthetic::shapes(&ShapesSpec {
+                width: 64,
+                height: 64,
+                ..ShapesSpec::one_step(contrast, sigma, seed)
+            })
+            .image;
+            let noise = estimate_noise(&image);
+            let filtered = mean_shift_filter_with_noise(&image, &params, Some(&noise));
+            let connected = connect_modes(&filtered, &params);
+            let inv_hr: Vec<f32> = resolve_bandwidth(&image, &params.bandwidth)
+                .1
+                .iter()
+                .map(|h| 1.0 / h)
+                .collect();
+            let input = Some(&image);
+            let mut heap =
+                RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
+            let mut scan =
+                RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
+            heap.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, &params);
+            total_merges += closest_first_by_scanning(&mut scan, &inv_hr, &noise, &fusion, &params);
+            assert_eq!(heap.origin, scan.origin, "σ {sigma}, seed {seed}");
+            assert_eq!(heap.area, scan.area);
+            assert_eq!(heap.sum, scan.sum);
+            assert_eq!(heap.first_pixel, scan.first_pixel);
+        }
+        assert!(
+            total_merges > 100,
+            "the images exercise fusion ({total_merges} merges)"
+        );
+    }
 }

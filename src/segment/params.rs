@@ -205,9 +205,10 @@ pub enum FusionOrder {
     /// whose means are far closer than hr, join each other before any pair across an edge
     /// (2·radius·hr apart) comes up, so by then each side is judged by the mean and size of
     /// all its fragments together: about 0.9 c of noise where the passes held c / 2
-    /// (BENCHMARKS). Cost: every merge re-tests all neighbours of the merged region, so a
-    /// background absorbing thousands of fragments makes it quadratic — 35–57 s on a 512²
-    /// image at σ = 0.75 c where the passes take 30 ms (128²: milliseconds).
+    /// (BENCHMARKS). Cost: every merge re-tests all neighbours of the merged region (the heap
+    /// keeps one entry per region, so a background absorbing thousands of fragments costs
+    /// tests, not heap traffic) — 0.8 s on a 512² image at σ = 0.75 c where the passes take
+    /// 30 ms (128²: milliseconds).
     #[default]
     ClosestFirst,
 }
