@@ -451,6 +451,16 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
             },
         ),
         (
+            "robust, no rejoin",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    rejoin: None,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, clipped window",
             MeanShiftParams {
                 filter_border: FilterBorder::Clip,

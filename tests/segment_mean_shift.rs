@@ -587,11 +587,13 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
 /// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
 /// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
 /// refinement with a 7×7 box above σ̂ = hr, the filter's window reflected at the border, the
-/// input means checked up to σ̂ = 1.25 hr, pieces the boundary refinement cuts apart split).
+/// input means checked up to σ̂ = 1.25 hr, pieces the boundary refinement cuts apart split,
+/// blobs a region's mean does not explain split off above σ̂ = 1.25 hr, regions of one level
+/// rejoined).
 /// Every image of seeds 1–12 with σ ≤ 0.75 × contrast and of seeds 1–4 with σ ≤ 0.9 × contrast
-/// scores ARI ≥ 0.9 (the BENCHMARKS grids; over seeds 1–12, σ = 0.9 c has two images per
-/// contrast at 0.76–0.82, and over seeds 13–24 seed 17's small shapes fall to 0.74–0.86 from
-/// σ = 0.75 c). The `robust()`
+/// scores ARI ≥ 0.9 (the BENCHMARKS grids; over seeds 1–12, σ = 0.9 c has one or two images
+/// per contrast below, minima 0.80–0.89, and over seeds 13–24 seed 17's small shapes fall to
+/// 0.83–0.89 from σ = 0.75 c). The `robust()`
 /// of before (passes, no noise floor, 5×5 box) held only to σ = contrast / 2 (σ = 0.75 c:
 /// one image 0.252 at contrast 0.1; σ = 0.9 c: 0.000). EDISON's transitive fusion without
 /// boundary refinement does not hold even there: at σ = contrast / 2 the modes scatter across
@@ -608,8 +610,8 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
         (0.2, &[0.01, 0.1, 0.15, 0.18][..]),
         (0.4, &[0.02, 0.2, 0.3, 0.36][..]),
     ] {
-        // σ = c/2 and 0.75 c: seeds 1–12; c/20 and 0.9 c: seeds 1–4 (over seeds 1–12 two
-        // images per cell of 0.9 c fall to 0.76–0.82 — BENCHMARKS). The images in parallel
+        // σ = c/2 and 0.75 c: seeds 1–12; c/20 and 0.9 c: seeds 1–4 (over seeds 1–12 one or
+        // two images per cell of 0.9 c fall to 0.80–0.89 — BENCHMARKS). The images in parallel
         // (each is deterministic).
         let cases: Vec<(f32, u64)> = sigmas
             .iter()
@@ -653,10 +655,14 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
     }
 }
 
-/// The third round's two changes, each needed at σ = c/2 over seeds 1–12: without the
-/// reflected border (EDISON's clipped window) the background strip between seed 6's square
-/// and the right border climbs towards the square and stays a region of its own (contrast
-/// 0.2: 0.852 against 0.926); without the check of the input means, two of seed 17's small
+/// The third round's two changes, each needed at σ = c/2: without the reflected border
+/// (EDISON's clipped window) the filter's window at the border holds fewer pixels and seed
+/// 17's 78-px triangle at the bottom border joins the background (contrast 0.1: 0.896 against
+/// 0.910, the triangle found 75 of 78 px; the
+/// case of before, seed 6's background strip between a square and the right border that
+/// climbed towards the square and stayed a region of its own, at 0.852, is now taken back by
+/// the rejoin of regions of one level — no other image of seeds 1–24 at σ = c/2–0.75 c needs
+/// the reflected border since); without the check of the input means, two of seed 17's small
 /// shapes (the polygon at the top, the triangle at the bottom), whose modes the filter pulls
 /// towards the background's, fuse with it (contrast 0.1: 0.841 against 0.910). (The check was added for seed 10, whose framed inner
 /// rectangle joined the background through a fragment of the thin frame at 0.833; since the
@@ -679,7 +685,7 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
         ..robust(contrast)
     };
     for (name, contrast, seed, without) in [
-        ("clipped window", 0.2, 6, clipped(0.2)),
+        ("clipped window", 0.1, 17, clipped(0.1)),
         ("no input check", 0.1, 17, no_check(0.1)),
     ] {
         let s = one_step_shapes(contrast, contrast / 2.0, seed);
@@ -691,18 +697,23 @@ fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
     }
 }
 
-/// `robust()` at contrast 0.1 (hr 0.05) against it with one boundary-refinement stage changed
-/// by `without`: ARI on seed `seed` at σ = 0.75 c must reach `with_at_least` with the stage and
-/// stay under `without_below` without it, and on the same layout at σ = c/20 the stage must
-/// change nothing.
+/// `robust()` at `contrast` (hr = contrast / 2) against it with one boundary-refinement stage
+/// changed by `without`: ARI on seed `seed` at σ = `factor` × contrast must reach
+/// `with_at_least` with the stage and stay under `without_below` without it, and on the same
+/// layout at σ = c/20 the stage must change nothing.
 fn boundary_stage_matters(
+    contrast: f32,
+    factor: f32,
     seed: u64,
     without: impl FnOnce(&mut BoundaryRefinement),
     with_at_least: f64,
     without_below: f64,
 ) {
     let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.05 },
+        bandwidth: Bandwidth::Fixed {
+            hs: 5.0,
+            hr: contrast / 2.0,
+        },
         ..MeanShiftParams::robust()
     };
     let mut stage_off = BoundaryRefinement::DEFAULT;
@@ -711,13 +722,13 @@ fn boundary_stage_matters(
         boundaries: Some(stage_off),
         ..robust
     };
-    let s = one_step_shapes(0.1, 0.075, seed);
+    let s = one_step_shapes(contrast, factor * contrast, seed);
     let (with, without) = (ari_of(&s, &robust), ari_of(&s, &stage_off));
     assert!(
         with >= with_at_least && without < without_below,
         "seed {seed}: ARI {with} with the stage, {without} without"
     );
-    let calm = one_step_shapes(0.1, 0.005, seed);
+    let calm = one_step_shapes(contrast, contrast / 20.0, seed);
     let (a, b) = (
         segment_mean_shift(&calm.image, None, &robust).labels,
         segment_mean_shift(&calm.image, None, &stage_off).labels,
@@ -732,7 +743,7 @@ fn boundary_stage_matters(
 /// ≥ 0.9 with it). On an image whose regions all stay connected the split changes nothing.
 #[test]
 fn splitting_the_pieces_refinement_cuts_apart_keeps_a_framed_rectangle_apart() {
-    boundary_stage_matters(10, |b| b.split = false, 0.9, 0.85);
+    boundary_stage_matters(0.1, 0.75, 10, |b| b.split = false, 0.9, 0.85);
 }
 
 /// Splitting off the blobs a region's mean does not explain is needed at σ = 0.75 c: at
@@ -742,7 +753,17 @@ fn splitting_the_pieces_refinement_cuts_apart_keeps_a_framed_rectangle_apart() {
 /// still lost). At σ = c/20 the split does not run.
 #[test]
 fn splitting_unexplained_blobs_gives_small_shapes_back_at_high_noise() {
-    boundary_stage_matters(17, |b| b.blobs = None, 0.85, 0.8);
+    boundary_stage_matters(0.1, 0.75, 17, |b| b.blobs = None, 0.85, 0.8);
+}
+
+/// Rejoining neighbouring regions whose mean input values agree is needed at σ = 0.9 c: at
+/// contrast 0.4, seed 18, fusion runs the top rectangle's region into the background's
+/// top-right corner, refinement pulls the rectangle's border back, and the corner is left as
+/// four regions of the background's level (0.783 without the rejoin, 0.940 with it). At
+/// σ = c/20 nothing is left to rejoin.
+#[test]
+fn rejoining_regions_of_one_level_gives_the_background_its_corner_back() {
+    boundary_stage_matters(0.4, 0.9, 18, |b| b.rejoin = None, 0.92, 0.8);
 }
 
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast
@@ -750,9 +771,11 @@ fn splitting_unexplained_blobs_gives_small_shapes_back_at_high_noise() {
 /// lets a shape's largest fragment, whose only larger neighbour is the background, take the
 /// shape across the edge (contrast 0.1, seed 13: 0.790 against 0.948); without the noise floor
 /// each pixel climbs to a mode beside its own noisy value and the fragments' means are too
-/// mixed (contrast 0.1, seed 5: 0.478 against 0.927); with the 5×5 box at this noise too many
-/// edge pixels end on the wrong side (contrast 0.4, seed 8: 0.853 against 0.906). (Before the
-/// blob split the cases were seeds 3, 3 and 2; the split now gives those back either way.)
+/// mixed (contrast 0.1, seed 18: 0.762 against 0.945); with the 5×5 box at this noise too many
+/// edge pixels end on the wrong side (contrast 0.1, seed 6: 0.896 against 0.903 — since the
+/// rejoin of regions of one level, the last stage, the wider box buys little: no other image
+/// of seeds 1–24 at σ = c/2–0.9 c needs it). (Before the blob split the cases were seeds 3, 3
+/// and 2, before the rejoin seeds 13, 5 and 8 at contrast 0.4.)
 #[test]
 fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_the_contrast() {
     let robust = |contrast: f32| MeanShiftParams {
@@ -782,8 +805,8 @@ fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_
     };
     for (name, contrast, seed, without) in [
         ("fusion in passes", 0.1, 13, passes(0.1)),
-        ("no noise floor", 0.1, 5, no_floor(0.1)),
-        ("5×5 box", 0.4, 8, narrow_box(0.4)),
+        ("no noise floor", 0.1, 18, no_floor(0.1)),
+        ("5×5 box", 0.1, 6, narrow_box(0.1)),
     ] {
         let s = one_step_shapes(contrast, 0.9 * contrast, seed);
         let (with, without) = (ari_of(&s, &robust(contrast)), ari_of(&s, &without));

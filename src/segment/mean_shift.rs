@@ -155,6 +155,19 @@ pub fn segment_mean_shift(
                 labels = graph.relabel(&pieces);
             }
         }
+        if let Some(rejoin) = b.rejoin {
+            let fusion = MeanFusion {
+                radius: rejoin.radius,
+                z: rejoin.z,
+                mean_of: MeanOf::Input,
+                order: FusionOrder::ClosestFirst,
+                input_check: None,
+            };
+            let mut graph =
+                RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity);
+            graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params);
+            labels = graph.relabel(&labels);
+        }
     }
     lap(&mut timings.boundaries);
     if let Some(rounding) = params.rounding {

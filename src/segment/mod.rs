@@ -50,7 +50,7 @@ pub use noise::estimate_noise;
 pub use params::{
     AdaptiveMinRegion, Bandwidth, BlobSplit, BoundaryRefinement, FilterBorder, Fusion, FusionOrder,
     InputCheck, Kernel, MeanFusion, MeanOf, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
-    PruneOrder, Rounding, RoundingMode, SpeedUp,
+    PruneOrder, Rejoin, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};

@@ -313,6 +313,37 @@ pub struct BoundaryRefinement {
     /// own ([`split_unexplained`](super::split_unexplained)); the refinement then places their
     /// borders.
     pub blobs: Option<BlobSplit>,
+    /// After the refinement (and the split), join neighbouring regions whose mean input
+    /// values do not differ ([`Rejoin`]).
+    pub rejoin: Option<Rejoin>,
+}
+
+/// The last step of [`BoundaryRefinement`]: neighbouring regions join, closest pair first,
+/// while their mean input values differ by less than `radius`·hr + `z`·SE — the blob split's
+/// test read the other way, so what one splits off the other leaves alone. Fusion judged the
+/// regions by the means of their modes, before the refinement moved their borders; this
+/// judges the final regions by their values. It takes back what fusion split at high noise —
+/// two regions of one level whose modes the filter pulled apart, the background's corner cut
+/// off by a shape's region that refinement then pulled back — and nothing that differs by
+/// more than half of fusion's radius. Measured on the seed grids (BENCHMARKS, sixth round):
+/// σ = c/2 minima over seeds 1–12 0.926 → 0.945–0.948 at contrast 0.1–0.2, seed 18 at
+/// contrast 0.4, σ = 0.9 c 0.783 → 0.940, no cell of seeds 1–24 worse.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rejoin {
+    /// Distance between mean input values, in units of hr, below which regions join besides
+    /// `z` standard errors (0.5, the blob split's: 1 and 0.75 lose shapes from σ = 0.75 c, 0.3
+    /// is worse at σ = c).
+    pub radius: f32,
+    /// Standard errors of the difference of the two means.
+    pub z: f32,
+}
+
+impl Rejoin {
+    /// Radius 0.5, z = 3.
+    pub const DEFAULT: Self = Self {
+        radius: 0.5,
+        z: 3.0,
+    };
 }
 
 /// Which blobs [`split_unexplained`](super::split_unexplained) splits off: connected pixels of
@@ -359,13 +390,14 @@ impl BlobSplit {
 
 impl BoundaryRefinement {
     /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, unexplained blobs and disconnected pieces
-    /// split.
+    /// split, regions of one level rejoined.
     pub const DEFAULT: Self = Self {
         radius: 2,
         noisy_radius: 3,
         max_passes: 8,
         split: true,
         blobs: Some(BlobSplit::DEFAULT),
+        rejoin: Some(Rejoin::DEFAULT),
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
@@ -553,7 +585,8 @@ impl MeanShiftParams {
 
     /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first,
     /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`] (with the
-    /// [`BlobSplit`] above σ̂ = 1.25 hr and the split of disconnected pieces), the filter's
+    /// [`BlobSplit`] above σ̂ = 1.25 hr, the split of disconnected pieces and the [`Rejoin`]
+    /// of regions of one level), the filter's
     /// range bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its
     /// window reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2
     /// every one-step shapes image of seeds 1–24 scores ARI ≥ 0.9 with noise up to contrast / 2,
