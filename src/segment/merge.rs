@@ -354,9 +354,11 @@ impl RegionGraph {
                 .iter()
                 .filter_map(|&x| {
                     let x = x as usize;
-                    state.test(r, x).map(|d2| key(d2, r, x, fp, &state.version))
+                    // With r fixed, the pair keys order like (distance, x's first pixel).
+                    state.test(r, x).map(|d2| (d2.to_bits(), fp[x], x))
                 })
                 .min()
+                .map(|(d2, _, x)| key(f32::from_bits(d2), r, x, fp, &state.version))
         };
         // (key, owner, owner's stamp): an entry older than its owner's latest is skipped.
         let mut stamp = vec![0u32; n];
@@ -566,8 +568,12 @@ struct ClosestFirst<'a> {
     /// Σ input values, for [`MeanFusion::input_check`] (empty without it).
     input_sum: Vec<f64>,
     scale_sum: Vec<f64>,
-    means: Vec<Vec<f32>>,
-    input_means: Vec<Vec<f32>>,
+    /// Means (`channels` per region, flat: the pair test reads them for every neighbour).
+    means: Vec<f32>,
+    /// Mean input values, flat like `means` (empty without the input check).
+    input_means: Vec<f32>,
+    /// Mean bandwidth factor per region.
+    scales: Vec<f32>,
     near_zero: Vec<bool>,
     /// Bumped at every merge a region takes part in as the survivor.
     version: Vec<u32>,
@@ -603,12 +609,16 @@ impl<'a> ClosestFirst<'a> {
             scale_sum: graph.scale_sum.clone(),
             means: Vec::new(),
             input_means: Vec::new(),
+            scales: Vec::new(),
             near_zero: Vec::new(),
             version: vec![0; n],
         };
-        state.means = (0..n).map(|r| state.mean(r)).collect();
+        state.means = (0..n).flat_map(|r| state.mean(r)).collect();
+        state.scales = (0..n).map(|r| state.scale(r)).collect();
         if fusion.input_check.is_some() {
-            state.input_means = (0..n).map(|r| state.mean_of(&state.input_sum, r)).collect();
+            state.input_means = (0..n)
+                .flat_map(|r| state.mean_of(&state.input_sum, r))
+                .collect();
         }
         state.near_zero = (0..n).map(|r| state.is_near_zero(r)).collect();
         state
@@ -649,16 +659,18 @@ impl ClosestFirst<'_> {
         if self.near_zero[a] != self.near_zero[b] {
             return None;
         }
-        let d2 = scaled_dist2(&self.means[a], &self.means[b], self.inv_hr);
+        let c = self.channels;
+        let row = |v, r| channels_of(v, r, c);
+        let d2 = scaled_dist2(row(&self.means, a), row(&self.means, b), self.inv_hr);
         let se2 = self.unit_var * (1.0 / self.area[a] as f32 + 1.0 / self.area[b] as f32);
-        let scale = 0.5 * (self.scale(a) + self.scale(b));
+        let scale = 0.5 * (self.scales[a] + self.scales[b]);
         let limit = scale * self.fusion.radius + self.fusion.z * se2.sqrt();
         let input_ok = || {
             self.fusion.input_check.is_none_or(|check| {
                 let radius = check.radius;
                 let limit = scale * radius + self.fusion.z * se2.sqrt();
-                scaled_dist2(&self.input_means[a], &self.input_means[b], self.inv_hr)
-                    < limit * limit
+                let (ma, mb) = (row(&self.input_means, a), row(&self.input_means, b));
+                scaled_dist2(ma, mb, self.inv_hr) < limit * limit
             })
         };
         (d2 < limit * limit && input_ok()).then_some(d2)
@@ -677,12 +689,20 @@ impl ClosestFirst<'_> {
             for k in 0..c {
                 self.input_sum[keep * c + k] += self.input_sum[gone * c + k];
             }
-            self.input_means[keep] = self.mean_of(&self.input_sum, keep);
+            let m = self.mean_of(&self.input_sum, keep);
+            self.input_means[keep * c..(keep + 1) * c].copy_from_slice(&m);
         }
-        self.means[keep] = self.mean(keep);
+        let m = self.mean(keep);
+        self.means[keep * c..(keep + 1) * c].copy_from_slice(&m);
+        self.scales[keep] = self.scale(keep);
         self.near_zero[keep] = self.is_near_zero(keep);
         self.version[keep] += 1;
     }
+}
+
+/// Region `r`'s `c` values of a flat per-region array.
+fn channels_of(v: &[f32], r: usize, c: usize) -> &[f32] {
+    &v[r * c..(r + 1) * c]
 }
 
 /// Length of a range vector (the thesis's `L`).

@@ -207,7 +207,7 @@ pub enum FusionOrder {
     /// all its fragments together: about 0.9 c of noise where the passes held c / 2
     /// (BENCHMARKS). Cost: every merge re-tests all neighbours of the merged region (the heap
     /// keeps one entry per region, so a background absorbing thousands of fragments costs
-    /// tests, not heap traffic) — 0.8 s on a 512² image at σ = 0.75 c where the passes take
+    /// tests, not heap traffic) — 0.6 s on a 512² image at σ = 0.75 c where the passes take
     /// 30 ms (128²: milliseconds).
     #[default]
     ClosestFirst,
