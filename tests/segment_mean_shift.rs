@@ -2,7 +2,7 @@
 //! soft-edged synthetic images, determinism across thread counts and speed-ups, and one test per
 //! thesis refinement that fails without it.
 
-use glimpse::segment::synthetic::{self, ShapesSpec, Synthetic};
+use glimpse::segment::synthetic::{self, MondrianSpec, ShapesSpec, Synthetic};
 use glimpse::segment::*;
 use rayon::prelude::*;
 
@@ -764,6 +764,43 @@ fn splitting_unexplained_blobs_gives_small_shapes_back_at_high_noise() {
 #[test]
 fn rejoining_regions_of_one_level_gives_the_background_its_corner_back() {
     boundary_stage_matters(0.4, 0.9, 18, |b| b.rejoin = None, 0.92, 0.8);
+}
+
+/// The rejoin takes only flat regions: on a Mondrian image (rectangles of levels 0.2 apart, soft
+/// edges, σ = 0.02, hr 0.1), the strips along edges between levels two or three steps apart sit
+/// at the ramp's middle level; let in, they join each other and the rectangles of that level
+/// into one network (seed 1: ARI 0.682 with the condition — as without the rejoin — against
+/// 0.511).
+#[test]
+fn the_rejoin_leaves_soft_edge_strips_alone() {
+    let s = synthetic::mondrian(&MondrianSpec {
+        seed: 1,
+        ..Default::default()
+    });
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+        ..MeanShiftParams::robust()
+    };
+    let with_stage = |rejoin: Option<Rejoin>| MeanShiftParams {
+        boundaries: Some(BoundaryRefinement {
+            rejoin,
+            ..BoundaryRefinement::DEFAULT
+        }),
+        ..robust
+    };
+    let any_variance = Rejoin {
+        max_variance: f32::INFINITY,
+        ..Rejoin::DEFAULT
+    };
+    let (flat_only, none, all) = (
+        ari_of(&s, &robust),
+        ari_of(&s, &with_stage(None)),
+        ari_of(&s, &with_stage(Some(any_variance))),
+    );
+    assert!(
+        flat_only >= none - 0.01 && all < flat_only - 0.1,
+        "ARI {flat_only} flat regions only, {none} without the rejoin, {all} any region"
+    );
 }
 
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast

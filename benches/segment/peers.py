@@ -13,7 +13,8 @@ process start): glimpse's time is what `glimpse segment` reports, the peers' is 
 their calls. Medians over the repeats, then the median and mean over the images of each set.
 
 Methods (one range bandwidth hr per set, hs = 5 pixels everywhere):
-* glimpse meanshift, `--preset glimpse` (every refinement without geometry) and `--preset edison`;
+* glimpse meanshift, `--preset glimpse` (every refinement without geometry), `--preset edison`
+  and `--preset robust` (fusion by region means, boundary refinement);
 * OpenCV `pyrMeanShiftFiltering(sp=5, sr=255·hr, maxLevel=0)` on the 8-bit image, then the
   8-connected regions of equal filtered value (`skimage.measure.label`) — no fusion, no pruning;
 * scikit-image `quickshift(kernel_size=5, max_dist=60, ratio=3/hr)` on the grey image as RGB
@@ -106,6 +107,7 @@ def main():
     methods = {
         "glimpse (glimpse preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "glimpse"),
         "glimpse (edison preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "edison"),
+        "glimpse (robust preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "robust"),
         "OpenCV pyrMeanShiftFiltering + CC": lambda e, tr, im, t, hr: run_opencv(im, t, hr),
         "scikit-image quickshift": lambda e, tr, im, t, hr: run_quickshift(im, t, hr),
     }

@@ -163,9 +163,10 @@ pub fn segment_mean_shift(
                 order: FusionOrder::ClosestFirst,
                 input_check: None,
             };
+            let flat = flat_regions(&labels, image, &noise, rejoin.max_variance);
             let mut graph =
                 RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity);
-            graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params);
+            graph.fuse_by_means_closest_first_among(&inv_hr, &noise, &fusion, params, Some(&flat));
             labels = graph.relabel(&labels);
         }
     }
@@ -194,4 +195,34 @@ pub fn segment_mean_shift(
         fused_regions,
         timings,
     }
+}
+
+/// Whether each region of `labels` is flat: the sample variance of its input values is at most
+/// `max_variance` × σ̂² (`noise`) on every channel, as for a region of one level with noise σ̂
+/// and a few border pixels. A strip along a soft edge holds the ramp's spread besides the noise.
+fn flat_regions(labels: &Labels, image: &Image, noise: &[f32], max_variance: f32) -> Vec<bool> {
+    let c = image.channels;
+    let n = labels.count;
+    let mut count = vec![0usize; n];
+    let mut sum = vec![0f64; n * c];
+    let mut sum2 = vec![0f64; n * c];
+    for (i, &l) in labels.labels.iter().enumerate() {
+        let l = l as usize;
+        count[l] += 1;
+        for (k, &v) in image.pixel(i).iter().enumerate() {
+            sum[l * c + k] += f64::from(v);
+            sum2[l * c + k] += f64::from(v) * f64::from(v);
+        }
+    }
+    (0..n)
+        .map(|l| {
+            let m = count[l] as f64;
+            m >= 2.0
+                && (0..c).all(|k| {
+                    let var = (sum2[l * c + k] - sum[l * c + k].powi(2) / m) / (m - 1.0);
+                    let s2 = f64::from(noise[k]).powi(2);
+                    var <= s2 * f64::from(max_variance)
+                })
+        })
+        .collect()
 }

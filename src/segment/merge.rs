@@ -320,8 +320,25 @@ impl RegionGraph {
         fusion: &MeanFusion,
         params: &MeanShiftParams,
     ) {
+        self.fuse_by_means_closest_first_among(inv_hr, noise, fusion, params, None);
+    }
+
+    /// [`fuse_by_means_closest_first`](Self::fuse_by_means_closest_first) where only regions
+    /// marked in `joinable` (one flag per region; all without it) take part.
+    pub(crate) fn fuse_by_means_closest_first_among(
+        &mut self,
+        inv_hr: &[f32],
+        noise: &[f32],
+        fusion: &MeanFusion,
+        params: &MeanShiftParams,
+        joinable: Option<&[bool]>,
+    ) {
         let n = self.len();
         let mut state = ClosestFirst::new(self, inv_hr, noise, fusion, params);
+        if let Some(j) = joinable {
+            assert_eq!(j.len(), n, "one flag per region");
+            state.joinable = j.to_vec();
+        }
         let mut first_pixel = self.first_pixel.clone();
         let mut adjacency = self.adjacency.clone();
         let mut alive = vec![true; n];
@@ -575,6 +592,8 @@ struct ClosestFirst<'a> {
     /// Mean bandwidth factor per region.
     scales: Vec<f32>,
     near_zero: Vec<bool>,
+    /// Regions that may join (empty: all).
+    joinable: Vec<bool>,
     /// Bumped at every merge a region takes part in as the survivor.
     version: Vec<u32>,
 }
@@ -611,6 +630,7 @@ impl<'a> ClosestFirst<'a> {
             input_means: Vec::new(),
             scales: Vec::new(),
             near_zero: Vec::new(),
+            joinable: Vec::new(),
             version: vec![0; n],
         };
         state.means = (0..n).flat_map(|r| state.mean(r)).collect();
@@ -653,10 +673,14 @@ impl ClosestFirst<'_> {
         })
     }
 
+    fn may_join(&self, r: usize) -> bool {
+        self.joinable.is_empty() || self.joinable[r]
+    }
+
     /// The squared distance of the means of `a` and `b` (units of hr) when the pair passes
     /// `radius · hr + z · SE`, else `None`.
     fn test(&self, a: usize, b: usize) -> Option<f32> {
-        if self.near_zero[a] != self.near_zero[b] {
+        if self.near_zero[a] != self.near_zero[b] || !(self.may_join(a) && self.may_join(b)) {
             return None;
         }
         let c = self.channels;

@@ -318,9 +318,13 @@ pub struct BoundaryRefinement {
     pub rejoin: Option<Rejoin>,
 }
 
-/// The last step of [`BoundaryRefinement`]: neighbouring regions join, closest pair first,
-/// while their mean input values differ by less than `radius`·hr + `z`·SE — the blob split's
-/// test read the other way, so what one splits off the other leaves alone. Fusion judged the
+/// The last step of [`BoundaryRefinement`]: neighbouring *flat* regions join, closest pair
+/// first, while their mean input values differ by less than `radius`·hr + `z`·SE — the blob
+/// split's test read the other way, so what one splits off the other leaves alone. Flat: the
+/// variance of the region's input values at most `max_variance` × σ̂² — a plateau, not a strip
+/// along a soft edge (on the Mondrian set, strips of a ramp's middle level joined each other and
+/// the rectangles of that level into one network: ARI 0.68–0.80 → 0.51–0.65 without the
+/// condition). Fusion judged the
 /// regions by the means of their modes, before the refinement moved their borders; this
 /// judges the final regions by their values. It takes back what fusion split at high noise —
 /// two regions of one level whose modes the filter pulled apart, the background's corner cut
@@ -336,13 +340,19 @@ pub struct Rejoin {
     pub radius: f32,
     /// Standard errors of the difference of the two means.
     pub z: f32,
+    /// Largest variance of a region's input values, in units of σ̂², for it to take part (2:
+    /// the one-step grids come out as without the condition — 1.5 loses seed 17 at contrast
+    /// 0.4, 0.75 c, 0.885 → 0.858 — while a Mondrian edge strip, whose ramp spreads its values
+    /// by several σ̂, stays out; at 4 some join, Mondrian 0.59–0.69).
+    pub max_variance: f32,
 }
 
 impl Rejoin {
-    /// Radius 0.5, z = 3.
+    /// Radius 0.5, z = 3, variance at most 2 σ̂².
     pub const DEFAULT: Self = Self {
         radius: 0.5,
         z: 3.0,
+        max_variance: 2.0,
     };
 }
 
