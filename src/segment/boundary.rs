@@ -29,8 +29,20 @@ pub fn refine_boundaries(
     max_passes: u32,
     connectivity: Connectivity,
 ) -> Labels {
-    let (w, h) = (image.width, image.height);
     let boxes = BoxMeans::new(image, radius);
+    refine_boundaries_with(labels, image, &boxes, inv_hr, max_passes, connectivity)
+}
+
+/// [`refine_boundaries`] with the box means already computed.
+pub(crate) fn refine_boundaries_with(
+    labels: &Labels,
+    image: &Image,
+    boxes: &BoxMeans,
+    inv_hr: &[f32],
+    max_passes: u32,
+    connectivity: Connectivity,
+) -> Labels {
+    let (w, h) = (image.width, image.height);
     let local = |i: usize| boxes.at(i);
     let mut current = labels.clone();
     let offsets = connectivity.all();
@@ -59,11 +71,11 @@ pub fn refine_boundaries(
                 }
                 let v = local(i);
                 let mut best = own;
-                let mut best_d = scaled_dist2(&v, stats.mean(own as usize), inv_hr);
+                let mut best_d = scaled_dist2(v, stats.mean(own as usize), inv_hr);
                 // Ties between neighbours: the earlier first pixel (ids decide nothing).
                 candidates.sort_unstable_by_key(|&l| stats.first_pixel[l as usize]);
                 for &l in &candidates {
-                    let d = scaled_dist2(&v, stats.mean(l as usize), inv_hr);
+                    let d = scaled_dist2(v, stats.mean(l as usize), inv_hr);
                     if d < best_d {
                         best = l;
                         best_d = d;
@@ -113,21 +125,32 @@ pub fn split_unexplained(
     blobs: &BlobSplit,
     connectivity: Connectivity,
 ) -> Labels {
-    let (w, h, c) = (image.width, image.height, image.channels);
     let boxes = BoxMeans::new(image, radius);
+    split_unexplained_with(labels, image, &boxes, inv_hr, noise, blobs, connectivity)
+}
+
+/// [`split_unexplained`] with the box means already computed.
+pub(crate) fn split_unexplained_with(
+    labels: &Labels,
+    image: &Image,
+    boxes: &BoxMeans,
+    inv_hr: &[f32],
+    noise: &[f32],
+    blobs: &BlobSplit,
+    connectivity: Connectivity,
+) -> Labels {
+    let (w, h, c) = (image.width, image.height, image.channels);
     let local = |i: usize| boxes.at(i);
     let stats = RegionStats::compute(labels, image);
     let deviation2 = blobs.deviation * blobs.deviation;
     let off: Vec<bool> = (0..w * h)
-        .map(|i| {
-            scaled_dist2(&local(i), stats.mean(labels.labels[i] as usize), inv_hr) > deviation2
-        })
+        .map(|i| scaled_dist2(local(i), stats.mean(labels.labels[i] as usize), inv_hr) > deviation2)
         .collect();
     let pieces = super::regions::connected_components(w, h, connectivity, |i, j| {
         off[i]
             && off[j]
             && labels.labels[i] == labels.labels[j]
-            && scaled_dist2(&local(i), &local(j), inv_hr) < deviation2
+            && scaled_dist2(local(i), local(j), inv_hr) < deviation2
     });
     // Per piece of off pixels: area, Σ input, its region, the other regions it touches.
     let n = pieces.count;

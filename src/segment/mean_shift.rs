@@ -4,13 +4,13 @@
 
 use std::time::{Duration, Instant};
 
-use super::boundary::{refine_boundaries, split_disconnected, split_unexplained};
+use super::boundary::{refine_boundaries_with, split_disconnected, split_unexplained_with};
 use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
 use super::params::{Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RoundingMode};
-use super::regions::relabel_contiguous;
+use super::regions::{BoxMeans, RegionStats, relabel_contiguous};
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
 /// Wall-clock time of each stage.
@@ -115,7 +115,7 @@ pub fn segment_mean_shift(
             match fusion.order {
                 FusionOrder::Passes => graph.fuse_by_means(&inv_hr, &noise, &fusion, params),
                 FusionOrder::ClosestFirst => {
-                    graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params)
+                    graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, None)
                 }
             }
             graph
@@ -127,23 +127,24 @@ pub fn segment_mean_shift(
     let mut labels = graph.relabel(&connected);
     lap(&mut timings.prune);
     if let Some(b) = params.boundaries {
-        let radius = b.radius_for(&noise, &hr);
+        // One set of box means for the blob split and the refinement.
+        let boxes = BoxMeans::new(image, b.radius_for(&noise, &hr));
         if let Some(blobs) = b.blobs.filter(|s| s.applies(&noise, &hr)) {
-            labels = split_unexplained(
+            labels = split_unexplained_with(
                 &labels,
                 image,
+                &boxes,
                 &inv_hr,
                 &noise,
-                radius,
                 &blobs,
                 params.connectivity,
             );
         }
-        labels = refine_boundaries(
+        labels = refine_boundaries_with(
             &labels,
             image,
+            &boxes,
             &inv_hr,
-            radius,
             b.max_passes,
             params.connectivity,
         );
@@ -166,7 +167,7 @@ pub fn segment_mean_shift(
             let flat = flat_regions(&labels, image, &noise, rejoin.max_variance);
             let mut graph =
                 RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity);
-            graph.fuse_by_means_closest_first_among(&inv_hr, &noise, &fusion, params, Some(&flat));
+            graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, Some(&flat));
             labels = graph.relabel(&labels);
         }
     }
@@ -201,27 +202,23 @@ pub fn segment_mean_shift(
 /// `max_variance` × σ̂² (`noise`) on every channel, as for a region of one level with noise σ̂
 /// and a few border pixels. A strip along a soft edge holds the ramp's spread besides the noise.
 fn flat_regions(labels: &Labels, image: &Image, noise: &[f32], max_variance: f32) -> Vec<bool> {
+    let stats = RegionStats::compute(labels, image);
     let c = image.channels;
-    let n = labels.count;
-    let mut count = vec![0usize; n];
-    let mut sum = vec![0f64; n * c];
-    let mut sum2 = vec![0f64; n * c];
+    // Σ (v − mean)² per region and channel.
+    let mut squares = vec![0f64; labels.count * c];
     for (i, &l) in labels.labels.iter().enumerate() {
         let l = l as usize;
-        count[l] += 1;
-        for (k, &v) in image.pixel(i).iter().enumerate() {
-            sum[l * c + k] += f64::from(v);
-            sum2[l * c + k] += f64::from(v) * f64::from(v);
+        for (k, (&v, &m)) in image.pixel(i).iter().zip(stats.mean(l)).enumerate() {
+            squares[l * c + k] += f64::from(v - m).powi(2);
         }
     }
-    (0..n)
+    (0..labels.count)
         .map(|l| {
-            let m = count[l] as f64;
-            m >= 2.0
+            let n = stats.area[l] as f64;
+            n >= 2.0
                 && (0..c).all(|k| {
-                    let var = (sum2[l * c + k] - sum[l * c + k].powi(2) / m) / (m - 1.0);
-                    let s2 = f64::from(noise[k]).powi(2);
-                    var <= s2 * f64::from(max_variance)
+                    squares[l * c + k] / (n - 1.0)
+                        <= f64::from(noise[k]).powi(2) * f64::from(max_variance)
                 })
         })
         .collect()

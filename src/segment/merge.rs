@@ -311,21 +311,10 @@ impl RegionGraph {
     /// that pass the test of [`fuse_by_means`](Self::fuse_by_means) with the current
     /// statistics; after each merge the merged region's pairs are tested again. A failing pair
     /// can only come to pass when one of its regions changes, and then it is tested again, so
-    /// only passing pairs are queued. Works on a copy of the graph's sums; the merges are then
-    /// contracted in one go.
+    /// only passing pairs are queued. With `joinable` (one flag per region) only the marked
+    /// regions take part. Works on a copy of the graph's sums; the merges are then contracted
+    /// in one go.
     pub(crate) fn fuse_by_means_closest_first(
-        &mut self,
-        inv_hr: &[f32],
-        noise: &[f32],
-        fusion: &MeanFusion,
-        params: &MeanShiftParams,
-    ) {
-        self.fuse_by_means_closest_first_among(inv_hr, noise, fusion, params, None);
-    }
-
-    /// [`fuse_by_means_closest_first`](Self::fuse_by_means_closest_first) where only regions
-    /// marked in `joinable` (one flag per region; all without it) take part.
-    pub(crate) fn fuse_by_means_closest_first_among(
         &mut self,
         inv_hr: &[f32],
         noise: &[f32],
@@ -937,7 +926,7 @@ mod tests {
                 RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
             let mut scan =
                 RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
-            heap.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, &params);
+            heap.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, &params, None);
             total_merges += closest_first_by_scanning(&mut scan, &inv_hr, &noise, &fusion, &params);
             assert_eq!(heap.origin, scan.origin, "σ {sigma}, seed {seed}");
             assert_eq!(heap.area, scan.area);

@@ -259,23 +259,29 @@ pub(crate) fn unit_variance(noise: &[f32], inv_h: &[f32]) -> f32 {
         .sum()
 }
 
-/// The per-channel (2·`radius`+1)² box means of an image, read per pixel.
+/// The per-channel (2·`radius`+1)² box means of an image, read per pixel (interleaved like
+/// the image, so a pixel's values are one slice).
 pub(crate) struct BoxMeans {
-    planes: Vec<Vec<f32>>,
+    channels: usize,
+    values: Vec<f32>,
 }
 
 impl BoxMeans {
     pub(crate) fn new(image: &Image, radius: usize) -> Self {
-        let (w, h) = (image.width, image.height);
+        let (w, h, c) = (image.width, image.height, image.channels);
+        let planes: Vec<Vec<f32>> = (0..c)
+            .map(|k| super::edges::box_blur(&image.channel(k), w, h, radius))
+            .collect();
         Self {
-            planes: (0..image.channels)
-                .map(|k| super::edges::box_blur(&image.channel(k), w, h, radius))
+            channels: c,
+            values: (0..w * h)
+                .flat_map(|i| planes.iter().map(move |p| p[i]))
                 .collect(),
         }
     }
 
     /// The box mean at pixel `i`, one value per channel.
-    pub(crate) fn at(&self, i: usize) -> Vec<f32> {
-        self.planes.iter().map(|p| p[i]).collect()
+    pub(crate) fn at(&self, i: usize) -> &[f32] {
+        &self.values[i * self.channels..(i + 1) * self.channels]
     }
 }
