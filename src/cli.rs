@@ -697,9 +697,9 @@ pub enum MeanShiftPreset {
     /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
     Edison,
     /// EDISON's filter (its range bandwidth at least the image's noise σ̂, its window
-    /// reflected at the image border) and pruning, with fusion by region means, boundary
-    /// refinement, at high noise unexplained blobs split off, and regions of one level
-    /// rejoined (at hr = contrast / 2, ARI ≥
+    /// reflected at the image border) and pruning, with soft-edge strips dissolved before
+    /// fusion by region means, boundary refinement, at high noise unexplained blobs split off,
+    /// regions of one level rejoined and necks between cores split (at hr = contrast / 2, ARI ≥
     /// 0.9 on synthetic seeds 1–24 with noise up to half the contrast, on seeds 1–12 up to 0.75
     /// of it; BENCHMARKS), no thesis refinements.
     Robust,

@@ -769,8 +769,8 @@ fn rejoining_regions_of_one_level_gives_the_background_its_corner_back() {
 /// The rejoin takes only flat regions: on a Mondrian image (rectangles of levels 0.2 apart, soft
 /// edges, σ = 0.02, hr 0.1), the strips along edges between levels two or three steps apart sit
 /// at the ramp's middle level; let in, they join each other and the rectangles of that level
-/// into one network (seed 1: ARI 0.682 with the condition — as without the rejoin — against
-/// 0.511).
+/// into one network (seed 1, strips left in — no ramp dissolve, no neck split: ARI 0.682 with
+/// the condition, as without the rejoin, against 0.511).
 #[test]
 fn the_rejoin_leaves_soft_edge_strips_alone() {
     let s = synthetic::mondrian(&MondrianSpec {
@@ -779,11 +779,17 @@ fn the_rejoin_leaves_soft_edge_strips_alone() {
     });
     let robust = MeanShiftParams {
         bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+        ramps: None,
+        boundaries: Some(BoundaryRefinement {
+            necks: None,
+            ..BoundaryRefinement::DEFAULT
+        }),
         ..MeanShiftParams::robust()
     };
     let with_stage = |rejoin: Option<Rejoin>| MeanShiftParams {
         boundaries: Some(BoundaryRefinement {
             rejoin,
+            necks: None,
             ..BoundaryRefinement::DEFAULT
         }),
         ..robust
@@ -800,6 +806,81 @@ fn the_rejoin_leaves_soft_edge_strips_alone() {
     assert!(
         flat_only >= none - 0.01 && all < flat_only - 0.1,
         "ARI {flat_only} flat regions only, {none} without the rejoin, {all} any region"
+    );
+}
+
+/// Soft-edge strips: on the Mondrians a ramp between levels several hr apart leaves a strip per
+/// intermediate level, and a strip at the level of a rectangle it touches joins it. Dissolved
+/// before fusion ([`RampDissolve`]), seed 1 scores 0.919; left in, 0.838 (both with the neck
+/// split). On a one-step shapes image at σ = c/20 nothing is a strip: the same segmentation.
+#[test]
+fn soft_edge_strips_are_dissolved_into_their_sides() {
+    let s = synthetic::mondrian(&MondrianSpec {
+        seed: 1,
+        ..Default::default()
+    });
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+        ..MeanShiftParams::robust()
+    };
+    let without = MeanShiftParams {
+        ramps: None,
+        ..robust
+    };
+    let (with, none) = (ari_of(&s, &robust), ari_of(&s, &without));
+    assert!(
+        with >= 0.9 && none < 0.86,
+        "ARI {with} dissolved, {none} left in"
+    );
+    let one_step = synthetic::shapes(&ShapesSpec {
+        one_step_edges: true,
+        shapes: 12,
+        contrast: 0.2,
+        noise_sigma: 0.01,
+        seed: 3,
+        ..Default::default()
+    });
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+        ..MeanShiftParams::robust()
+    };
+    let a = segment_mean_shift(&one_step.image, None, &robust).labels;
+    let b = segment_mean_shift(
+        &one_step.image,
+        None,
+        &MeanShiftParams {
+            ramps: None,
+            ..robust
+        },
+    )
+    .labels;
+    assert!(a.same_partition(&b));
+}
+
+/// Necks: two Mondrian rectangles of one level that a strip of that level or a blurred corner
+/// joins are one region until the neck split cuts them apart (seed 8: 0.919 with the split,
+/// 0.742 without).
+#[test]
+fn rectangles_of_one_level_joined_by_a_neck_are_split() {
+    let s = synthetic::mondrian(&MondrianSpec {
+        seed: 8,
+        ..Default::default()
+    });
+    let robust = MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+        ..MeanShiftParams::robust()
+    };
+    let without = MeanShiftParams {
+        boundaries: Some(BoundaryRefinement {
+            necks: None,
+            ..BoundaryRefinement::DEFAULT
+        }),
+        ..robust
+    };
+    let (with, none) = (ari_of(&s, &robust), ari_of(&s, &without));
+    assert!(
+        with >= 0.9 && none < 0.8,
+        "ARI {with} split, {none} without"
     );
 }
 

@@ -1,6 +1,7 @@
 //! The mean-shift segmentation pipeline (thesis §5.5–§5.7, SPEC §5): filter → connected regions
-//! of close modes → fusion (transitive, or by region means) → pruning → unexplained blobs split
-//! off → boundary refinement → rounding → refinement by the geometry.
+//! of close modes → soft-edge strips dissolved → fusion (transitive, or by region means) →
+//! pruning → unexplained blobs split off → boundary refinement → rejoin → necks split →
+//! rounding → refinement by the geometry.
 
 use std::time::{Duration, Instant};
 
@@ -10,6 +11,7 @@ use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
 use super::params::{Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RoundingMode};
+use super::ramps::{dissolve_ramps, split_necks};
 use super::regions::{BoxMeans, RegionStats, relabel_contiguous};
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -80,13 +82,12 @@ pub fn segment_mean_shift(
     // boundary box; estimated once.
     let noise = (params.filter_noise_floor.is_some()
         || matches!(params.fusion, Fusion::Means(_))
-        || params.boundaries.is_some())
+        || params.boundaries.is_some()
+        || params.ramps.is_some())
     .then(|| estimate_noise(image));
     lap(&mut timings.noise);
     let filtered = mean_shift_filter_with_noise(image, params, noise.as_deref());
     lap(&mut timings.filter);
-    let connected = connect_modes(&filtered, params);
-    lap(&mut timings.connect);
     // Fusion, pruning and boundaries judge distances in the bandwidth's hr, not the filter's.
     let hr = if params.filter_noise_floor.is_some() {
         resolve_bandwidth(image, &params.bandwidth).1
@@ -95,6 +96,18 @@ pub fn segment_mean_shift(
     };
     let inv_hr: Vec<f32> = hr.iter().map(|h| 1.0 / h).collect();
     let noise = noise.unwrap_or_default();
+    let mut connected = connect_modes(&filtered, params);
+    if let Some(ramps) = &params.ramps {
+        connected = dissolve_ramps(
+            &connected,
+            image,
+            &noise,
+            &inv_hr,
+            ramps,
+            params.connectivity,
+        );
+    }
+    lap(&mut timings.connect);
     // One region graph for fusion and pruning: built from the connected regions, contracted in
     // place, pixels relabelled once.
     let mut graph = match params.fusion {
@@ -169,6 +182,16 @@ pub fn segment_mean_shift(
                 RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity);
             graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, Some(&flat));
             labels = graph.relabel(&labels);
+        }
+        if let Some(necks) = b.necks {
+            let flat = flat_regions(&labels, image, &noise, necks.max_variance);
+            labels = split_necks(
+                &labels,
+                necks.radius,
+                necks.min_core,
+                params.connectivity,
+                &flat,
+            );
         }
     }
     lap(&mut timings.boundaries);

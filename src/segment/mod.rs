@@ -31,6 +31,7 @@ mod merge;
 mod noise;
 mod params;
 mod pyramid;
+mod ramps;
 mod regions;
 mod rounding;
 mod segmenter;
@@ -50,9 +51,10 @@ pub use noise::estimate_noise;
 pub use params::{
     AdaptiveMinRegion, Bandwidth, BlobSplit, BoundaryRefinement, FilterBorder, Fusion, FusionOrder,
     InputCheck, Kernel, MeanFusion, MeanOf, MeanShiftParams, MinRegion, NEAR_ZERO_EPSILON,
-    PruneOrder, Rejoin, Rounding, RoundingMode, SpeedUp,
+    NeckSplit, PruneOrder, RampDissolve, Rejoin, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
+pub use ramps::{dissolve_ramps, ramp_pixels, split_necks};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};
 pub use rounding::{refine_with_geometry, round_sequential, round_symmetric};
 pub use segmenter::{Segmentation, Segmenter, label_colours, region_colour};

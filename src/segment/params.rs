@@ -316,6 +316,39 @@ pub struct BoundaryRefinement {
     /// After the refinement (and the split), join neighbouring regions whose mean input
     /// values do not differ ([`Rejoin`]).
     pub rejoin: Option<Rejoin>,
+    /// Last, split regions that are cores joined by thin necks ([`NeckSplit`]).
+    pub necks: Option<NeckSplit>,
+}
+
+/// The last step of [`BoundaryRefinement`] ([`split_necks`](super::split_necks)): a region that
+/// is not flat (input variance above `max_variance` × σ̂², as [`Rejoin`] measures it) and whose
+/// core — the pixels whose (2·`radius`+1)² window lies in the region — falls into two or more
+/// connected pieces of at least `min_core` pixels becomes one region per piece. Why: two
+/// rectangles of one level that a soft edge's strip of that level joins (a strip between 0.3 and
+/// 0.7 passes 0.5, and runs from one 0.5 rectangle to another at a T-junction), or that meet
+/// at a blurred corner, are one region after fusion; the strip or corner is a neck a few pixels
+/// wide. Mondrian seed 8: ARI 0.742 → 0.919 (with [`RampDissolve`]). The cost: a
+/// background whose parts connect through a gap narrower than the window is cut there (the
+/// ground truth keeps it one region).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeckSplit {
+    /// Half-width of the core's window (2: necks up to 4 pixels wide).
+    pub radius: usize,
+    /// Smallest core piece that becomes a region.
+    pub min_core: usize,
+    /// Regions with input variance at most this × σ̂² are flat and never split (2, as
+    /// [`Rejoin::max_variance`]: without the condition held-out seed 21 at contrast 0.4,
+    /// σ = c/2 falls 0.910 → 0.833).
+    pub max_variance: f32,
+}
+
+impl NeckSplit {
+    /// Window 5×5, cores of at least 64 pixels, regions with variance above 2 σ̂².
+    pub const DEFAULT: Self = Self {
+        radius: 2,
+        min_core: 64,
+        max_variance: 2.0,
+    };
 }
 
 /// The last step of [`BoundaryRefinement`]: neighbouring *flat* regions join, closest pair
@@ -353,6 +386,34 @@ impl Rejoin {
         radius: 0.5,
         z: 3.0,
         max_variance: 2.0,
+    };
+}
+
+/// Which connected regions [`dissolve_ramps`](super::dissolve_ramps) dissolves: those more than
+/// `min_fraction` of whose pixels lie on a slope ([`ramp_pixels`](super::ramp_pixels)) that is
+/// significant against the noise at `chi2` and at least `min_slope` hr per pixel — the strips a
+/// soft edge leaves at its intermediate levels when it climbs several hr in a few pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RampDissolve {
+    /// χ² (two degrees of freedom per channel) the 3×3 plane fit's slope must exceed.
+    pub chi2: f32,
+    /// Smallest slope, in hr per pixel.
+    pub min_slope: f32,
+    /// Fraction of a region's pixels on a ramp above which it is dissolved.
+    pub min_fraction: f32,
+    /// A region on a ramp whose mean input value lies within this many hr of a neighbour's
+    /// that stays is not dissolved (fusion joins it there).
+    pub keep_radius: f32,
+}
+
+impl RampDissolve {
+    /// χ² > 16 (p ≈ 3·10⁻⁴ on flat ground, one channel), slope ≥ 0.2 hr per pixel, more than
+    /// half of the region.
+    pub const DEFAULT: Self = Self {
+        chi2: 16.0,
+        min_slope: 0.2,
+        min_fraction: 0.5,
+        keep_radius: 0.5,
     };
 }
 
@@ -400,7 +461,7 @@ impl BlobSplit {
 
 impl BoundaryRefinement {
     /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, unexplained blobs and disconnected pieces
-    /// split, regions of one level rejoined.
+    /// split, regions of one level rejoined, necks split.
     pub const DEFAULT: Self = Self {
         radius: 2,
         noisy_radius: 3,
@@ -408,6 +469,7 @@ impl BoundaryRefinement {
         split: true,
         blobs: Some(BlobSplit::DEFAULT),
         rejoin: Some(Rejoin::DEFAULT),
+        necks: Some(NeckSplit::DEFAULT),
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
@@ -512,6 +574,8 @@ pub struct MeanShiftParams {
     pub min_region: MinRegion,
     /// The order of pruning's merges.
     pub prune_order: PruneOrder,
+    /// Soft-edge strips dissolved into their sides after connecting, before fusion.
+    pub ramps: Option<RampDissolve>,
     /// Boundary refinement by local means, after pruning.
     pub boundaries: Option<BoundaryRefinement>,
     /// Border rounding (§5.7), geometric borders held fixed.
@@ -546,6 +610,7 @@ impl MeanShiftParams {
             near_zero: None,
             min_region: MinRegion::Fixed(20),
             prune_order: PruneOrder::Passes,
+            ramps: None,
             boundaries: None,
             rounding: None,
             refine_with_geometry: false,
@@ -593,10 +658,11 @@ impl MeanShiftParams {
         }
     }
 
-    /// EDISON's filter, connecting and pruning with [`Fusion::Means`] (closest pair first,
+    /// EDISON's filter, connecting and pruning with [`RampDissolve`] before fusion,
+    /// [`Fusion::Means`] (closest pair first,
     /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`] (with the
-    /// [`BlobSplit`] above σ̂ = 1.25 hr, the split of disconnected pieces and the [`Rejoin`]
-    /// of regions of one level), the filter's
+    /// [`BlobSplit`] above σ̂ = 1.25 hr, the split of disconnected pieces, the [`Rejoin`]
+    /// of regions of one level and the [`NeckSplit`]), the filter's
     /// range bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its
     /// window reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2
     /// every one-step shapes image of seeds 1–24 scores ARI ≥ 0.9 with noise up to contrast / 2,
@@ -611,6 +677,7 @@ impl MeanShiftParams {
                 input_check: Some(InputCheck::DEFAULT),
                 ..MeanFusion::DEFAULT
             }),
+            ramps: Some(RampDissolve::DEFAULT),
             boundaries: Some(BoundaryRefinement::DEFAULT),
             ..Self::edison()
         }

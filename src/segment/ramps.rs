@@ -1,0 +1,485 @@
+//! Soft-edge strips dissolved before fusion ([`RampDissolve`](super::RampDissolve)).
+//!
+//! Why: where a soft edge spans more than a range bandwidth in a few pixels — two rectangles
+//! of levels 0.1 and 0.9 blurred over 5 pixels, at hr = 0.1 — the ramp's pixels are too far
+//! apart in range for the filter to pull them to either side, and each column of the ramp
+//! becomes a strip of its own intermediate level. Strips are regions the ground truth does not
+//! have, and a strip of level 0.5 runs into every rectangle of level 0.5 it touches, so fusion
+//! chains rectangles that never meet into one network (Mondrian seed 1: three rectangles and
+//! their strips in one region). A strip is recognisable before fusion: most of its pixels sit
+//! on a slope that the noise cannot explain. Its pixels go to the neighbouring regions of flat
+//! ground whose mean is nearest — for a box-blurred step that is exactly the side the step
+//! was on.
+
+use rayon::prelude::*;
+
+use super::image::{Connectivity, Image, Labels};
+use super::params::RampDissolve;
+use super::regions::{Adjacency, BoxMeans, RegionStats, relabel_contiguous, scaled_dist2};
+
+/// Per pixel, whether it lies on a ramp: the least-squares slope of a plane fitted to its 3×3
+/// neighbourhood (borders clamped) is significant against the noise σ̂ (`noise`, per channel)
+/// at `params.chi2` and at least `params.min_slope` hr per pixel (`inv_hr`).
+///
+/// The fit's gradient is gx = (Σ right column − Σ left column) / 6 (likewise gy), of variance
+/// σ²/6 per component on flat ground, so Σ (gx² + gy²)·6/σ² is χ² with two degrees of freedom
+/// per channel there. A channel without noise (σ̂ = 0) counts every slope as significant.
+pub fn ramp_pixels(
+    image: &Image,
+    noise: &[f32],
+    inv_hr: &[f32],
+    params: &RampDissolve,
+) -> Vec<bool> {
+    let (w, h, c) = (image.width, image.height, image.channels);
+    let at = |x: isize, y: isize, k: usize| {
+        image.at(
+            x.clamp(0, w as isize - 1) as usize,
+            y.clamp(0, h as isize - 1) as usize,
+        )[k]
+    };
+    let min_slope2 = params.min_slope * params.min_slope;
+    let mut ramp = vec![false; w * h];
+    // Rows in parallel: each pixel's flag depends on the input alone.
+    ramp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let y = y as isize;
+        for (x, flag) in row.iter_mut().enumerate() {
+            let x = x as isize;
+            let (mut chi2, mut slope2) = (0f32, 0f32);
+            for k in 0..c {
+                let mut gx = 0f32;
+                let mut gy = 0f32;
+                for d in -1..=1 {
+                    gx += at(x + 1, y + d, k) - at(x - 1, y + d, k);
+                    gy += at(x + d, y + 1, k) - at(x + d, y - 1, k);
+                }
+                let g2 = (gx * gx + gy * gy) / 36.0;
+                slope2 += g2 * inv_hr[k] * inv_hr[k];
+                let var = noise[k] * noise[k] / 6.0;
+                chi2 += if var > 0.0 {
+                    g2 / var
+                } else if g2 > 0.0 {
+                    f32::INFINITY
+                } else {
+                    0.0
+                };
+            }
+            *flag = chi2 > params.chi2 && slope2 >= min_slope2;
+        }
+    });
+    ramp
+}
+
+/// How far from a region on a ramp its sides are looked for: a box blur of half-width 2 leaves
+/// four intermediate columns, the first of them 5 pixels from the far side's first flat one
+/// (3 and 4 measured a little worse on the any-step shapes and the Mondrians).
+const SIDE: usize = 5;
+
+/// Dissolves the strips of `labels` (connected regions, e.g. from
+/// [`connect_modes`](super::connect_modes)): a region more than `params.min_fraction` of whose
+/// pixels lie on a ramp ([`ramp_pixels`]), whose mean input value lies between those of two
+/// staying regions within 5 pixels of it (within `params.keep_radius` hr of the segment joining
+/// them, strictly between its ends) and farther than `keep_radius` from every adjacent staying
+/// region's. (A small shape is all ramp but has one side, its surroundings, and stays; a gap of
+/// background between two shapes is at the level of the background it touches, and stays.)
+/// Staying: not more than `min_fraction` on a ramp. The dissolved regions' pixels join, in Jacobi passes growing from the regions
+/// that stay, the adjacent (under `connectivity`) staying region whose mean input value is
+/// nearest, in units of hr, to the pixel's 3×3 box mean (ties: the region with the earlier
+/// first pixel). Pixels no staying region reaches keep their regions. The result has
+/// contiguous ids; every region is still connected.
+pub fn dissolve_ramps(
+    labels: &Labels,
+    image: &Image,
+    noise: &[f32],
+    inv_hr: &[f32],
+    params: &RampDissolve,
+    connectivity: Connectivity,
+) -> Labels {
+    let ramp = ramp_pixels(image, noise, inv_hr, params);
+    let mut on_ramp = vec![0usize; labels.count];
+    let mut area = vec![0usize; labels.count];
+    for (&l, &r) in labels.labels.iter().zip(&ramp) {
+        area[l as usize] += 1;
+        on_ramp[l as usize] += usize::from(r);
+    }
+    let on_a_ramp: Vec<bool> = area
+        .iter()
+        .zip(&on_ramp)
+        .map(|(&a, &r)| r as f32 > params.min_fraction * a as f32)
+        .collect();
+    if !on_a_ramp.iter().any(|&d| d) {
+        return labels.clone();
+    }
+    let stats = RegionStats::compute(labels, image);
+    let adjacency = Adjacency::compute(labels, connectivity);
+    let keep2 = params.keep_radius * params.keep_radius;
+    // The staying regions within `SIDE` pixels of each region on a ramp: the sides of its ramp.
+    let (w, h) = (labels.width, labels.height);
+    let mut sides: Vec<Vec<u32>> = vec![Vec::new(); labels.count];
+    for (i, &l) in labels.labels.iter().enumerate() {
+        if !on_a_ramp[l as usize] {
+            continue;
+        }
+        let (x, y) = (i % w, i / w);
+        for ny in y.saturating_sub(SIDE)..(y + SIDE + 1).min(h) {
+            for nx in x.saturating_sub(SIDE)..(x + SIDE + 1).min(w) {
+                let m = labels.labels[ny * w + nx];
+                if !on_a_ramp[m as usize] && !sides[l as usize].contains(&m) {
+                    sides[l as usize].push(m);
+                }
+            }
+        }
+    }
+    // Kept for fusion: a region on a ramp at the level of a staying neighbour — background in
+    // a narrow gap between two shapes, the bridge between the background's two sides.
+    let kept: Vec<bool> = (0..labels.count)
+        .map(|l| {
+            on_a_ramp[l]
+                && adjacency.neighbours(l).iter().any(|&m| {
+                    !on_a_ramp[m as usize]
+                        && scaled_dist2(stats.mean(l), stats.mean(m as usize), inv_hr) <= keep2
+                })
+        })
+        .collect();
+    let dissolved: Vec<bool> = (0..labels.count)
+        .map(|l| {
+            let mean = stats.mean(l);
+            let sides: Vec<&[f32]> = sides[l].iter().map(|&m| stats.mean(m as usize)).collect();
+            on_a_ramp[l]
+                && !kept[l]
+                && sides.iter().enumerate().any(|(k, a)| {
+                    sides[k + 1..]
+                        .iter()
+                        .any(|b| between(mean, a, b, inv_hr) <= keep2)
+                })
+        })
+        .collect();
+    if !dissolved.iter().any(|&d| d) || dissolved.iter().all(|&d| d) {
+        return labels.clone();
+    }
+    let boxes = BoxMeans::new(image, 1);
+    let mut current: Vec<u32> = labels
+        .labels
+        .iter()
+        .map(|&l| if dissolved[l as usize] { FREE } else { l })
+        .collect();
+    let free = grow(
+        w,
+        h,
+        connectivity,
+        &mut current,
+        |_, _| true,
+        |i, candidates| {
+            let v = boxes.at(i);
+            candidates.iter().copied().min_by(|&a, &b| {
+                let da = scaled_dist2(v, stats.mean(a as usize), inv_hr);
+                let db = scaled_dist2(v, stats.mean(b as usize), inv_hr);
+                da.total_cmp(&db)
+                    .then(stats.first_pixel[a as usize].cmp(&stats.first_pixel[b as usize]))
+            })
+        },
+    );
+    for &i in &free {
+        current[i] = labels.labels[i];
+    }
+    let mut out = Labels {
+        width: w,
+        height: h,
+        labels: current,
+        count: labels.count,
+    };
+    relabel_contiguous(&mut out);
+    out
+}
+
+/// Marks pixels not yet in a region (`grow`'s `current`).
+const FREE: u32 = u32::MAX;
+
+/// Jacobi-style growth: each pass, every `FREE` pixel of `current` with neighbours (under
+/// `connectivity`) already assigned and `eligible(pixel, neighbour)` takes the label `choose`
+/// picks among those neighbours' distinct labels; all claims of a pass are decided on the labels
+/// before it, so scan order does not matter. Stops when a pass claims nothing; returns the
+/// pixels left `FREE`.
+fn grow(
+    w: usize,
+    h: usize,
+    connectivity: Connectivity,
+    current: &mut [u32],
+    eligible: impl Fn(usize, usize) -> bool,
+    choose: impl Fn(usize, &[u32]) -> Option<u32>,
+) -> Vec<usize> {
+    let mut free: Vec<usize> = (0..w * h).filter(|&i| current[i] == FREE).collect();
+    let mut claims: Vec<(usize, u32)> = Vec::new();
+    let mut candidates: Vec<u32> = Vec::with_capacity(8);
+    loop {
+        claims.clear();
+        for &i in &free {
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            candidates.clear();
+            for &(dx, dy) in connectivity.all() {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                    continue;
+                }
+                let j = ny as usize * w + nx as usize;
+                let l = current[j];
+                if l != FREE && eligible(i, j) && !candidates.contains(&l) {
+                    candidates.push(l);
+                }
+            }
+            if let Some(l) = choose(i, &candidates) {
+                claims.push((i, l));
+            }
+        }
+        if claims.is_empty() {
+            return free;
+        }
+        for &(i, l) in &claims {
+            current[i] = l;
+        }
+        free.retain(|&i| current[i] == FREE);
+    }
+}
+
+/// Squared distance (in units of hr) from `v` to the segment between `a` and `b`, or infinity
+/// when `v` does not project strictly between them: how far `v` is from being an intermediate
+/// level of a ramp from `a` to `b`.
+fn between(v: &[f32], a: &[f32], b: &[f32], inv_hr: &[f32]) -> f32 {
+    let (mut ab, mut av) = (0f32, 0f32);
+    for k in 0..v.len() {
+        let s = inv_hr[k] * inv_hr[k];
+        ab += (b[k] - a[k]).powi(2) * s;
+        av += (b[k] - a[k]) * (v[k] - a[k]) * s;
+    }
+    if ab <= 0.0 {
+        return f32::INFINITY;
+    }
+    let t = av / ab;
+    if t <= 0.0 || t >= 1.0 {
+        return f32::INFINITY;
+    }
+    (0..v.len())
+        .map(|k| ((v[k] - a[k] - t * (b[k] - a[k])) * inv_hr[k]).powi(2))
+        .sum()
+}
+
+/// Splits every region of `labels` that is two or more cores joined by necks: the pixels whose
+/// (2·`radius`+1)² window (clipped at the image border) lies wholly in their region are its
+/// core; when a region's core falls into several connected pieces (under `connectivity`) of at
+/// least `min_core` pixels, each such piece becomes a region and the region's other pixels join
+/// the piece they are reached from first, growing within the region (Jacobi passes; ties: the
+/// piece with the earlier first pixel). Regions with `keep[region]` are never split
+/// ([`NeckSplit`](super::NeckSplit) keeps the flat ones). Ids come out contiguous, numbered by
+/// first pixel.
+pub fn split_necks(
+    labels: &Labels,
+    radius: usize,
+    min_core: usize,
+    connectivity: Connectivity,
+    keep: &[bool],
+) -> Labels {
+    let (w, h) = (labels.width, labels.height);
+    let core: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let l = labels.labels[i];
+            (y.saturating_sub(radius)..(y + radius + 1).min(h)).all(|ny| {
+                labels.labels[ny * w + x.saturating_sub(radius)..ny * w + (x + radius + 1).min(w)]
+                    .iter()
+                    .all(|&m| m == l)
+            })
+        })
+        .collect();
+    let pieces = super::regions::connected_components(w, h, connectivity, |i, j| {
+        core[i] && core[j] && labels.labels[i] == labels.labels[j]
+    });
+    let mut area = vec![0usize; pieces.count];
+    for (i, &p) in pieces.labels.iter().enumerate() {
+        if core[i] {
+            area[p as usize] += 1;
+        }
+    }
+    // Big core pieces per region.
+    let mut big = vec![0usize; labels.count];
+    let mut owner = vec![u32::MAX; pieces.count];
+    for (i, &p) in pieces.labels.iter().enumerate() {
+        if core[i]
+            && !keep[labels.labels[i] as usize]
+            && area[p as usize] >= min_core
+            && owner[p as usize] == u32::MAX
+        {
+            owner[p as usize] = labels.labels[i];
+            big[labels.labels[i] as usize] += 1;
+        }
+    }
+    if big.iter().all(|&b| b < 2) {
+        return labels.clone();
+    }
+    // Regions of one piece keep one id: the region's own (offset past the pieces' ids).
+    let n = pieces.count as u32;
+    let mut current: Vec<u32> = (0..w * h)
+        .map(|i| {
+            let l = labels.labels[i];
+            let p = pieces.labels[i];
+            if big[l as usize] < 2 {
+                n + l
+            } else if core[i] && owner[p as usize] != u32::MAX {
+                p
+            } else {
+                FREE
+            }
+        })
+        .collect();
+    // Pieces are numbered by first pixel: the smaller id is the earlier piece.
+    let free = grow(
+        w,
+        h,
+        connectivity,
+        &mut current,
+        |i, j| labels.labels[i] == labels.labels[j],
+        |_, candidates| candidates.iter().copied().min(),
+    );
+    // Unreached pixels (cut off from every big piece of their region) keep their region.
+    for &i in &free {
+        current[i] = n + labels.labels[i];
+    }
+    let split = Labels {
+        width: w,
+        height: h,
+        labels: current,
+        count: (n as usize) + labels.count,
+    };
+    // Number by first pixel.
+    super::regions::connected_components(w, h, connectivity, |i, j| {
+        split.labels[i] == split.labels[j]
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::synthetic::{add_noise, blur};
+
+    const PARAMS: RampDissolve = RampDissolve::DEFAULT;
+
+    /// On pure Gaussian noise of known σ the 3×3 fit's statistic is χ² with two degrees of
+    /// freedom, so P(χ² > 16) = e⁻⁸ ≈ 3.4·10⁻⁴ of the pixels lie "on a ramp" (slope test off);
+    /// on a noise-free linear ramp of 0.3 hr per pixel every pixel does, on one of 0.1 hr none.
+    #[test]
+    fn the_ramp_test_has_its_false_positive_rate_and_sees_slopes() {
+        let (w, h) = (256, 256);
+        let sigma = 0.05;
+        let grey = Image::from_fn(w, h, 1, |_, _, v| v[0] = 0.5);
+        let noise = add_noise(&grey, sigma, 11, false);
+        let any_slope = RampDissolve {
+            min_slope: 0.0,
+            ..PARAMS
+        };
+        let flagged = ramp_pixels(&noise, &[sigma], &[10.0], &any_slope)
+            .iter()
+            .filter(|&&r| r)
+            .count();
+        // Expected 22 of 65,536 (border pixels, whose clamped windows repeat a column, aside).
+        assert!((8..=45).contains(&flagged), "{flagged} flagged");
+        let ramp = |slope: f32| Image::from_fn(w, h, 1, |x, _, v| v[0] = slope * 0.1 * x as f32);
+        let interior = |r: &[bool]| {
+            (0..w * h)
+                .filter(|&i| i % w > 0 && i % w < w - 1 && r[i])
+                .count()
+        };
+        let steep = ramp_pixels(&ramp(0.3), &[0.0], &[10.0], &PARAMS);
+        assert_eq!(interior(&steep), (w - 2) * h);
+        let gentle = ramp_pixels(&ramp(0.1), &[0.0], &[10.0], &PARAMS);
+        assert_eq!(interior(&gentle), 0);
+    }
+
+    /// A step 0.1 | 0.9 blurred over 5 columns, labelled as mean shift leaves it at hr = 0.1:
+    /// the two sides and one strip per ramp column. The strips dissolve and each ramp pixel
+    /// joins the side whose level is nearer — exactly the side of the step it was on. A small
+    /// dark square on the bright side (all ramp, one side) stays.
+    #[test]
+    fn strips_go_to_the_side_of_the_step_and_small_shapes_stay() {
+        let (w, h) = (40, 40);
+        let square = |x: usize, y: usize| (30..34).contains(&x) && (18..22).contains(&y);
+        let clean = Image::from_fn(w, h, 1, |x, y, v| {
+            v[0] = if square(x, y) || x < 20 { 0.1 } else { 0.9 };
+        });
+        let image = add_noise(&blur(&clean, 2), 0.01, 5, false);
+        // Side 0, strips at columns 18–21, side 5, the square's 8×8 footprint 6.
+        let labels = Labels::new(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    if (28..36).contains(&x) && (16..24).contains(&y) {
+                        6
+                    } else if x < 18 {
+                        0
+                    } else if x < 22 {
+                        (x - 17) as u32
+                    } else {
+                        5
+                    }
+                })
+                .collect(),
+        );
+        let out = dissolve_ramps(
+            &labels,
+            &image,
+            &[0.01],
+            &[10.0],
+            &PARAMS,
+            Connectivity::Eight,
+        );
+        assert_eq!(out.count, 3, "the two sides and the square");
+        let (left, right, shape) = (out.at(0, 0), out.at(w - 1, 0), out.at(31, 19));
+        assert!(left != right && shape != right && shape != left);
+        for y in 0..h {
+            for x in 0..w {
+                if (28..36).contains(&x) && (16..24).contains(&y) {
+                    continue;
+                }
+                let want = if x < 20 { left } else { right };
+                assert_eq!(out.at(x, y), want, "pixel ({x}, {y})");
+            }
+        }
+    }
+
+    /// Two 12×12 squares joined by a bar two pixels wide become two regions, the bar split
+    /// between them; a bar six pixels wide is no neck; a region marked `keep` is never split.
+    #[test]
+    fn two_cores_joined_by_a_neck_are_split() {
+        let (w, h) = (40, 20);
+        let dumbbell = |bar: usize| {
+            Labels::new(
+                w,
+                h,
+                (0..w * h)
+                    .map(|i| {
+                        let (x, y) = (i % w, i / w);
+                        let square =
+                            (2..14).contains(&y) && ((2..14).contains(&x) || (26..38).contains(&x));
+                        let neck =
+                            (14..26).contains(&x) && (8 - bar / 2..8 + bar - bar / 2).contains(&y);
+                        u32::from(!(square || neck))
+                    })
+                    .collect(),
+            )
+        };
+        let thin = dumbbell(2);
+        let split = split_necks(&thin, 2, 64, Connectivity::Eight, &[false, false]);
+        assert_eq!(split.count, 3);
+        let (a, b) = (split.at(5, 5), split.at(30, 5));
+        assert_ne!(a, b);
+        assert_eq!(split.at(15, 8), a);
+        assert_eq!(split.at(24, 8), b);
+        assert_eq!(split.at(0, 0), split.at(39, 19));
+        assert!(
+            split_necks(&thin, 2, 64, Connectivity::Eight, &[true, false]).same_partition(&thin)
+        );
+        let wide = dumbbell(6);
+        assert!(
+            split_necks(&wide, 2, 64, Connectivity::Eight, &[false, false]).same_partition(&wide)
+        );
+    }
+}
