@@ -755,6 +755,14 @@ pub struct SegmentArgs {
     /// `--preset robust`).
     #[arg(long)]
     pub boundary_refinement: bool,
+    /// Mean shift: keep the strips a soft edge leaves at its intermediate levels instead of
+    /// dissolving them into their sides before fusion (on in `--preset robust`).
+    #[arg(long)]
+    pub no_strip_dissolve: bool,
+    /// Mean shift: do not split regions that are cores joined by thin necks after boundary
+    /// refinement (on in `--preset robust` and with `--boundary-refinement`).
+    #[arg(long)]
+    pub no_neck_split: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).
     #[arg(long)]
     pub no_rounding: bool,
@@ -829,6 +837,14 @@ impl SegmentArgs {
                 }
                 if self.boundary_refinement {
                     p.boundaries = Some(BoundaryRefinement::DEFAULT);
+                }
+                if self.no_strip_dissolve {
+                    p.ramps = None;
+                }
+                if self.no_neck_split
+                    && let Some(b) = p.boundaries.as_mut()
+                {
+                    b.necks = None;
                 }
                 if self.thesis_pruning {
                     p.prune_order = PruneOrder::Passes;
@@ -999,6 +1015,26 @@ mod tests {
             }
         );
         assert_eq!(ms(&["--preset", "robust"]), MeanShiftParams::robust());
+        let robust = MeanShiftParams::robust();
+        assert_eq!(
+            ms(&[
+                "--preset",
+                "robust",
+                "--no-strip-dissolve",
+                "--no-neck-split"
+            ]),
+            MeanShiftParams {
+                ramps: None,
+                boundaries: Some(BoundaryRefinement {
+                    necks: None,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                bandwidth: base.bandwidth,
+                ..robust
+            }
+        );
+        // No boundary refinement, no neck split to switch off.
+        assert_eq!(ms(&["--no-neck-split"]), base);
         assert_eq!(
             ms(&["--no-rounding"]),
             MeanShiftParams {

@@ -461,6 +461,23 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
             },
         ),
         (
+            "robust, no neck split",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    necks: None,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
+            "robust, no strip dissolve",
+            MeanShiftParams {
+                ramps: None,
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, clipped window",
             MeanShiftParams {
                 filter_border: FilterBorder::Clip,

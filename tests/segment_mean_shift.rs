@@ -152,6 +152,25 @@ fn filtering_does_not_depend_on_the_thread_count() {
                 ..MeanShiftParams::robust()
             },
         ),
+        // Soft edges over several levels: strips dissolved, necks split; and on three channels.
+        (
+            synthetic::mondrian(&MondrianSpec {
+                seed: 8,
+                ..Default::default()
+            })
+            .image,
+            MeanShiftParams {
+                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
+            rgb.clone(),
+            MeanShiftParams {
+                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
+                ..MeanShiftParams::robust()
+            },
+        ),
         (
             rgb,
             MeanShiftParams {
