@@ -23,7 +23,9 @@ use super::regions::{Adjacency, BoxMeans, RegionStats, relabel_contiguous, scale
 ///
 /// The fit's gradient is gx = (Σ right column − Σ left column) / 6 (likewise gy), of variance
 /// σ²/6 per component on flat ground, so Σ (gx² + gy²)·6/σ² is χ² with two degrees of freedom
-/// per channel there. A channel without noise (σ̂ = 0) counts every slope as significant.
+/// per channel there. `params.chi2` is the threshold for one channel; with c channels the
+/// threshold is the χ²(2c) quantile of the same false-positive rate, e^(−chi2/2). A channel
+/// without noise (σ̂ = 0) counts every slope as significant.
 pub fn ramp_pixels(
     image: &Image,
     noise: &[f32],
@@ -38,6 +40,7 @@ pub fn ramp_pixels(
         )[k]
     };
     let min_slope2 = params.min_slope * params.min_slope;
+    let threshold = chi2_threshold(c, params.chi2);
     let mut ramp = vec![false; w * h];
     // Rows in parallel: each pixel's flag depends on the input alone.
     ramp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -63,10 +66,38 @@ pub fn ramp_pixels(
                     0.0
                 };
             }
-            *flag = chi2 > params.chi2 && slope2 >= min_slope2;
+            *flag = chi2 > threshold && slope2 >= min_slope2;
         }
     });
     ramp
+}
+
+/// The χ² threshold with 2·`channels` degrees of freedom whose tail probability equals that of
+/// `one` with two, e^(−one/2). For 2k degrees of freedom the tail is
+/// e^(−x/2) Σ_{i<k} (x/2)^i / i!, decreasing in x: bisection.
+fn chi2_threshold(channels: usize, one: f32) -> f32 {
+    if channels <= 1 {
+        return one;
+    }
+    let target = -f64::from(one) / 2.0; // log of the tail probability
+    let log_tail = |x: f64| {
+        let (mut term, mut sum) = (1.0f64, 1.0f64);
+        for i in 1..channels {
+            term *= x / 2.0 / i as f64;
+            sum += term;
+        }
+        -x / 2.0 + sum.ln()
+    };
+    let (mut lo, mut hi) = (f64::from(one), f64::from(one) * 4.0 + 8.0 * channels as f64);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if log_tail(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (0.5 * (lo + hi)) as f32
 }
 
 /// How far from a region on a ramp its sides are looked for: a box blur of half-width 2 leaves
@@ -443,6 +474,33 @@ mod tests {
                 assert_eq!(out.at(x, y), want, "pixel ({x}, {y})");
             }
         }
+    }
+
+    /// The threshold for c channels keeps the one-channel tail probability: χ²(6) > 26.97 has
+    /// tail e⁻⁸ (by the closed form e^(−x/2)(1 + x/2 + x²/8) = 3.35·10⁻⁴), and three noisy
+    /// channels flag as few flat pixels as one.
+    #[test]
+    fn the_ramp_threshold_keeps_its_rate_on_several_channels() {
+        assert_eq!(chi2_threshold(1, 16.0), 16.0);
+        let x = f64::from(chi2_threshold(3, 16.0));
+        let tail = (-x / 2.0).exp() * (1.0 + x / 2.0 + x * x / 8.0);
+        assert!(
+            (tail / (-8f64).exp() - 1.0).abs() < 1e-4,
+            "x {x} tail {tail}"
+        );
+        let (w, h) = (256, 256);
+        let sigma = 0.05;
+        let grey = Image::from_fn(w, h, 3, |_, _, v| v.fill(0.5));
+        let noisy = add_noise(&grey, sigma, 13, false);
+        let any_slope = RampDissolve {
+            min_slope: 0.0,
+            ..PARAMS
+        };
+        let flagged = ramp_pixels(&noisy, &[sigma; 3], &[10.0; 3], &any_slope)
+            .iter()
+            .filter(|&&r| r)
+            .count();
+        assert!((8..=45).contains(&flagged), "{flagged} flagged");
     }
 
     /// Two 12×12 squares joined by a bar two pixels wide become two regions, the bar split
