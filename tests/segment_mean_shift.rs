@@ -145,13 +145,7 @@ fn filtering_does_not_depend_on_the_thread_count() {
         ),
         (rgb.clone(), edison(0.1)),
         // Noise above hr: the filter's noise floor, closest-first fusion, the 7×7 box.
-        (
-            one_step_shapes(0.2, 0.18, 1).image,
-            MeanShiftParams {
-                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-                ..MeanShiftParams::robust()
-            },
-        ),
+        (one_step_shapes(0.2, 0.18, 1).image, robust_at(0.1)),
         // Soft edges over several levels: strips dissolved, necks split; and on three channels.
         (
             synthetic::mondrian(&MondrianSpec {
@@ -159,18 +153,9 @@ fn filtering_does_not_depend_on_the_thread_count() {
                 ..Default::default()
             })
             .image,
-            MeanShiftParams {
-                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-                ..MeanShiftParams::robust()
-            },
+            robust_at(0.1),
         ),
-        (
-            rgb.clone(),
-            MeanShiftParams {
-                bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-                ..MeanShiftParams::robust()
-            },
-        ),
+        (rgb.clone(), robust_at(0.1)),
         (
             rgb,
             MeanShiftParams {
@@ -602,6 +587,41 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
     adjusted_rand_index(&segment_mean_shift(&s.image, None, params).labels, &s.truth)
 }
 
+/// `robust()` at range bandwidth `hr`, hs = 5.
+fn robust_at(hr: f32) -> MeanShiftParams {
+    MeanShiftParams {
+        bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
+        ..MeanShiftParams::robust()
+    }
+}
+
+/// The default Mondrian (rectangles of levels 0.2 apart, blur 2, σ = 0.02) of `seed`.
+fn mondrian(seed: u64) -> Synthetic {
+    synthetic::mondrian(&MondrianSpec {
+        seed,
+        ..Default::default()
+    })
+}
+
+/// A `robust()` stage on a Mondrian at hr = 0.1: with it the ARI of `seed` reaches
+/// `with_at_least`, with `without` applied to the parameters it stays under `without_below`.
+fn mondrian_stage_matters(
+    seed: u64,
+    without: impl FnOnce(&mut MeanShiftParams),
+    with_at_least: f64,
+    without_below: f64,
+) {
+    let s = mondrian(seed);
+    let robust = robust_at(0.1);
+    let mut off = robust;
+    without(&mut off);
+    let (with, none) = (ari_of(&s, &robust), ari_of(&s, &off));
+    assert!(
+        with >= with_at_least && none < without_below,
+        "seed {seed}: ARI {with} with the stage, {none} without"
+    )
+}
+
 /// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
 /// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
 /// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
@@ -620,10 +640,7 @@ fn ari_of(s: &Synthetic, params: &MeanShiftParams) -> f64 {
 /// (0.17–0.82); it held only for σ ≤ contrast / 5.
 #[test]
 fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
-    let robust = |hr: f32| MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
-        ..MeanShiftParams::robust()
-    };
+    let robust = robust_at;
     for (contrast, sigmas) in [
         (0.1f32, &[0.005f32, 0.05, 0.075, 0.09][..]),
         (0.2, &[0.01, 0.1, 0.15, 0.18][..]),
@@ -688,13 +705,7 @@ fn mean_shift_reaches_ari_0_9_when_the_noise_is_up_to_0_9_of_the_contrast() {
 /// split of disconnected pieces — below — seed 10 stays ≥ 0.9 without it, 0.958.)
 #[test]
 fn the_reflected_border_and_the_input_check_each_matter_at_half_the_contrast() {
-    let robust = |contrast: f32| MeanShiftParams {
-        bandwidth: Bandwidth::Fixed {
-            hs: 5.0,
-            hr: contrast / 2.0,
-        },
-        ..MeanShiftParams::robust()
-    };
+    let robust = |contrast: f32| robust_at(contrast / 2.0);
     let clipped = |contrast: f32| MeanShiftParams {
         filter_border: FilterBorder::Clip,
         ..robust(contrast)
@@ -728,13 +739,7 @@ fn boundary_stage_matters(
     with_at_least: f64,
     without_below: f64,
 ) {
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed {
-            hs: 5.0,
-            hr: contrast / 2.0,
-        },
-        ..MeanShiftParams::robust()
-    };
+    let robust = robust_at(contrast / 2.0);
     let mut stage_off = BoundaryRefinement::DEFAULT;
     without(&mut stage_off);
     let stage_off = MeanShiftParams {
@@ -792,33 +797,22 @@ fn rejoining_regions_of_one_level_gives_the_background_its_corner_back() {
 /// the condition, as without the rejoin, against 0.511).
 #[test]
 fn the_rejoin_leaves_soft_edge_strips_alone() {
-    let s = synthetic::mondrian(&MondrianSpec {
-        seed: 1,
-        ..Default::default()
-    });
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-        ramps: None,
-        boundaries: Some(BoundaryRefinement {
-            necks: None,
-            ..BoundaryRefinement::DEFAULT
-        }),
-        ..MeanShiftParams::robust()
-    };
+    let s = mondrian(1);
     let with_stage = |rejoin: Option<Rejoin>| MeanShiftParams {
+        ramps: None,
         boundaries: Some(BoundaryRefinement {
             rejoin,
             necks: None,
             ..BoundaryRefinement::DEFAULT
         }),
-        ..robust
+        ..robust_at(0.1)
     };
     let any_variance = Rejoin {
         max_variance: f32::INFINITY,
         ..Rejoin::DEFAULT
     };
     let (flat_only, none, all) = (
-        ari_of(&s, &robust),
+        ari_of(&s, &with_stage(Some(Rejoin::DEFAULT))),
         ari_of(&s, &with_stage(None)),
         ari_of(&s, &with_stage(Some(any_variance))),
     );
@@ -834,23 +828,7 @@ fn the_rejoin_leaves_soft_edge_strips_alone() {
 /// split). On a one-step shapes image at σ = c/20 nothing is a strip: the same segmentation.
 #[test]
 fn soft_edge_strips_are_dissolved_into_their_sides() {
-    let s = synthetic::mondrian(&MondrianSpec {
-        seed: 1,
-        ..Default::default()
-    });
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-        ..MeanShiftParams::robust()
-    };
-    let without = MeanShiftParams {
-        ramps: None,
-        ..robust
-    };
-    let (with, none) = (ari_of(&s, &robust), ari_of(&s, &without));
-    assert!(
-        with >= 0.9 && none < 0.86,
-        "ARI {with} dissolved, {none} left in"
-    );
+    mondrian_stage_matters(1, |p| p.ramps = None, 0.9, 0.86);
     let one_step = synthetic::shapes(&ShapesSpec {
         one_step_edges: true,
         shapes: 12,
@@ -859,20 +837,13 @@ fn soft_edge_strips_are_dissolved_into_their_sides() {
         seed: 3,
         ..Default::default()
     });
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-        ..MeanShiftParams::robust()
+    let robust = robust_at(0.1);
+    let off = MeanShiftParams {
+        ramps: None,
+        ..robust
     };
     let a = segment_mean_shift(&one_step.image, None, &robust).labels;
-    let b = segment_mean_shift(
-        &one_step.image,
-        None,
-        &MeanShiftParams {
-            ramps: None,
-            ..robust
-        },
-    )
-    .labels;
+    let b = segment_mean_shift(&one_step.image, None, &off).labels;
     assert!(a.same_partition(&b));
 }
 
@@ -881,25 +852,15 @@ fn soft_edge_strips_are_dissolved_into_their_sides() {
 /// 0.742 without).
 #[test]
 fn rectangles_of_one_level_joined_by_a_neck_are_split() {
-    let s = synthetic::mondrian(&MondrianSpec {
-        seed: 8,
-        ..Default::default()
-    });
-    let robust = MeanShiftParams {
-        bandwidth: Bandwidth::Fixed { hs: 5.0, hr: 0.1 },
-        ..MeanShiftParams::robust()
-    };
-    let without = MeanShiftParams {
-        boundaries: Some(BoundaryRefinement {
-            necks: None,
-            ..BoundaryRefinement::DEFAULT
-        }),
-        ..robust
-    };
-    let (with, none) = (ari_of(&s, &robust), ari_of(&s, &without));
-    assert!(
-        with >= 0.9 && none < 0.8,
-        "ARI {with} split, {none} without"
+    mondrian_stage_matters(
+        8,
+        |p| {
+            if let Some(b) = p.boundaries.as_mut() {
+                b.necks = None
+            }
+        },
+        0.9,
+        0.8,
     );
 }
 
@@ -915,13 +876,7 @@ fn rectangles_of_one_level_joined_by_a_neck_are_split() {
 /// and 2, before the rejoin seeds 13, 5 and 8 at contrast 0.4.)
 #[test]
 fn closest_first_fusion_the_noise_floor_and_the_wider_box_each_matter_at_0_9_of_the_contrast() {
-    let robust = |contrast: f32| MeanShiftParams {
-        bandwidth: Bandwidth::Fixed {
-            hs: 5.0,
-            hr: contrast / 2.0,
-        },
-        ..MeanShiftParams::robust()
-    };
+    let robust = |contrast: f32| robust_at(contrast / 2.0);
     let passes = |contrast: f32| MeanShiftParams {
         fusion: Fusion::Means(MeanFusion {
             order: FusionOrder::Passes,

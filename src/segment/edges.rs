@@ -4,7 +4,7 @@
 //! fill leak from one region into the next.
 
 use super::image::{Connectivity, Image, Labels};
-use super::regions::{connected_components, relabel_contiguous};
+use super::regions::{FREE, connected_components, grow, relabel_contiguous};
 
 /// Parameters of [`edge_segment`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,14 +161,13 @@ pub fn edge_segment(image: &Image, params: &EdgeParams) -> EdgeSegmentation {
 
     // Fill: components of non-edge pixels; edge pixels start as singletons and are re-assigned.
     let fill = connected_components(w, h, Connectivity::Four, |i, j| !edges[i] && !edges[j]);
-    const NONE: u32 = u32::MAX;
     let mut label: Vec<u32> = (0..w * h)
-        .map(|i| if edges[i] { NONE } else { fill.labels[i] })
+        .map(|i| if edges[i] { FREE } else { fill.labels[i] })
         .collect();
     let mut sum = vec![0f64; fill.count * c];
     let mut area = vec![0usize; fill.count];
     for (i, &l) in label.iter().enumerate() {
-        if l != NONE {
+        if l != FREE {
             let l = l as usize;
             area[l] += 1;
             for (s, &v) in sum[l * c..(l + 1) * c].iter_mut().zip(image.pixel(i)) {
@@ -177,42 +176,25 @@ pub fn edge_segment(image: &Image, params: &EdgeParams) -> EdgeSegmentation {
         }
     }
     let mean = |l: u32, k: usize| (sum[l as usize * c + k] / area[l as usize].max(1) as f64) as f32;
-    let mut pending: Vec<usize> = (0..w * h).filter(|&i| label[i] == NONE).collect();
-    while !pending.is_empty() {
-        // One layer: decide from the labels of the previous layer only, so the order of
-        // `pending` does not matter.
-        let decided: Vec<(usize, u32)> = pending
-            .iter()
-            .filter_map(|&i| {
-                let (x, y) = ((i % w) as isize, (i / w) as isize);
-                let v = image.pixel(i);
-                Connectivity::Eight
-                    .all()
-                    .iter()
-                    .filter_map(|&(dx, dy)| {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                            return None;
-                        }
-                        let l = label[ny as usize * w + nx as usize];
-                        (l != NONE).then_some(l)
-                    })
-                    .map(|l| {
-                        let d: f32 = (0..c).map(|k| (v[k] - mean(l, k)).powi(2)).sum();
-                        (d, l)
-                    })
-                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-                    .map(|(_, l)| (i, l))
-            })
-            .collect();
-        if decided.is_empty() {
-            break;
-        }
-        for &(i, l) in &decided {
-            label[i] = l;
-        }
-        pending.retain(|&i| label[i] == NONE);
-    }
+    // Layers decided from the labels of the previous layer only, so order does not matter.
+    grow(
+        w,
+        h,
+        Connectivity::Eight,
+        &mut label,
+        |_, _| true,
+        |i, candidates| {
+            let v = image.pixel(i);
+            candidates
+                .iter()
+                .map(|&l| {
+                    let d: f32 = (0..c).map(|k| (v[k] - mean(l, k)).powi(2)).sum();
+                    (d, l)
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                .map(|(_, l)| l)
+        },
+    );
     let mut labels = Labels {
         width: w,
         height: h,

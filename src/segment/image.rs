@@ -206,6 +206,22 @@ impl Connectivity {
         }
     }
 
+    /// Raster indices of the neighbours of pixel `i` that lie inside a `width` × `height`
+    /// image.
+    pub(crate) fn neighbours(
+        self,
+        i: usize,
+        width: usize,
+        height: usize,
+    ) -> impl Iterator<Item = usize> {
+        let (x, y) = ((i % width) as isize, (i / width) as isize);
+        self.all().iter().filter_map(move |&(dx, dy)| {
+            let (nx, ny) = (x + dx, y + dy);
+            (nx >= 0 && ny >= 0 && nx < width as isize && ny < height as isize)
+                .then(|| ny as usize * width + nx as usize)
+        })
+    }
+
     /// All neighbour offsets.
     pub(crate) fn all(self) -> &'static [(isize, isize)] {
         match self {

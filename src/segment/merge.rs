@@ -326,8 +326,8 @@ impl RegionGraph {
         let mut state = ClosestFirst::new(self, inv_hr, noise, fusion, params);
         if let Some(j) = joinable {
             assert_eq!(j.len(), n, "one flag per region");
-            state.joinable = j.to_vec();
         }
+        state.joinable = joinable;
         let mut first_pixel = self.first_pixel.clone();
         let mut adjacency = self.adjacency.clone();
         let mut alive = vec![true; n];
@@ -581,8 +581,8 @@ struct ClosestFirst<'a> {
     /// Mean bandwidth factor per region.
     scales: Vec<f32>,
     near_zero: Vec<bool>,
-    /// Regions that may join (empty: all).
-    joinable: Vec<bool>,
+    /// Regions that may join (`None`: all).
+    joinable: Option<&'a [bool]>,
     /// Bumped at every merge a region takes part in as the survivor.
     version: Vec<u32>,
 }
@@ -619,7 +619,7 @@ impl<'a> ClosestFirst<'a> {
             input_means: Vec::new(),
             scales: Vec::new(),
             near_zero: Vec::new(),
-            joinable: Vec::new(),
+            joinable: None,
             version: vec![0; n],
         };
         state.means = (0..n).flat_map(|r| state.mean(r)).collect();
@@ -663,7 +663,7 @@ impl ClosestFirst<'_> {
     }
 
     fn may_join(&self, r: usize) -> bool {
-        self.joinable.is_empty() || self.joinable[r]
+        self.joinable.is_none_or(|j| j[r])
     }
 
     /// The squared distance of the means of `a` and `b` (units of hr) when the pair passes

@@ -15,7 +15,9 @@ use rayon::prelude::*;
 
 use super::image::{Connectivity, Image, Labels};
 use super::params::RampDissolve;
-use super::regions::{Adjacency, BoxMeans, RegionStats, relabel_contiguous, scaled_dist2};
+use super::regions::{
+    Adjacency, BoxMeans, FREE, RegionStats, grow, relabel_contiguous, scaled_dist2,
+};
 
 /// Per pixel, whether it lies on a ramp: the least-squares slope of a plane fitted to its 3×3
 /// neighbourhood (borders clamped) is significant against the noise σ̂ (`noise`, per channel)
@@ -102,7 +104,7 @@ fn chi2_threshold(channels: usize, one: f32) -> f32 {
 
 /// How far from a region on a ramp its sides are looked for: a box blur of half-width 2 leaves
 /// four intermediate columns, the first of them 5 pixels from the far side's first flat one
-/// (3 and 4 measured a little worse on the any-step shapes and the Mondrians).
+/// (3 measured worse on the any-step shapes and the Mondrians, 4 on the any-step shapes).
 const SIDE: usize = 5;
 
 /// Dissolves the strips of `labels` (connected regions, e.g. from
@@ -112,8 +114,8 @@ const SIDE: usize = 5;
 /// them, strictly between its ends) and farther than `keep_radius` from every adjacent staying
 /// region's. (A small shape is all ramp but has one side, its surroundings, and stays; a gap of
 /// background between two shapes is at the level of the background it touches, and stays.)
-/// Staying: not more than `min_fraction` on a ramp. The dissolved regions' pixels join, in Jacobi passes growing from the regions
-/// that stay, the adjacent (under `connectivity`) staying region whose mean input value is
+/// Staying: not more than `min_fraction` on a ramp. The dissolved regions' pixels join, in
+/// Jacobi passes ([`grow`]) growing from the regions that stay, the adjacent (under `connectivity`) staying region whose mean input value is
 /// nearest, in units of hr, to the pixel's 3×3 box mean (ties: the region with the earlier
 /// first pixel). Pixels no staying region reaches keep their regions. The result has
 /// contiguous ids; every region is still connected.
@@ -126,13 +128,13 @@ pub fn dissolve_ramps(
     connectivity: Connectivity,
 ) -> Labels {
     let ramp = ramp_pixels(image, noise, inv_hr, params);
+    let stats = RegionStats::compute(labels, image);
     let mut on_ramp = vec![0usize; labels.count];
-    let mut area = vec![0usize; labels.count];
     for (&l, &r) in labels.labels.iter().zip(&ramp) {
-        area[l as usize] += 1;
         on_ramp[l as usize] += usize::from(r);
     }
-    let on_a_ramp: Vec<bool> = area
+    let on_a_ramp: Vec<bool> = stats
+        .area
         .iter()
         .zip(&on_ramp)
         .map(|(&a, &r)| r as f32 > params.min_fraction * a as f32)
@@ -140,14 +142,24 @@ pub fn dissolve_ramps(
     if !on_a_ramp.iter().any(|&d| d) {
         return labels.clone();
     }
-    let stats = RegionStats::compute(labels, image);
     let adjacency = Adjacency::compute(labels, connectivity);
     let keep2 = params.keep_radius * params.keep_radius;
-    // The staying regions within `SIDE` pixels of each region on a ramp: the sides of its ramp.
+    // Kept for fusion: a region on a ramp at the level of a staying neighbour — background in
+    // a narrow gap between two shapes, the bridge between the background's two sides.
+    let candidate: Vec<bool> = (0..labels.count)
+        .map(|l| {
+            on_a_ramp[l]
+                && !adjacency.neighbours(l).iter().any(|&m| {
+                    !on_a_ramp[m as usize]
+                        && scaled_dist2(stats.mean(l), stats.mean(m as usize), inv_hr) <= keep2
+                })
+        })
+        .collect();
+    // The staying regions within `SIDE` pixels of each candidate: the sides of its ramp.
     let (w, h) = (labels.width, labels.height);
     let mut sides: Vec<Vec<u32>> = vec![Vec::new(); labels.count];
     for (i, &l) in labels.labels.iter().enumerate() {
-        if !on_a_ramp[l as usize] {
+        if !candidate[l as usize] {
             continue;
         }
         let (x, y) = (i % w, i / w);
@@ -160,23 +172,11 @@ pub fn dissolve_ramps(
             }
         }
     }
-    // Kept for fusion: a region on a ramp at the level of a staying neighbour — background in
-    // a narrow gap between two shapes, the bridge between the background's two sides.
-    let kept: Vec<bool> = (0..labels.count)
-        .map(|l| {
-            on_a_ramp[l]
-                && adjacency.neighbours(l).iter().any(|&m| {
-                    !on_a_ramp[m as usize]
-                        && scaled_dist2(stats.mean(l), stats.mean(m as usize), inv_hr) <= keep2
-                })
-        })
-        .collect();
     let dissolved: Vec<bool> = (0..labels.count)
         .map(|l| {
             let mean = stats.mean(l);
             let sides: Vec<&[f32]> = sides[l].iter().map(|&m| stats.mean(m as usize)).collect();
-            on_a_ramp[l]
-                && !kept[l]
+            candidate[l]
                 && sides.iter().enumerate().any(|(k, a)| {
                     sides[k + 1..]
                         .iter()
@@ -184,7 +184,8 @@ pub fn dissolve_ramps(
                 })
         })
         .collect();
-    if !dissolved.iter().any(|&d| d) || dissolved.iter().all(|&d| d) {
+    // (A dissolved region has staying sides, so some region always stays.)
+    if !dissolved.iter().any(|&d| d) {
         return labels.clone();
     }
     let boxes = BoxMeans::new(image, 1);
@@ -220,55 +221,6 @@ pub fn dissolve_ramps(
     };
     relabel_contiguous(&mut out);
     out
-}
-
-/// Marks pixels not yet in a region (`grow`'s `current`).
-const FREE: u32 = u32::MAX;
-
-/// Jacobi-style growth: each pass, every `FREE` pixel of `current` with neighbours (under
-/// `connectivity`) already assigned and `eligible(pixel, neighbour)` takes the label `choose`
-/// picks among those neighbours' distinct labels; all claims of a pass are decided on the labels
-/// before it, so scan order does not matter. Stops when a pass claims nothing; returns the
-/// pixels left `FREE`.
-fn grow(
-    w: usize,
-    h: usize,
-    connectivity: Connectivity,
-    current: &mut [u32],
-    eligible: impl Fn(usize, usize) -> bool,
-    choose: impl Fn(usize, &[u32]) -> Option<u32>,
-) -> Vec<usize> {
-    let mut free: Vec<usize> = (0..w * h).filter(|&i| current[i] == FREE).collect();
-    let mut claims: Vec<(usize, u32)> = Vec::new();
-    let mut candidates: Vec<u32> = Vec::with_capacity(8);
-    loop {
-        claims.clear();
-        for &i in &free {
-            let (x, y) = ((i % w) as isize, (i / w) as isize);
-            candidates.clear();
-            for &(dx, dy) in connectivity.all() {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                    continue;
-                }
-                let j = ny as usize * w + nx as usize;
-                let l = current[j];
-                if l != FREE && eligible(i, j) && !candidates.contains(&l) {
-                    candidates.push(l);
-                }
-            }
-            if let Some(l) = choose(i, &candidates) {
-                claims.push((i, l));
-            }
-        }
-        if claims.is_empty() {
-            return free;
-        }
-        for &(i, l) in &claims {
-            current[i] = l;
-        }
-        free.retain(|&i| current[i] == FREE);
-    }
 }
 
 /// Squared distance (in units of hr) from `v` to the segment between `a` and `b`, or infinity

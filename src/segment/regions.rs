@@ -285,3 +285,46 @@ impl BoxMeans {
         &self.values[i * self.channels..(i + 1) * self.channels]
     }
 }
+
+/// Marks pixels not yet in a region (`grow`'s `current`).
+pub(crate) const FREE: u32 = u32::MAX;
+
+/// Jacobi-style growth: each pass, every `FREE` pixel of `current` with neighbours (under
+/// `connectivity`) already assigned and `eligible(pixel, neighbour)` takes the label `choose`
+/// picks among those neighbours' distinct labels; all claims of a pass are decided on the labels
+/// before it, so scan order does not matter. Stops when a pass claims nothing; returns the
+/// pixels left `FREE`.
+pub(crate) fn grow(
+    w: usize,
+    h: usize,
+    connectivity: Connectivity,
+    current: &mut [u32],
+    eligible: impl Fn(usize, usize) -> bool,
+    choose: impl Fn(usize, &[u32]) -> Option<u32>,
+) -> Vec<usize> {
+    let mut free: Vec<usize> = (0..w * h).filter(|&i| current[i] == FREE).collect();
+    let mut claims: Vec<(usize, u32)> = Vec::new();
+    let mut candidates: Vec<u32> = Vec::with_capacity(8);
+    loop {
+        claims.clear();
+        for &i in &free {
+            candidates.clear();
+            for j in connectivity.neighbours(i, w, h) {
+                let l = current[j];
+                if l != FREE && eligible(i, j) && !candidates.contains(&l) {
+                    candidates.push(l);
+                }
+            }
+            if let Some(l) = choose(i, &candidates) {
+                claims.push((i, l));
+            }
+        }
+        if claims.is_empty() {
+            return free;
+        }
+        for &(i, l) in &claims {
+            current[i] = l;
+        }
+        free.retain(|&i| current[i] == FREE);
+    }
+}

@@ -11,9 +11,10 @@ use super::params::MeanShiftParams;
 use super::pyramid::{PyramidParams, pyramid_segment};
 
 /// Which segmenter runs, with its parameters (`--segment`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-// One value per run, passed by reference: boxing the parameters would buy nothing.
+// One value per run (a settings resource, passed by reference): boxing the mean-shift
+// parameters would buy nothing.
 #[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Segmenter {
     /// Mean shift (§5.5–§5.7) with the thesis's refinements as the parameters select.
     MeanShift(MeanShiftParams),
