@@ -734,8 +734,12 @@ pub struct SegmentArgs {
     )]
     pub hr: f32,
     /// Mean shift: let near-zero modes fuse with others (switches off §5.6.2).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "near_zero")]
     pub no_near_zero: bool,
+    /// Mean shift: never fuse a near-zero mode with one that is not (§5.6.2), also in the
+    /// presets without it (`edison`, `robust`).
+    #[arg(long)]
+    pub near_zero: bool,
     /// Mean shift: prune below EDISON's fixed 20 pixels instead of the adaptive minimum region
     /// size (switches off §5.6.3).
     #[arg(long)]
@@ -763,6 +767,11 @@ pub struct SegmentArgs {
     /// refinement (on in `--preset robust` and with `--boundary-refinement`).
     #[arg(long)]
     pub no_neck_split: bool,
+    /// Mean shift: let boundary refinement compare pixels with each region's mean instead of
+    /// its level off soft-edge ramps (on in `--preset robust` and with
+    /// `--boundary-refinement`).
+    #[arg(long)]
+    pub no_flat_levels: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).
     #[arg(long)]
     pub no_rounding: bool,
@@ -832,6 +841,9 @@ impl SegmentArgs {
                 if self.no_near_zero {
                     p.near_zero = None;
                 }
+                if self.near_zero {
+                    p.near_zero = Some(crate::segment::NEAR_ZERO_EPSILON);
+                }
                 if self.means_fusion {
                     p.fusion = Fusion::Means(MeanFusion::DEFAULT);
                 }
@@ -845,6 +857,11 @@ impl SegmentArgs {
                     && let Some(b) = p.boundaries.as_mut()
                 {
                     b.necks = None;
+                }
+                if self.no_flat_levels
+                    && let Some(b) = p.boundaries.as_mut()
+                {
+                    b.flat_levels = false;
                 }
                 if self.thesis_pruning {
                     p.prune_order = PruneOrder::Passes;
@@ -1021,18 +1038,29 @@ mod tests {
                 "--preset",
                 "robust",
                 "--no-strip-dissolve",
-                "--no-neck-split"
+                "--no-neck-split",
+                "--no-flat-levels"
             ]),
             MeanShiftParams {
                 ramps: None,
                 boundaries: Some(BoundaryRefinement {
                     necks: None,
+                    flat_levels: false,
                     ..BoundaryRefinement::DEFAULT
                 }),
                 bandwidth: base.bandwidth,
                 ..robust
             }
         );
+        assert_eq!(
+            ms(&["--preset", "robust", "--near-zero"]),
+            MeanShiftParams {
+                near_zero: Some(crate::segment::NEAR_ZERO_EPSILON),
+                bandwidth: base.bandwidth,
+                ..robust
+            }
+        );
+        assert!(segmenter(&["--near-zero", "--no-near-zero"]).is_err());
         // No boundary refinement, no neck split to switch off.
         assert_eq!(ms(&["--no-neck-split"]), base);
         assert_eq!(

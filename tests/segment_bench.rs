@@ -471,6 +471,23 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
             },
         ),
         (
+            "robust, no flat levels",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    flat_levels: false,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
+            "robust, near zero",
+            MeanShiftParams {
+                near_zero: Some(NEAR_ZERO_EPSILON),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, no strip dissolve",
             MeanShiftParams {
                 ramps: None,

@@ -847,6 +847,35 @@ fn soft_edge_strips_are_dissolved_into_their_sides() {
     assert!(a.same_partition(&b));
 }
 
+/// §5.6.2 in `robust()` (`--near-zero`) on the thesis-like shadow set's first image (lit 0.8,
+/// shadow exactly 0, penumbra 0.008 = 0.4 hr): the strip dissolve gives the shadow the two
+/// strip columns on its side of the lit edge, which lifts its mean to 0.011, above the
+/// penumbra's. The near-zero test counts pixels, so fusion still keeps the two apart; boundary
+/// refinement compares with the flat levels, so the penumbra does not eat into the shadow.
+/// Without near-zero, shadow and penumbra are one region (0.57); refined by means, the border
+/// moves six columns into the shadow (0.87); with both, 0.999.
+#[test]
+fn robust_keeps_a_shadow_apart_with_near_zero_and_flat_levels() {
+    let s = synthetic::shadow_scene(128, 0.008, 2, 0.002, 1);
+    let with = MeanShiftParams {
+        near_zero: Some(NEAR_ZERO_EPSILON),
+        ..robust_at(0.02)
+    };
+    let mut means = with;
+    if let Some(b) = means.boundaries.as_mut() {
+        b.flat_levels = false;
+    }
+    let (all, by_means, no_near_zero) = (
+        ari_of(&s, &with),
+        ari_of(&s, &means),
+        ari_of(&s, &robust_at(0.02)),
+    );
+    assert!(
+        all >= 0.99 && by_means < 0.9 && no_near_zero < 0.6,
+        "ARI {all}; refined by means {by_means}; without near-zero {no_near_zero}"
+    );
+}
+
 /// Necks: two Mondrian rectangles of one level that a strip of that level or a blurred corner
 /// joins are one region until the neck split cuts them apart (seed 8: 0.919 with the split,
 /// 0.742 without).

@@ -14,7 +14,8 @@ their calls. Medians over the repeats, then the median and mean over the images 
 
 Methods (one range bandwidth hr per set, hs = 5 pixels everywhere):
 * glimpse meanshift, `--preset glimpse` (every refinement without geometry), `--preset edison`
-  and `--preset robust` (fusion by region means, boundary refinement);
+  and `--preset robust` (fusion by region means, boundary refinement), the last also with
+  `--near-zero` (the thesis's §5.6.2 protection, for the shadow set's exact zeros);
 * OpenCV `pyrMeanShiftFiltering(sp=5, sr=255·hr, maxLevel=0)` on the 8-bit image, then the
   8-connected regions of equal filtered value (`skimage.measure.label`) — no fusion, no pruning;
 * scikit-image `quickshift(kernel_size=5, max_dist=60, ratio=3/hr)` on the grey image as RGB
@@ -58,10 +59,10 @@ def ari(a, b):
     return (sum_ij - expected) / (top - expected)
 
 
-def run_glimpse(exr, truth, hr, preset):
+def run_glimpse(exr, truth, hr, preset, *extra):
     out = subprocess.run(
         [str(GLIMPSE), "segment", str(exr), "--hr", str(hr), "--preset", preset,
-         "--truth", str(truth), "--threads", "2", "--quiet"],
+         "--truth", str(truth), "--threads", "2", "--quiet", *extra],
         capture_output=True, text=True, check=True).stdout
     t = float(re.search(r"regions in ([0-9.]+) ms", out).group(1)) / 1e3
     score = float(re.search(r"adjusted Rand index against .*: ([-0-9.]+)", out).group(1))
@@ -108,6 +109,8 @@ def main():
         "glimpse (glimpse preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "glimpse"),
         "glimpse (edison preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "edison"),
         "glimpse (robust preset)": lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "robust"),
+        "glimpse (robust, --near-zero)":
+            lambda e, tr, im, t, hr: run_glimpse(e, tr, hr, "robust", "--near-zero"),
         "OpenCV pyrMeanShiftFiltering + CC": lambda e, tr, im, t, hr: run_opencv(im, t, hr),
         "scikit-image quickshift": lambda e, tr, im, t, hr: run_quickshift(im, t, hr),
     }

@@ -12,7 +12,7 @@
 
 use super::image::{Connectivity, Image, Labels, for_each_neighbour_pair};
 use super::params::BlobSplit;
-use super::regions::{BoxMeans, RegionStats, scaled_dist2, unit_variance};
+use super::regions::{BoxMeans, RegionStats, levels, scaled_dist2, unit_variance};
 
 /// Moves border pixels to the neighbouring region (under `connectivity`) whose mean input value
 /// is closest, in units of hr (`inv_hr` per channel), to the pixel's (2·`radius`+1)² box mean;
@@ -30,14 +30,24 @@ pub fn refine_boundaries(
     connectivity: Connectivity,
 ) -> Labels {
     let boxes = BoxMeans::new(image, radius);
-    refine_boundaries_with(labels, image, &boxes, inv_hr, max_passes, connectivity)
+    refine_boundaries_with(
+        labels,
+        image,
+        &boxes,
+        None,
+        inv_hr,
+        max_passes,
+        connectivity,
+    )
 }
 
-/// [`refine_boundaries`] with the box means already computed.
+/// [`refine_boundaries`] with the box means already computed; with `ramp` (per pixel, whether
+/// it lies on a ramp) regions are represented by their [`levels`] instead of their means.
 pub(crate) fn refine_boundaries_with(
     labels: &Labels,
     image: &Image,
     boxes: &BoxMeans,
+    ramp: Option<&[bool]>,
     inv_hr: &[f32],
     max_passes: u32,
     connectivity: Connectivity,
@@ -48,6 +58,11 @@ pub(crate) fn refine_boundaries_with(
     let offsets = connectivity.all();
     for _ in 0..max_passes {
         let stats = RegionStats::compute(&current, image);
+        let levels = ramp.map(|r| levels(&current, image, r, &stats));
+        let level = |l: u32| match &levels {
+            Some(v) => &v[l as usize * image.channels..(l as usize + 1) * image.channels],
+            None => stats.mean(l as usize),
+        };
         let mut next = current.labels.clone();
         let mut moved = false;
         let mut candidates: Vec<u32> = Vec::with_capacity(9);
@@ -71,11 +86,11 @@ pub(crate) fn refine_boundaries_with(
                 }
                 let v = local(i);
                 let mut best = own;
-                let mut best_d = scaled_dist2(v, stats.mean(own as usize), inv_hr);
+                let mut best_d = scaled_dist2(v, level(own), inv_hr);
                 // Ties between neighbours: the earlier first pixel (ids decide nothing).
                 candidates.sort_unstable_by_key(|&l| stats.first_pixel[l as usize]);
                 for &l in &candidates {
-                    let d = scaled_dist2(v, stats.mean(l as usize), inv_hr);
+                    let d = scaled_dist2(v, level(l), inv_hr);
                     if d < best_d {
                         best = l;
                         best_d = d;

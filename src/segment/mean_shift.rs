@@ -10,8 +10,10 @@ use super::filter::{Filtered, mean_shift_filter_with_noise, resolve_bandwidth};
 use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
-use super::params::{Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RoundingMode};
-use super::ramps::{dissolve_ramps, split_necks};
+use super::params::{
+    Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RampDissolve, RoundingMode,
+};
+use super::ramps::{dissolve_ramps_with, ramp_pixels, split_necks};
 use super::regions::{BoxMeans, RegionStats, relabel_contiguous};
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -97,15 +99,15 @@ pub fn segment_mean_shift(
     let inv_hr: Vec<f32> = hr.iter().map(|h| 1.0 / h).collect();
     let noise = noise.unwrap_or_default();
     let mut connected = connect_modes(&filtered, params);
-    if let Some(ramps) = &params.ramps {
-        connected = dissolve_ramps(
-            &connected,
-            image,
-            &noise,
-            &inv_hr,
-            ramps,
-            params.connectivity,
-        );
+    // Pixels on a ramp: the strip dissolve's test, and the boundary refinement's flat ground.
+    let ramp =
+        (params.ramps.is_some() || params.boundaries.is_some_and(|b| b.flat_levels)).then(|| {
+            let test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
+            ramp_pixels(image, &noise, &inv_hr, &test)
+        });
+    if let (Some(ramps), Some(ramp)) = (&params.ramps, &ramp) {
+        connected =
+            dissolve_ramps_with(&connected, image, ramp, &inv_hr, ramps, params.connectivity);
     }
     lap(&mut timings.connect);
     // One region graph for fusion and pruning: built from the connected regions, contracted in
@@ -124,7 +126,8 @@ pub fn segment_mean_shift(
             let input =
                 (fusion.mean_of == MeanOf::Input || fusion.input_check.is_some()).then_some(image);
             let mut graph =
-                RegionGraph::with_input(&connected, &filtered, input, params.connectivity);
+                RegionGraph::with_input(&connected, &filtered, input, params.connectivity)
+                    .count_near_zero(&connected, &filtered, &inv_hr, params);
             match fusion.order {
                 FusionOrder::Passes => graph.fuse_by_means(&inv_hr, &noise, &fusion, params),
                 FusionOrder::ClosestFirst => {
@@ -157,6 +160,7 @@ pub fn segment_mean_shift(
             &labels,
             image,
             &boxes,
+            ramp.as_deref().filter(|_| b.flat_levels),
             &inv_hr,
             b.max_passes,
             params.connectivity,
@@ -179,7 +183,8 @@ pub fn segment_mean_shift(
             };
             let flat = flat_regions(&labels, image, &noise, rejoin.max_variance);
             let mut graph =
-                RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity);
+                RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity)
+                    .count_near_zero(&labels, &filtered, &inv_hr, params);
             graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, Some(&flat));
             labels = graph.relabel(&labels);
         }

@@ -57,6 +57,9 @@ pub(crate) struct RegionGraph {
     first_pixel: Vec<usize>,
     /// Sorted, unique neighbour lists.
     adjacency: Vec<Vec<u32>>,
+    /// Pixels whose mode is near zero, per region, for fusion by means (empty unless
+    /// [`count_near_zero`](Self::count_near_zero) filled it).
+    zeros: Vec<usize>,
     /// Current region of every region of the labels the graph was built from.
     origin: Vec<u32>,
 }
@@ -112,8 +115,45 @@ impl RegionGraph {
             scale_sum,
             first_pixel,
             adjacency,
+            zeros: Vec::new(),
             origin: (0..n as u32).collect(),
         }
+    }
+
+    /// With `params.near_zero` set, counts per region the pixels of `labels` (the labels the
+    /// graph was built from) whose mode is near zero (§5.6.2, at the bandwidth `inv_hr`), so
+    /// that fusion by means judges a region near zero when most of its pixels are. (A mean
+    /// mode would not do after [`RampDissolve`](super::RampDissolve): a shadow given the two
+    /// strip columns on its side of a lit edge has a mean mode of several tenths of hr.)
+    pub(crate) fn count_near_zero(
+        mut self,
+        labels: &Labels,
+        filtered: &Filtered,
+        inv_hr: &[f32],
+        params: &MeanShiftParams,
+    ) -> Self {
+        if let Some(eps) = params.near_zero {
+            let mut zeros = vec![0usize; self.len()];
+            for (i, &l) in labels.labels.iter().enumerate() {
+                if is_near_zero(filtered.modes.pixel(i), inv_hr, filtered.scale(i), eps) {
+                    zeros[self.origin[l as usize] as usize] += 1;
+                }
+            }
+            self.zeros = zeros;
+        }
+        self
+    }
+
+    /// Whether region `r` is near zero for fusion by means: most of its pixels are when they
+    /// were counted, else its mean mode is.
+    fn near_zero_of(&self, r: usize, inv_hr: &[f32], params: &MeanShiftParams) -> bool {
+        params.near_zero.is_some_and(|eps| {
+            if self.zeros.is_empty() {
+                is_near_zero(&self.mean(r), inv_hr, self.scale(r), eps)
+            } else {
+                2 * self.zeros[r] > self.area[r]
+            }
+        })
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -154,10 +194,14 @@ impl RegionGraph {
         let mut value_sum = vec![0f64; if self.value_sum.is_empty() { 0 } else { m * c }];
         let mut scale_sum = vec![0f64; m];
         let mut first_pixel = vec![usize::MAX; m];
+        let mut zeros = vec![0usize; if self.zeros.is_empty() { 0 } else { m }];
         let mut adjacency: Vec<Vec<u32>> = vec![Vec::new(); m];
         for r in 0..n {
             let t = map[r] as usize;
             area[t] += self.area[r];
+            if !zeros.is_empty() {
+                zeros[t] += self.zeros[r];
+            }
             scale_sum[t] += self.scale_sum[r];
             first_pixel[t] = first_pixel[t].min(self.first_pixel[r]);
             for k in 0..c {
@@ -190,6 +234,7 @@ impl RegionGraph {
             scale_sum,
             first_pixel,
             adjacency,
+            zeros,
             origin: std::mem::take(&mut self.origin),
         };
         map
@@ -266,12 +311,9 @@ impl RegionGraph {
                 .collect();
             let scales: Vec<f32> = (0..n).map(|r| self.scale(r)).collect();
             // Near-zero is judged on the modes, as in connecting.
-            let nz: Vec<bool> = match params.near_zero {
-                Some(eps) => (0..n)
-                    .map(|r| is_near_zero(&self.mean(r), inv_hr, scales[r], eps))
-                    .collect(),
-                None => vec![false; n],
-            };
+            let nz: Vec<bool> = (0..n)
+                .map(|r| self.near_zero_of(r, inv_hr, params))
+                .collect();
             // Larger: more pixels, ties → the earlier first pixel. Ids decide nothing.
             let key = |r: usize| (self.area[r], Reverse(self.first_pixel[r]));
             let mut sets = UnionFind::new(n);
@@ -571,6 +613,8 @@ struct ClosestFirst<'a> {
     sum: Vec<f64>,
     /// Σ modes, for the near-zero test (judged on the modes, as in connecting).
     mode_sum: Vec<f64>,
+    /// Near-zero pixels per region when the graph counted them (then they decide).
+    zeros: Vec<usize>,
     /// Σ input values, for [`MeanFusion::input_check`] (empty without it).
     input_sum: Vec<f64>,
     scale_sum: Vec<f64>,
@@ -609,6 +653,7 @@ impl<'a> ClosestFirst<'a> {
                 MeanOf::Input => graph.value_sum.clone(),
             },
             mode_sum: graph.sum.clone(),
+            zeros: graph.zeros.clone(),
             input_sum: if fusion.input_check.is_some() {
                 graph.value_sum.clone()
             } else {
@@ -651,14 +696,19 @@ impl ClosestFirst<'_> {
         (self.scale_sum[r] / self.area[r].max(1) as f64) as f32
     }
 
+    /// As [`RegionGraph::near_zero_of`], on the running sums.
     fn is_near_zero(&self, r: usize) -> bool {
         self.params.near_zero.is_some_and(|eps| {
-            is_near_zero(
-                &self.mean_of(&self.mode_sum, r),
-                self.inv_hr,
-                self.scale(r),
-                eps,
-            )
+            if self.zeros.is_empty() {
+                is_near_zero(
+                    &self.mean_of(&self.mode_sum, r),
+                    self.inv_hr,
+                    self.scale(r),
+                    eps,
+                )
+            } else {
+                2 * self.zeros[r] > self.area[r]
+            }
         })
     }
 
@@ -694,6 +744,9 @@ impl ClosestFirst<'_> {
         let c = self.channels;
         self.area[keep] += self.area[gone];
         self.scale_sum[keep] += self.scale_sum[gone];
+        if !self.zeros.is_empty() {
+            self.zeros[keep] += self.zeros[gone];
+        }
         for k in 0..c {
             self.sum[keep * c + k] += self.sum[gone * c + k];
             self.mode_sum[keep * c + k] += self.mode_sum[gone * c + k];

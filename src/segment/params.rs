@@ -318,6 +318,13 @@ pub struct BoundaryRefinement {
     pub rejoin: Option<Rejoin>,
     /// Last, split regions that are cores joined by thin necks ([`NeckSplit`]).
     pub necks: Option<NeckSplit>,
+    /// Compare the box means with each region's *level* — its mean over its pixels off a ramp
+    /// ([`ramp_pixels`](super::ramp_pixels), with [`RampDissolve`]'s test), when it has at
+    /// least 9 of them — instead of its mean. A shadow that received the strip pixels on its
+    /// side of a lit edge (0.8 → 0) has a mean of 0.011, above the 0.008 of the penumbra beside
+    /// it, and refined by means the penumbra takes six columns of shadow (thesis-like shadow
+    /// set, seed 1, with `near_zero`: ARI 0.869 → 0.999).
+    pub flat_levels: bool,
 }
 
 /// The last step of [`BoundaryRefinement`] ([`split_necks`](super::split_necks)): a region that
@@ -460,8 +467,8 @@ impl BlobSplit {
 }
 
 impl BoundaryRefinement {
-    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, unexplained blobs and disconnected pieces
-    /// split, regions of one level rejoined, necks split.
+    /// Box 5×5 (7×7 above σ̂ = hr), up to 8 passes, regions by their flat levels, unexplained
+    /// blobs and disconnected pieces split, regions of one level rejoined, necks split.
     pub const DEFAULT: Self = Self {
         radius: 2,
         noisy_radius: 3,
@@ -470,6 +477,7 @@ impl BoundaryRefinement {
         blobs: Some(BlobSplit::DEFAULT),
         rejoin: Some(Rejoin::DEFAULT),
         necks: Some(NeckSplit::DEFAULT),
+        flat_levels: true,
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth

@@ -128,9 +128,21 @@ pub fn dissolve_ramps(
     connectivity: Connectivity,
 ) -> Labels {
     let ramp = ramp_pixels(image, noise, inv_hr, params);
+    dissolve_ramps_with(labels, image, &ramp, inv_hr, params, connectivity)
+}
+
+/// [`dissolve_ramps`] with the [`ramp_pixels`] already computed.
+pub(crate) fn dissolve_ramps_with(
+    labels: &Labels,
+    image: &Image,
+    ramp: &[bool],
+    inv_hr: &[f32],
+    params: &RampDissolve,
+    connectivity: Connectivity,
+) -> Labels {
     let stats = RegionStats::compute(labels, image);
     let mut on_ramp = vec![0usize; labels.count];
-    for (&l, &r) in labels.labels.iter().zip(&ramp) {
+    for (&l, &r) in labels.labels.iter().zip(ramp) {
         on_ramp[l as usize] += usize::from(r);
     }
     let on_a_ramp: Vec<bool> = stats

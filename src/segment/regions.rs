@@ -190,6 +190,49 @@ impl RegionStats {
     }
 }
 
+/// Fewest pixels off a ramp from which [`levels`] takes a region's level from them alone.
+const MIN_FLAT: usize = 9;
+
+/// Each region's level: the mean of `values` over its pixels that are not on a ramp (`ramp`,
+/// [`ramp_pixels`](super::ramp_pixels)) when it has at least 9 of them, else its mean (`stats`,
+/// of the same labels and values). Flat `channels` per region.
+///
+/// Why: a region that received the strip pixels of a soft edge on its side — a shadow beside
+/// a lit surface 100 times brighter — has a mean pulled towards the far side of that edge by
+/// more than the contrast to its other neighbours; its flat ground has its level.
+pub(crate) fn levels(
+    labels: &Labels,
+    values: &Image,
+    ramp: &[bool],
+    stats: &RegionStats,
+) -> Vec<f32> {
+    let c = values.channels;
+    let mut count = vec![0usize; labels.count];
+    let mut sum = vec![0f64; labels.count * c];
+    for (i, (&l, &r)) in labels.labels.iter().zip(ramp).enumerate() {
+        if !r {
+            let l = l as usize;
+            count[l] += 1;
+            for (s, &v) in sum[l * c..(l + 1) * c].iter_mut().zip(values.pixel(i)) {
+                *s += f64::from(v);
+            }
+        }
+    }
+    (0..labels.count)
+        .flat_map(|l| {
+            let (n, sum) = (count[l], &sum[l * c..(l + 1) * c]);
+            let mean = stats.mean(l);
+            (0..c).map(move |k| {
+                if n >= MIN_FLAT {
+                    (sum[k] / n as f64) as f32
+                } else {
+                    mean[k]
+                }
+            })
+        })
+        .collect()
+}
+
 /// The region adjacency graph in compressed rows: `neighbours(r)` is sorted and unique.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Adjacency {
@@ -326,5 +369,38 @@ pub(crate) fn grow(
             current[i] = l;
         }
         free.retain(|&i| current[i] == FREE);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A region's level is the mean of its pixels off the ramp once it has nine of them, its
+    /// plain mean below that.
+    #[test]
+    fn levels_leave_out_ramp_pixels_from_nine_flat_pixels_on() {
+        // Two regions in one row: 12 pixels of region 0 (value 0, the last two 0.5 and on a
+        // ramp), 10 of region 1 (value 1, the first two 0.5 and on a ramp: 8 flat).
+        let (w, h) = (22, 1);
+        let labels = Labels {
+            width: w,
+            height: h,
+            labels: (0..w).map(|x| u32::from(x >= 12)).collect(),
+            count: 2,
+        };
+        let image = Image::from_fn(w, h, 1, |x, _, v| {
+            v[0] = match x {
+                0..10 => 0.0,
+                10..14 => 0.5,
+                _ => 1.0,
+            }
+        });
+        let ramp: Vec<bool> = (0..w).map(|x| (10..14).contains(&x)).collect();
+        let stats = RegionStats::compute(&labels, &image);
+        let levels = levels(&labels, &image, &ramp, &stats);
+        assert_eq!(stats.mean(0), &[1.0 / 12.0]);
+        assert_eq!(levels[0], 0.0, "ten flat pixels: their mean");
+        assert_eq!(levels[1], 0.9, "eight flat pixels: the plain mean");
     }
 }
