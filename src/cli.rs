@@ -698,7 +698,8 @@ pub enum MeanShiftPreset {
     Edison,
     /// EDISON's filter (its range bandwidth at least the image's noise σ̂, its window
     /// reflected at the image border) and pruning, with soft-edge strips dissolved before
-    /// fusion by region means, boundary refinement, at high noise unexplained blobs split off,
+    /// fusion by region means, boundary refinement by the regions' levels off soft edges, at
+    /// high noise unexplained blobs split off, a soft edge's pixels given back to its sides,
     /// regions of one level rejoined and necks between cores split (at hr = contrast / 2, ARI ≥
     /// 0.9 on synthetic seeds 1–24 with noise up to half the contrast, on seeds 1–12 up to 0.75
     /// of it; BENCHMARKS), no thesis refinements.
@@ -772,6 +773,11 @@ pub struct SegmentArgs {
     /// `--boundary-refinement`).
     #[arg(long)]
     pub no_flat_levels: bool,
+    /// Mean shift: leave a region's pixels on the soft edge between two other regions where
+    /// fusion put them instead of giving them to the nearer side after boundary refinement
+    /// (on in `--preset robust` and with `--boundary-refinement`).
+    #[arg(long)]
+    pub no_strip_sides: bool,
     /// Mean shift: no rounding of region borders (switches off §5.7).
     #[arg(long)]
     pub no_rounding: bool,
@@ -858,10 +864,9 @@ impl SegmentArgs {
                 {
                     b.necks = None;
                 }
-                if self.no_flat_levels
-                    && let Some(b) = p.boundaries.as_mut()
-                {
-                    b.flat_levels = false;
+                if let Some(b) = p.boundaries.as_mut() {
+                    b.flat_levels &= !self.no_flat_levels;
+                    b.strip_sides &= !self.no_strip_sides;
                 }
                 if self.thesis_pruning {
                     p.prune_order = PruneOrder::Passes;
@@ -1039,13 +1044,15 @@ mod tests {
                 "robust",
                 "--no-strip-dissolve",
                 "--no-neck-split",
-                "--no-flat-levels"
+                "--no-flat-levels",
+                "--no-strip-sides"
             ]),
             MeanShiftParams {
                 ramps: None,
                 boundaries: Some(BoundaryRefinement {
                     necks: None,
                     flat_levels: false,
+                    strip_sides: false,
                     ..BoundaryRefinement::DEFAULT
                 }),
                 bandwidth: base.bandwidth,

@@ -481,6 +481,16 @@ fn robust_variants() -> Vec<(&'static str, MeanShiftParams)> {
             },
         ),
         (
+            "robust, no strip sides",
+            MeanShiftParams {
+                boundaries: Some(BoundaryRefinement {
+                    strip_sides: false,
+                    ..BoundaryRefinement::DEFAULT
+                }),
+                ..MeanShiftParams::robust()
+            },
+        ),
+        (
             "robust, near zero",
             MeanShiftParams {
                 near_zero: Some(NEAR_ZERO_EPSILON),

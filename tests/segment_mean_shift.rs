@@ -793,8 +793,8 @@ fn rejoining_regions_of_one_level_gives_the_background_its_corner_back() {
 /// The rejoin takes only flat regions: on a Mondrian image (rectangles of levels 0.2 apart, soft
 /// edges, σ = 0.02, hr 0.1), the strips along edges between levels two or three steps apart sit
 /// at the ramp's middle level; let in, they join each other and the rectangles of that level
-/// into one network (seed 1, strips left in — no ramp dissolve, no neck split: ARI 0.682 with
-/// the condition, as without the rejoin, against 0.511).
+/// into one network (seed 1, strips left in — no ramp dissolve, no strip sides, no neck split:
+/// ARI 0.682 with the condition, as without the rejoin, against 0.511).
 #[test]
 fn the_rejoin_leaves_soft_edge_strips_alone() {
     let s = mondrian(1);
@@ -803,6 +803,7 @@ fn the_rejoin_leaves_soft_edge_strips_alone() {
         boundaries: Some(BoundaryRefinement {
             rejoin,
             necks: None,
+            strip_sides: false,
             ..BoundaryRefinement::DEFAULT
         }),
         ..robust_at(0.1)
@@ -824,11 +825,13 @@ fn the_rejoin_leaves_soft_edge_strips_alone() {
 
 /// Soft-edge strips: on the Mondrians a ramp between levels several hr apart leaves a strip per
 /// intermediate level, and a strip at the level of a rectangle it touches joins it. Dissolved
-/// before fusion ([`RampDissolve`]), seed 1 scores 0.919; left in, 0.838 (both with the neck
-/// split). On a one-step shapes image at σ = c/20 nothing is a strip: the same segmentation.
+/// before fusion ([`RampDissolve`]), seed 7 scores 0.967; left in, 0.928 (the strip sides after
+/// the refinement take back much of what fusion did with them: without those too, seed 1 fell
+/// 0.919 → 0.838). On a one-step shapes image at σ = c/20 nothing is a strip: the same
+/// segmentation.
 #[test]
 fn soft_edge_strips_are_dissolved_into_their_sides() {
-    mondrian_stage_matters(1, |p| p.ramps = None, 0.9, 0.86);
+    mondrian_stage_matters(7, |p| p.ramps = None, 0.96, 0.94);
     let one_step = synthetic::shapes(&ShapesSpec {
         one_step_edges: true,
         shapes: 12,
@@ -873,6 +876,23 @@ fn robust_keeps_a_shadow_apart_with_near_zero_and_flat_levels() {
     assert!(
         all >= 0.99 && by_means < 0.9 && no_near_zero < 0.6,
         "ARI {all}; refined by means {by_means}; without near-zero {no_near_zero}"
+    );
+}
+
+/// Strip sides: a strip of a soft edge at the level of a third rectangle joins that rectangle at
+/// a T-junction and runs along the edge; after boundary refinement its pixels go to the nearer
+/// side of their ramp (Mondrian seed 6: 0.962 with, 0.865 without).
+#[test]
+fn strips_of_a_third_rectangle_go_back_to_their_sides() {
+    mondrian_stage_matters(
+        6,
+        |p| {
+            if let Some(b) = p.boundaries.as_mut() {
+                b.strip_sides = false
+            }
+        },
+        0.95,
+        0.9,
     );
 }
 

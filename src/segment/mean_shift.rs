@@ -11,9 +11,9 @@ use super::image::{Image, Labels};
 use super::merge::{RegionGraph, connect_modes};
 use super::noise::estimate_noise;
 use super::params::{
-    Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, RampDissolve, RoundingMode,
+    Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, NeckSplit, RampDissolve, RoundingMode,
 };
-use super::ramps::{dissolve_ramps_with, ramp_pixels, split_necks};
+use super::ramps::{dissolve_ramps_with, ramp_pixels, split_necks, strips_to_sides};
 use super::regions::{BoxMeans, RegionStats, relabel_contiguous};
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -165,6 +165,21 @@ pub fn segment_mean_shift(
             b.max_passes,
             params.connectivity,
         );
+        if b.strip_sides
+            && let Some(ramp) = ramp.as_deref()
+        {
+            let keep = params.ramps.unwrap_or(RampDissolve::DEFAULT).keep_radius;
+            let min_piece = b.necks.unwrap_or(NeckSplit::DEFAULT).min_core;
+            labels = strips_to_sides(
+                &labels,
+                image,
+                ramp,
+                &inv_hr,
+                keep,
+                min_piece,
+                params.connectivity,
+            );
+        }
         if b.split {
             let pieces = split_disconnected(&labels, params.connectivity);
             if pieces.count != labels.count {

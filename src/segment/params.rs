@@ -325,6 +325,10 @@ pub struct BoundaryRefinement {
     /// it, and refined by means the penumbra takes six columns of shadow (thesis-like shadow
     /// set, seed 1, with `near_zero`: ARI 0.869 → 0.999).
     pub flat_levels: bool,
+    /// After the refinement, give the ramp pixels of a region that lies between the two
+    /// sides of their ramp to the nearer side ([`strips_to_sides`](super::strips_to_sides),
+    /// needs the ramp test of `flat_levels`).
+    pub strip_sides: bool,
 }
 
 /// The last step of [`BoundaryRefinement`] ([`split_necks`](super::split_necks)): a region that
@@ -478,6 +482,7 @@ impl BoundaryRefinement {
         rejoin: Some(Rejoin::DEFAULT),
         necks: Some(NeckSplit::DEFAULT),
         flat_levels: true,
+        strip_sides: true,
     };
 
     /// The box half-width for an image of noise `noise` (σ̂ per channel) at range bandwidth
@@ -668,9 +673,9 @@ impl MeanShiftParams {
 
     /// EDISON's filter, connecting and pruning with [`RampDissolve`] before fusion,
     /// [`Fusion::Means`] (closest pair first,
-    /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`] (with the
-    /// [`BlobSplit`] above σ̂ = 1.25 hr, the split of disconnected pieces, the [`Rejoin`]
-    /// of regions of one level and the [`NeckSplit`]), the filter's
+    /// with the [`InputCheck`] up to σ̂ = 1.25 hr), [`BoundaryRefinement`] (by flat levels,
+    /// with the [`BlobSplit`] above σ̂ = 1.25 hr, the strip sides, the split of disconnected
+    /// pieces, the [`Rejoin`] of regions of one level and the [`NeckSplit`]), the filter's
     /// range bandwidth at least σ̂ ([`filter_noise_floor`](Self::filter_noise_floor) 1) and its
     /// window reflected at the image border ([`FilterBorder::Reflect`]): at hr = contrast / 2
     /// every one-step shapes image of seeds 1–24 scores ARI ≥ 0.9 with noise up to contrast / 2,

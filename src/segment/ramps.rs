@@ -13,10 +13,11 @@
 
 use rayon::prelude::*;
 
-use super::image::{Connectivity, Image, Labels};
+use super::image::{Connectivity, Image, Labels, for_each_neighbour_pair};
 use super::params::RampDissolve;
 use super::regions::{
-    Adjacency, BoxMeans, FREE, RegionStats, grow, relabel_contiguous, scaled_dist2,
+    Adjacency, BoxMeans, FREE, RegionStats, connected_components, grow, levels, relabel_contiguous,
+    scaled_dist2,
 };
 
 /// Per pixel, whether it lies on a ramp: the least-squares slope of a plane fitted to its 3×3
@@ -35,28 +36,15 @@ pub fn ramp_pixels(
     params: &RampDissolve,
 ) -> Vec<bool> {
     let (w, h, c) = (image.width, image.height, image.channels);
-    let at = |x: isize, y: isize, k: usize| {
-        image.at(
-            x.clamp(0, w as isize - 1) as usize,
-            y.clamp(0, h as isize - 1) as usize,
-        )[k]
-    };
     let min_slope2 = params.min_slope * params.min_slope;
     let threshold = chi2_threshold(c, params.chi2);
     let mut ramp = vec![false; w * h];
     // Rows in parallel: each pixel's flag depends on the input alone.
     ramp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let y = y as isize;
         for (x, flag) in row.iter_mut().enumerate() {
-            let x = x as isize;
             let (mut chi2, mut slope2) = (0f32, 0f32);
             for k in 0..c {
-                let mut gx = 0f32;
-                let mut gy = 0f32;
-                for d in -1..=1 {
-                    gx += at(x + 1, y + d, k) - at(x - 1, y + d, k);
-                    gy += at(x + d, y + 1, k) - at(x + d, y - 1, k);
-                }
+                let (gx, gy) = differences(image, x, y, k);
                 let g2 = (gx * gx + gy * gy) / 36.0;
                 slope2 += g2 * inv_hr[k] * inv_hr[k];
                 let var = noise[k] * noise[k] / 6.0;
@@ -72,6 +60,21 @@ pub fn ramp_pixels(
         }
     });
     ramp
+}
+
+/// Channel `k`'s 3×3 differences at (`x`, `y`), borders clamped: (Σ right column − Σ left
+/// column, Σ bottom row − Σ top row), six times the least-squares plane's gradient.
+fn differences(image: &Image, x: usize, y: usize, k: usize) -> (f32, f32) {
+    let (w, h) = (image.width as isize, image.height as isize);
+    let at =
+        |x: isize, y: isize| image.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize)[k];
+    let (x, y) = (x as isize, y as isize);
+    let (mut gx, mut gy) = (0f32, 0f32);
+    for d in -1..=1 {
+        gx += at(x + 1, y + d) - at(x - 1, y + d);
+        gy += at(x + d, y + 1) - at(x + d, y - 1);
+    }
+    (gx, gy)
 }
 
 /// The χ² threshold with 2·`channels` degrees of freedom whose tail probability equals that of
@@ -235,6 +238,153 @@ pub(crate) fn dissolve_ramps_with(
     out
 }
 
+/// How far along the slope a ramp pixel's sides are looked for: past the four intermediate
+/// columns of a box blur of half-width 2 and the flat pixel each side the 3×3 test flags.
+const WALK: usize = SIDE + 1;
+
+/// The unit direction of steepest change at (`x`, `y`), from the 3×3 differences of every
+/// channel (units of hr): the principal axis of their structure tensor. `None` on flat ground.
+fn slope_direction(image: &Image, x: usize, y: usize, inv_hr: &[f32]) -> Option<(f32, f32)> {
+    let (mut jxx, mut jxy, mut jyy) = (0f32, 0f32, 0f32);
+    for (k, &ih) in inv_hr.iter().enumerate() {
+        let (gx, gy) = differences(image, x, y, k);
+        let s = ih * ih;
+        jxx += gx * gx * s;
+        jxy += gx * gy * s;
+        jyy += gy * gy * s;
+    }
+    // Principal eigenvector of [[jxx, jxy], [jxy, jyy]]: angle ½·atan2(2 jxy, jxx − jyy).
+    if jxx + jyy <= 0.0 {
+        return None;
+    }
+    let angle = 0.5 * (2.0 * jxy).atan2(jxx - jyy);
+    Some((angle.cos(), angle.sin()))
+}
+
+/// Gives the pixels of a ramp that belong to neither of its sides to the nearer side
+/// ([`BoundaryRefinement::strip_sides`](super::BoundaryRefinement::strip_sides)). For each
+/// pixel on a ramp (`ramp`), its sides are the regions of the first pixels off the ramp
+/// within 6 pixels along the slope, uphill and downhill. When they are two regions other than
+/// the pixel's own, and its own region's level ([`levels`]) lies between theirs (within
+/// `keep_radius` hr of the segment joining them), the pixel goes to the side whose level is
+/// nearer its 3×3 box mean (ties: the earlier first pixel). Only ramp pixels move, and sides
+/// are read off pixels off the ramp, so one pass decides everything. Ids come out contiguous;
+/// a region may be left in pieces.
+///
+/// Why: a rectangle's region can reach along a soft edge of two others — a strip of the
+/// edge at the rectangle's level joins it at a T-junction, and boundary refinement cannot
+/// take it back, because on a linear ramp a box mean is the ramp's own value, which is the
+/// rectangle's level there.
+pub fn strips_to_sides(
+    labels: &Labels,
+    image: &Image,
+    ramp: &[bool],
+    inv_hr: &[f32],
+    keep_radius: f32,
+    min_piece: usize,
+    connectivity: Connectivity,
+) -> Labels {
+    let (w, h, c) = (labels.width, labels.height, image.channels);
+    let stats = RegionStats::compute(labels, image);
+    let levels = levels(labels, image, ramp, &stats);
+    let level = |l: u32| &levels[l as usize * c..(l as usize + 1) * c];
+    let boxes = BoxMeans::new(image, 1);
+    let keep2 = keep_radius * keep_radius;
+    let mut out = labels.labels.clone();
+    // Rows in parallel: every decision reads the input labels only.
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, slot) in row.iter_mut().enumerate() {
+            let i = y * w + x;
+            if !ramp[i] {
+                continue;
+            }
+            let Some((dx, dy)) = slope_direction(image, x, y, inv_hr) else {
+                continue;
+            };
+            let side = |sign: f32| {
+                (1..=WALK).find_map(|t| {
+                    let px = (x as f32 + sign * t as f32 * dx).round();
+                    let py = (y as f32 + sign * t as f32 * dy).round();
+                    if px < 0.0 || py < 0.0 || px >= w as f32 || py >= h as f32 {
+                        return Some(None);
+                    }
+                    let j = py as usize * w + px as usize;
+                    (!ramp[j]).then_some(Some(labels.labels[j]))
+                })?
+            };
+            let own = labels.labels[i];
+            let (Some(a), Some(b)) = (side(1.0), side(-1.0)) else {
+                continue;
+            };
+            if a == b
+                || a == own
+                || b == own
+                || between(level(own), level(a), level(b), inv_hr) > keep2
+            {
+                continue;
+            }
+            let v = boxes.at(i);
+            let (da, db) = (
+                scaled_dist2(v, level(a), inv_hr),
+                scaled_dist2(v, level(b), inv_hr),
+            );
+            let first = |l: u32| stats.first_pixel[l as usize];
+            *slot = match da.total_cmp(&db).then(first(a).cmp(&first(b))) {
+                std::cmp::Ordering::Greater => b,
+                _ => a,
+            };
+        }
+    });
+    // Moves that would cut a region into large pieces are taken back: the ramp pixels of a gap
+    // of background between two shapes are its only way to a pocket beyond (one-step seed 6:
+    // a pocket at the image border), a strip's are a dead end. A bridge is a connected set of
+    // moved pixels of one region touching two or more pieces of at least `min_piece` pixels of
+    // what stays of that region.
+    let moved: Vec<bool> = out
+        .iter()
+        .zip(&labels.labels)
+        .map(|(a, b)| a != b)
+        .collect();
+    if moved.iter().any(|&m| m) {
+        let own = &labels.labels;
+        let staying = connected_components(w, h, connectivity, |i, j| {
+            own[i] == own[j] && !moved[i] && !moved[j]
+        });
+        let mut area = vec![0usize; staying.count];
+        for (i, &p) in staying.labels.iter().enumerate() {
+            area[p as usize] += usize::from(!moved[i]);
+        }
+        let bridges = connected_components(w, h, connectivity, |i, j| {
+            own[i] == own[j] && moved[i] && moved[j]
+        });
+        let mut touched: Vec<Vec<u32>> = vec![Vec::new(); bridges.count];
+        for_each_neighbour_pair(w, h, connectivity, |i, j| {
+            for (m, s) in [(i, j), (j, i)] {
+                let p = staying.labels[s];
+                if moved[m] && !moved[s] && own[m] == own[s] && area[p as usize] >= min_piece {
+                    let list = &mut touched[bridges.labels[m] as usize];
+                    if !list.contains(&p) {
+                        list.push(p);
+                    }
+                }
+            }
+        });
+        for (i, o) in out.iter_mut().enumerate() {
+            if moved[i] && touched[bridges.labels[i] as usize].len() >= 2 {
+                *o = own[i];
+            }
+        }
+    }
+    let mut out = Labels {
+        width: w,
+        height: h,
+        labels: out,
+        count: labels.count,
+    };
+    relabel_contiguous(&mut out);
+    out
+}
+
 /// Squared distance (in units of hr) from `v` to the segment between `a` and `b`, or infinity
 /// when `v` does not project strictly between them: how far `v` is from being an intermediate
 /// level of a ramp from `a` to `b`.
@@ -385,6 +535,105 @@ mod tests {
         assert_eq!(interior(&steep), (w - 2) * h);
         let gentle = ramp_pixels(&ramp(0.1), &[0.0], &[10.0], &PARAMS);
         assert_eq!(interior(&gentle), 0);
+    }
+
+    /// A T-junction: 0.9 | 0.1 above, 0.7 across below, blurred. A strip of the 0.9/0.1 edge
+    /// at 0.7 (column 21, 0.74 after the blur) that fusion gave the 0.7 rectangle goes back to
+    /// the side nearer its value; the rectangle's own border with the sides stays.
+    #[test]
+    fn a_strip_of_a_third_region_goes_to_the_nearer_side() {
+        let (w, h) = (40, 40);
+        let truth = |x: usize, y: usize| -> u32 { if y >= 20 { 2 } else { u32::from(x >= 20) } };
+        let clean = Image::from_fn(w, h, 1, |x, y, v| {
+            v[0] = [0.9, 0.1, 0.7][truth(x, y) as usize]
+        });
+        let image = add_noise(&blur(&clean, 2), 0.01, 3, false);
+        let inv_hr = [10.0];
+        let ramp = ramp_pixels(&image, &[0.01], &inv_hr, &PARAMS);
+        // The tendril: column 19 (value ≈ 0.74) of rows 0–17, labelled as the 0.7 rectangle.
+        let labels = Labels::new(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    if x == 19 && y < 18 { 2 } else { truth(x, y) }
+                })
+                .collect(),
+        );
+        assert!(
+            (0..18).all(|y| ramp[y * w + 19]),
+            "the tendril lies on the ramp"
+        );
+        let out = strips_to_sides(
+            &labels,
+            &image,
+            &ramp,
+            &inv_hr,
+            0.5,
+            64,
+            Connectivity::Eight,
+        );
+        let (bright, rect) = (out.at(0, 0), out.at(0, h - 1));
+        for y in 0..18 {
+            assert_eq!(
+                out.at(19, y),
+                bright,
+                "tendril pixel (19, {y}) to the 0.9 side"
+            );
+        }
+        for y in 22..h {
+            for x in 0..w {
+                assert_eq!(out.at(x, y), rect, "rectangle pixel ({x}, {y}) stays");
+            }
+        }
+    }
+
+    /// Two bars (0.3 left, 0.7 right, rows 10–29) that reach the image's sides leave a gap of
+    /// background (0.5) two pixels wide between them, the only way between the background above
+    /// and below. Its pixels lie on the bars' ramps, their sides are the two bars and their
+    /// level is between: strips by every local test, but taking them away would cut the
+    /// background in two large pieces, so they stay; the same gap as a dead end (the bars
+    /// ending at row 0) is given to the bars.
+    #[test]
+    fn a_gap_that_is_the_only_way_between_two_pieces_stays() {
+        let (w, h) = (40, 40);
+        for top in [10usize, 0] {
+            let truth = |x: usize, y: usize| -> u32 {
+                if (top..30).contains(&y) && x != 19 && x != 20 {
+                    1 + u32::from(x > 20)
+                } else {
+                    0
+                }
+            };
+            let clean = Image::from_fn(w, h, 1, |x, y, v| {
+                v[0] = [0.5, 0.3, 0.7][truth(x, y) as usize]
+            });
+            let image = blur(&clean, 2);
+            let inv_hr = [10.0];
+            let ramp = ramp_pixels(&image, &[0.005], &inv_hr, &PARAMS);
+            let labels = Labels::new(w, h, (0..w * h).map(|i| truth(i % w, i / w)).collect());
+            let out = strips_to_sides(
+                &labels,
+                &image,
+                &ramp,
+                &inv_hr,
+                0.5,
+                64,
+                Connectivity::Eight,
+            );
+            // Away from the mouth at row 30, where the slope turns along the bars.
+            let gap: Vec<u32> = (top.max(12)..25).map(|y| out.at(19, y)).collect();
+            if top == 10 {
+                assert!(out.same_partition(&labels), "the bridge stays");
+            } else {
+                let background = out.at(0, h - 1);
+                assert!(
+                    gap.iter().all(|&l| l != background),
+                    "the dead-end gap goes to the bars: {gap:?}"
+                );
+            }
+        }
     }
 
     /// A step 0.1 | 0.9 blurred over 5 columns, labelled as mean shift leaves it at hr = 0.1:
