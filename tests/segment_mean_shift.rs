@@ -622,6 +622,17 @@ fn mondrian_stage_matters(
     )
 }
 
+/// [`mondrian_stage_matters`] for a stage of the boundary refinement.
+fn mondrian_boundary_stage_matters(
+    seed: u64,
+    without: impl FnOnce(&mut BoundaryRefinement),
+    with_at_least: f64,
+    without_below: f64,
+) {
+    let off = |p: &mut MeanShiftParams| without(p.boundaries.as_mut().expect("robust refines"));
+    mondrian_stage_matters(seed, off, with_at_least, without_below)
+}
+
 /// The precise form of "mean shift ≥ 0.9 where the noise is below the contrast": one-step
 /// shapes, hr = contrast / 2, the `robust()` preset (EDISON's filter and pruning with its
 /// range bandwidth raised to σ̂, fusion by region means closest pair first, boundary
@@ -884,16 +895,7 @@ fn robust_keeps_a_shadow_apart_with_near_zero_and_flat_levels() {
 /// side of their ramp (Mondrian seed 6: 0.962 with, 0.865 without).
 #[test]
 fn strips_of_a_third_rectangle_go_back_to_their_sides() {
-    mondrian_stage_matters(
-        6,
-        |p| {
-            if let Some(b) = p.boundaries.as_mut() {
-                b.strip_sides = false
-            }
-        },
-        0.95,
-        0.9,
-    );
+    mondrian_boundary_stage_matters(6, |b| b.strip_sides = false, 0.95, 0.9);
 }
 
 /// Necks: two Mondrian rectangles of one level that a strip of that level or a blurred corner
@@ -901,16 +903,7 @@ fn strips_of_a_third_rectangle_go_back_to_their_sides() {
 /// 0.742 without).
 #[test]
 fn rectangles_of_one_level_joined_by_a_neck_are_split() {
-    mondrian_stage_matters(
-        8,
-        |p| {
-            if let Some(b) = p.boundaries.as_mut() {
-                b.necks = None
-            }
-        },
-        0.9,
-        0.8,
-    );
+    mondrian_boundary_stage_matters(8, |b| b.necks = None, 0.9, 0.8);
 }
 
 /// Each of the three changes that carried `robust()` from σ = contrast / 2 to 0.9 × contrast

@@ -100,11 +100,14 @@ pub fn segment_mean_shift(
     let noise = noise.unwrap_or_default();
     let mut connected = connect_modes(&filtered, params);
     // Pixels on a ramp: the strip dissolve's test, and the boundary refinement's flat ground.
-    let ramp =
-        (params.ramps.is_some() || params.boundaries.is_some_and(|b| b.flat_levels)).then(|| {
-            let test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
-            ramp_pixels(image, &noise, &inv_hr, &test)
-        });
+    let ramp = (params.ramps.is_some()
+        || params
+            .boundaries
+            .is_some_and(|b| b.flat_levels || b.strip_sides))
+    .then(|| {
+        let test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
+        ramp_pixels(image, &noise, &inv_hr, &test)
+    });
     if let (Some(ramps), Some(ramp)) = (&params.ramps, &ramp) {
         connected =
             dissolve_ramps_with(&connected, image, ramp, &inv_hr, ramps, params.connectivity);

@@ -502,6 +502,7 @@ pub fn split_necks(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::segment::NeckSplit;
     use crate::segment::synthetic::{add_noise, blur};
 
     const PARAMS: RampDissolve = RampDissolve::DEFAULT;
@@ -537,9 +538,16 @@ mod tests {
         assert_eq!(interior(&gentle), 0);
     }
 
-    /// A T-junction: 0.9 | 0.1 above, 0.7 across below, blurred. A strip of the 0.9/0.1 edge
-    /// at 0.7 (column 21, 0.74 after the blur) that fusion gave the 0.7 rectangle goes back to
-    /// the side nearer its value; the rectangle's own border with the sides stays.
+    /// [`strips_to_sides`] at hr 0.1 with the default keep radius and piece size.
+    fn to_sides(labels: &Labels, image: &Image, ramp: &[bool]) -> Labels {
+        let (keep, piece) = (PARAMS.keep_radius, NeckSplit::DEFAULT.min_core);
+        strips_to_sides(labels, image, ramp, &[10.0], keep, piece, Connectivity::Eight)
+    }
+
+    /// A T-junction: 0.9 | 0.1 above (step between columns 19 and 20), 0.7 across below,
+    /// blurred. A column of the 0.9/0.1 ramp that fusion gave the 0.7 rectangle (column 19,
+    /// 0.58 after the blur) goes back to the side nearer its value, the 0.9 side it belongs
+    /// to; the rectangle's own border with the sides stays.
     #[test]
     fn a_strip_of_a_third_region_goes_to_the_nearer_side() {
         let (w, h) = (40, 40);
@@ -550,7 +558,7 @@ mod tests {
         let image = add_noise(&blur(&clean, 2), 0.01, 3, false);
         let inv_hr = [10.0];
         let ramp = ramp_pixels(&image, &[0.01], &inv_hr, &PARAMS);
-        // The tendril: column 19 (value ≈ 0.74) of rows 0–17, labelled as the 0.7 rectangle.
+        // The tendril: column 19 of rows 0–17, labelled as the 0.7 rectangle.
         let labels = Labels::new(
             w,
             h,
@@ -565,15 +573,7 @@ mod tests {
             (0..18).all(|y| ramp[y * w + 19]),
             "the tendril lies on the ramp"
         );
-        let out = strips_to_sides(
-            &labels,
-            &image,
-            &ramp,
-            &inv_hr,
-            0.5,
-            64,
-            Connectivity::Eight,
-        );
+        let out = to_sides(&labels, &image, &ramp);
         let (bright, rect) = (out.at(0, 0), out.at(0, h - 1));
         for y in 0..18 {
             assert_eq!(
@@ -613,15 +613,7 @@ mod tests {
             let inv_hr = [10.0];
             let ramp = ramp_pixels(&image, &[0.005], &inv_hr, &PARAMS);
             let labels = Labels::new(w, h, (0..w * h).map(|i| truth(i % w, i / w)).collect());
-            let out = strips_to_sides(
-                &labels,
-                &image,
-                &ramp,
-                &inv_hr,
-                0.5,
-                64,
-                Connectivity::Eight,
-            );
+            let out = to_sides(&labels, &image, &ramp);
             // Away from the mouth at row 30, where the slope turns along the bars.
             let gap: Vec<u32> = (top.max(12)..25).map(|y| out.at(19, y)).collect();
             if top == 10 {
