@@ -866,8 +866,9 @@ fn soft_edge_strips_are_dissolved_into_their_sides() {
 /// strip columns on its side of the lit edge, which lifts its mean to 0.011, above the
 /// penumbra's. The near-zero test counts pixels, so fusion still keeps the two apart; boundary
 /// refinement compares with the flat levels, so the penumbra does not eat into the shadow.
-/// Without near-zero, shadow and penumbra are one region (0.57); refined by means, the border
-/// moves six columns into the shadow (0.87); with both, 0.999.
+/// Without near-zero, shadow and penumbra are one region (0.57; also when near-zero is judged
+/// by the mean mode, as before this rule — measured by hand, there is no switch for it);
+/// refined by means, the border moves six columns into the shadow (0.87); with both, 0.999.
 #[test]
 fn robust_keeps_a_shadow_apart_with_near_zero_and_flat_levels() {
     let s = synthetic::shadow_scene(128, 0.008, 2, 0.002, 1);
