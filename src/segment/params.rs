@@ -304,8 +304,8 @@ pub struct BoundaryRefinement {
     /// At most this many passes (a border moves at most one pixel per pass).
     pub max_passes: u32,
     /// Split the regions the refinement leaves in several pieces into one region per connected
-    /// piece, then prune the pieces too small to be regions ([`split_disconnected`]
-    /// (super::split_disconnected)). A border that moves back across a thin part — the side of a
+    /// piece, then prune the pieces too small to be regions
+    /// ([`split_disconnected`](super::split_disconnected)). A border that moves back across a thin part — the side of a
     /// frame that fusion ran through — cuts a region in two; without the split the two pieces
     /// keep one label.
     pub split: bool,

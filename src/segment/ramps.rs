@@ -118,7 +118,7 @@ const SIDE: usize = 5;
 /// region's. (A small shape is all ramp but has one side, its surroundings, and stays; a gap of
 /// background between two shapes is at the level of the background it touches, and stays.)
 /// Staying: not more than `min_fraction` on a ramp. The dissolved regions' pixels join, in
-/// Jacobi passes ([`grow`]) growing from the regions that stay, the adjacent (under `connectivity`) staying region whose mean input value is
+/// Jacobi passes (`regions::grow`) growing from the regions that stay, the adjacent (under `connectivity`) staying region whose mean input value is
 /// nearest, in units of hr, to the pixel's 3×3 box mean (ties: the region with the earlier
 /// first pixel). Pixels no staying region reaches keep their regions. The result has
 /// contiguous ids; every region is still connected.
@@ -265,7 +265,8 @@ fn slope_direction(image: &Image, x: usize, y: usize, inv_hr: &[f32]) -> Option<
 /// ([`BoundaryRefinement::strip_sides`](super::BoundaryRefinement::strip_sides)). For each
 /// pixel on a ramp (`ramp`), its sides are the regions of the first pixels off the ramp
 /// within 6 pixels along the slope, uphill and downhill. When they are two regions other than
-/// the pixel's own, and its own region's level ([`levels`]) lies between theirs (within
+/// the pixel's own, and its own region's level (its mean off the ramp, as
+/// [`flat_levels`](super::BoundaryRefinement::flat_levels) takes it) lies between theirs (within
 /// `keep_radius` hr of the segment joining them), the pixel goes to the side whose level is
 /// nearer its 3×3 box mean (ties: the earlier first pixel). Only ramp pixels move, and sides
 /// are read off pixels off the ramp, so one pass decides everything. Ids come out contiguous;
@@ -541,7 +542,15 @@ mod tests {
     /// [`strips_to_sides`] at hr 0.1 with the default keep radius and piece size.
     fn to_sides(labels: &Labels, image: &Image, ramp: &[bool]) -> Labels {
         let (keep, piece) = (PARAMS.keep_radius, NeckSplit::DEFAULT.min_core);
-        strips_to_sides(labels, image, ramp, &[10.0], keep, piece, Connectivity::Eight)
+        strips_to_sides(
+            labels,
+            image,
+            ramp,
+            &[10.0],
+            keep,
+            piece,
+            Connectivity::Eight,
+        )
     }
 
     /// A T-junction: 0.9 | 0.1 above (step between columns 19 and 20), 0.7 across below,
