@@ -13,7 +13,7 @@ use super::noise::estimate_noise;
 use super::params::{
     Fusion, FusionOrder, MeanFusion, MeanOf, MeanShiftParams, NeckSplit, RampDissolve, RoundingMode,
 };
-use super::ramps::{dissolve_ramps_with, ramp_pixels, split_necks, strips_to_sides};
+use super::ramps::{RampMap, dissolve_ramps_with, split_necks, strips_to_sides};
 use super::regions::{BoxMeans, RegionStats, relabel_contiguous};
 use super::rounding::{refine_with_geometry, round_sequential, round_symmetric};
 
@@ -99,18 +99,17 @@ pub fn segment_mean_shift(
     let inv_hr: Vec<f32> = hr.iter().map(|h| 1.0 / h).collect();
     let noise = noise.unwrap_or_default();
     let mut connected = connect_modes(&filtered, params);
-    // Pixels on a ramp: the strip dissolve's test, and the boundary refinement's flat ground.
+    // Pixels on a ramp (with the dissolve's test, or its default when it is off): the strip
+    // dissolve's and the strip sides' input, and the boundary refinement's flat ground.
+    let ramp_test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
     let ramp = (params.ramps.is_some()
         || params
             .boundaries
             .is_some_and(|b| b.flat_levels || b.strip_sides))
-    .then(|| {
-        let test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
-        ramp_pixels(image, &noise, &inv_hr, &test)
-    });
-    if let (Some(ramps), Some(ramp)) = (&params.ramps, &ramp) {
+    .then(|| RampMap::new(image, &noise, &inv_hr, &ramp_test));
+    if let (Some(ramps), Some(map)) = (&params.ramps, &ramp) {
         connected =
-            dissolve_ramps_with(&connected, image, ramp, &inv_hr, ramps, params.connectivity);
+            dissolve_ramps_with(&connected, image, map, &inv_hr, ramps, params.connectivity);
     }
     lap(&mut timings.connect);
     // One region graph for fusion and pruning: built from the connected regions, contracted in
@@ -163,22 +162,21 @@ pub fn segment_mean_shift(
             &labels,
             image,
             &boxes,
-            ramp.as_deref().filter(|_| b.flat_levels),
+            ramp.as_ref().filter(|_| b.flat_levels).map(|m| &m.on[..]),
             &inv_hr,
             b.max_passes,
             params.connectivity,
         );
         if b.strip_sides
-            && let Some(ramp) = ramp.as_deref()
+            && let Some(map) = &ramp
         {
-            let keep = params.ramps.unwrap_or(RampDissolve::DEFAULT).keep_radius;
             let min_piece = b.necks.unwrap_or(NeckSplit::DEFAULT).min_core;
             labels = strips_to_sides(
                 &labels,
                 image,
-                ramp,
+                map,
                 &inv_hr,
-                keep,
+                ramp_test.keep_radius,
                 min_piece,
                 params.connectivity,
             );

@@ -144,16 +144,17 @@ impl RegionGraph {
         self
     }
 
-    /// Whether region `r` is near zero for fusion by means: most of its pixels are when they
-    /// were counted, else its mean mode is.
-    fn near_zero_of(&self, r: usize, inv_hr: &[f32], params: &MeanShiftParams) -> bool {
-        params.near_zero.is_some_and(|eps| {
-            if self.zeros.is_empty() {
-                is_near_zero(&self.mean(r), inv_hr, self.scale(r), eps)
-            } else {
-                2 * self.zeros[r] > self.area[r]
-            }
-        })
+    /// Whether region `r` is near zero for fusion by means: most of its pixels are.
+    fn near_zero_of(&self, r: usize, params: &MeanShiftParams) -> bool {
+        params.near_zero.is_some() && 2 * self.zeros[r] > self.area[r]
+    }
+
+    /// Fusion by means reads the near-zero counts: they must have been taken.
+    fn assert_near_zero_counted(&self, params: &MeanShiftParams) {
+        assert!(
+            params.near_zero.is_none() || self.zeros.len() == self.len(),
+            "count_near_zero before fusion by means with near_zero"
+        );
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -300,6 +301,7 @@ impl RegionGraph {
         fusion: &MeanFusion,
         params: &MeanShiftParams,
     ) {
+        self.assert_near_zero_counted(params);
         let unit_var = unit_variance(noise, inv_hr);
         loop {
             let n = self.len();
@@ -310,10 +312,8 @@ impl RegionGraph {
                 })
                 .collect();
             let scales: Vec<f32> = (0..n).map(|r| self.scale(r)).collect();
-            // Near-zero is judged on the modes, as in connecting.
-            let nz: Vec<bool> = (0..n)
-                .map(|r| self.near_zero_of(r, inv_hr, params))
-                .collect();
+            // Near-zero is judged on the pixels' modes, as in connecting.
+            let nz: Vec<bool> = (0..n).map(|r| self.near_zero_of(r, params)).collect();
             // Larger: more pixels, ties → the earlier first pixel. Ids decide nothing.
             let key = |r: usize| (self.area[r], Reverse(self.first_pixel[r]));
             let mut sets = UnionFind::new(n);
@@ -611,9 +611,8 @@ struct ClosestFirst<'a> {
     area: Vec<usize>,
     /// Σ of the values the means are taken over (modes or input).
     sum: Vec<f64>,
-    /// Σ modes, for the near-zero test (judged on the modes, as in connecting).
-    mode_sum: Vec<f64>,
-    /// Near-zero pixels per region when the graph counted them (then they decide).
+    /// Near-zero pixels per region ([`RegionGraph::count_near_zero`]; empty without
+    /// `near_zero`).
     zeros: Vec<usize>,
     /// Σ input values, for [`MeanFusion::input_check`] (empty without it).
     input_sum: Vec<f64>,
@@ -640,6 +639,7 @@ impl<'a> ClosestFirst<'a> {
         fusion: &'a MeanFusion,
         params: &'a MeanShiftParams,
     ) -> Self {
+        graph.assert_near_zero_counted(params);
         let n = graph.len();
         let mut state = ClosestFirst {
             channels: graph.channels,
@@ -652,7 +652,6 @@ impl<'a> ClosestFirst<'a> {
                 MeanOf::Modes => graph.sum.clone(),
                 MeanOf::Input => graph.value_sum.clone(),
             },
-            mode_sum: graph.sum.clone(),
             zeros: graph.zeros.clone(),
             input_sum: if fusion.input_check.is_some() {
                 graph.value_sum.clone()
@@ -696,20 +695,9 @@ impl ClosestFirst<'_> {
         (self.scale_sum[r] / self.area[r].max(1) as f64) as f32
     }
 
-    /// As [`RegionGraph::near_zero_of`], on the running sums.
+    /// As [`RegionGraph::near_zero_of`], on the running counts.
     fn is_near_zero(&self, r: usize) -> bool {
-        self.params.near_zero.is_some_and(|eps| {
-            if self.zeros.is_empty() {
-                is_near_zero(
-                    &self.mean_of(&self.mode_sum, r),
-                    self.inv_hr,
-                    self.scale(r),
-                    eps,
-                )
-            } else {
-                2 * self.zeros[r] > self.area[r]
-            }
-        })
+        self.params.near_zero.is_some() && 2 * self.zeros[r] > self.area[r]
     }
 
     fn may_join(&self, r: usize) -> bool {
@@ -749,7 +737,6 @@ impl ClosestFirst<'_> {
         }
         for k in 0..c {
             self.sum[keep * c + k] += self.sum[gone * c + k];
-            self.mode_sum[keep * c + k] += self.mode_sum[gone * c + k];
         }
         if !self.input_sum.is_empty() {
             for k in 0..c {

@@ -54,7 +54,7 @@ pub use params::{
     NeckSplit, PruneOrder, RampDissolve, Rejoin, Rounding, RoundingMode, SpeedUp,
 };
 pub use pyramid::{Pyramid, PyramidParams, pyramid_segment, rectangle_error};
-pub use ramps::{dissolve_ramps, ramp_pixels, split_necks, strips_to_sides};
+pub use ramps::{dissolve_ramps, ramp_pixels, split_necks};
 pub use regions::{Adjacency, RegionStats, connected_components, relabel_contiguous};
 pub use rounding::{refine_with_geometry, round_sequential, round_symmetric};
 pub use segmenter::{Segmentation, Segmenter, label_colours, region_colour};

@@ -326,7 +326,7 @@ pub struct BoundaryRefinement {
     /// set, seed 1, with `near_zero`: ARI 0.869 → 0.999).
     pub flat_levels: bool,
     /// After the refinement, give the ramp pixels of a region that lies between the two
-    /// sides of their ramp to the nearer side ([`strips_to_sides`](super::strips_to_sides),
+    /// sides of their ramp to the nearer side (`ramps::strips_to_sides`,
     /// needs the ramp test of `flat_levels`).
     pub strip_sides: bool,
 }
@@ -581,7 +581,9 @@ pub struct MeanShiftParams {
     /// The fusion rule (`fuse_radius` applies to [`Fusion::Transitive`]).
     pub fusion: Fusion,
     /// Thesis §5.6.2: with `Some(ε)`, a mode m is "near zero" when ‖m/hr‖² < ε, and a near-zero
-    /// mode is never connected or fused with one that is not.
+    /// mode is never connected or fused with one that is not. A region is near zero when its
+    /// mean mode is ([`Fusion::Transitive`]) or when most of its pixels' modes are
+    /// ([`Fusion::Means`]).
     pub near_zero: Option<f32>,
     /// Pruning of small regions into the neighbour closest in range (ties: the larger).
     pub min_region: MinRegion,

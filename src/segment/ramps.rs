@@ -62,6 +62,24 @@ pub fn ramp_pixels(
     ramp
 }
 
+/// The ramp test of every pixel and the 3×3 box means the strip dissolve and the strip sides
+/// compare with: computed once per segmentation.
+pub(crate) struct RampMap {
+    /// Per pixel, whether it lies on a ramp ([`ramp_pixels`]).
+    pub(crate) on: Vec<bool>,
+    /// 3×3 box means of the input.
+    boxes: BoxMeans,
+}
+
+impl RampMap {
+    pub(crate) fn new(image: &Image, noise: &[f32], inv_hr: &[f32], test: &RampDissolve) -> Self {
+        Self {
+            on: ramp_pixels(image, noise, inv_hr, test),
+            boxes: BoxMeans::new(image, 1),
+        }
+    }
+}
+
 /// Channel `k`'s 3×3 differences at (`x`, `y`), borders clamped: (Σ right column − Σ left
 /// column, Σ bottom row − Σ top row), six times the least-squares plane's gradient.
 fn differences(image: &Image, x: usize, y: usize, k: usize) -> (f32, f32) {
@@ -130,19 +148,20 @@ pub fn dissolve_ramps(
     params: &RampDissolve,
     connectivity: Connectivity,
 ) -> Labels {
-    let ramp = ramp_pixels(image, noise, inv_hr, params);
-    dissolve_ramps_with(labels, image, &ramp, inv_hr, params, connectivity)
+    let map = RampMap::new(image, noise, inv_hr, params);
+    dissolve_ramps_with(labels, image, &map, inv_hr, params, connectivity)
 }
 
-/// [`dissolve_ramps`] with the [`ramp_pixels`] already computed.
+/// [`dissolve_ramps`] with the [`RampMap`] already computed.
 pub(crate) fn dissolve_ramps_with(
     labels: &Labels,
     image: &Image,
-    ramp: &[bool],
+    map: &RampMap,
     inv_hr: &[f32],
     params: &RampDissolve,
     connectivity: Connectivity,
 ) -> Labels {
+    let ramp = &map.on;
     let stats = RegionStats::compute(labels, image);
     let mut on_ramp = vec![0usize; labels.count];
     for (&l, &r) in labels.labels.iter().zip(ramp) {
@@ -203,7 +222,7 @@ pub(crate) fn dissolve_ramps_with(
     if !dissolved.iter().any(|&d| d) {
         return labels.clone();
     }
-    let boxes = BoxMeans::new(image, 1);
+    let boxes = &map.boxes;
     let mut current: Vec<u32> = labels
         .labels
         .iter()
@@ -276,20 +295,20 @@ fn slope_direction(image: &Image, x: usize, y: usize, inv_hr: &[f32]) -> Option<
 /// edge at the rectangle's level joins it at a T-junction, and boundary refinement cannot
 /// take it back, because on a linear ramp a box mean is the ramp's own value, which is the
 /// rectangle's level there.
-pub fn strips_to_sides(
+pub(crate) fn strips_to_sides(
     labels: &Labels,
     image: &Image,
-    ramp: &[bool],
+    map: &RampMap,
     inv_hr: &[f32],
     keep_radius: f32,
     min_piece: usize,
     connectivity: Connectivity,
 ) -> Labels {
     let (w, h, c) = (labels.width, labels.height, image.channels);
+    let (ramp, boxes) = (&map.on, &map.boxes);
     let stats = RegionStats::compute(labels, image);
     let levels = levels(labels, image, ramp, &stats);
     let level = |l: u32| &levels[l as usize * c..(l as usize + 1) * c];
-    let boxes = BoxMeans::new(image, 1);
     let keep2 = keep_radius * keep_radius;
     let mut out = labels.labels.clone();
     // Rows in parallel: every decision reads the input labels only.
@@ -542,10 +561,14 @@ mod tests {
     /// [`strips_to_sides`] at hr 0.1 with the default keep radius and piece size.
     fn to_sides(labels: &Labels, image: &Image, ramp: &[bool]) -> Labels {
         let (keep, piece) = (PARAMS.keep_radius, NeckSplit::DEFAULT.min_core);
+        let map = RampMap {
+            on: ramp.to_vec(),
+            boxes: BoxMeans::new(image, 1),
+        };
         strips_to_sides(
             labels,
             image,
-            ramp,
+            &map,
             &[10.0],
             keep,
             piece,
