@@ -25,7 +25,7 @@
 //! * glossy metal  — metallicFactor 1, roughnessFactor r > 0
 //! * glass         — KHR_materials_transmission {transmissionFactor 1}, roughness 0, metallic 0,
 //!   KHR_materials_ior {ior 1.5}
-//! * area emitter  — emissiveFactor [1,1,1] × KHR_materials_emissive_strength {s}, black diffuse base
+//! * area emitter  — emissiveFactor `[1,1,1]` × KHR_materials_emissive_strength {s}, black diffuse base
 //! * point light   — KHR_lights_punctual {type point, color, intensity in W/sr} on a node
 //!
 //! (The furnace test scene alone uses a diffuse base *with* emission, on purpose.)
@@ -486,7 +486,7 @@ const WHITE: [f64; 3] = [0.7, 0.7, 0.7];
 const RED: [f64; 3] = [0.63, 0.065, 0.05];
 const GREEN: [f64; 3] = [0.14, 0.45, 0.09];
 
-/// The Cornell box shared by `cornell-bunny` and `glass-egg`: x ∈ [−1,1], y ∈ [0,2], z ∈ [−1,1],
+/// The Cornell box shared by `cornell-bunny` and `glass-egg`: x ∈ \[−1,1\], y ∈ \[0,2\], z ∈ \[−1,1\],
 /// open towards +z where the camera stands. Every wall is its own object, facing into the box.
 fn cornell_walls(s: &mut Scene) {
     let white = s.mat("white", Mat::Diffuse(WHITE));

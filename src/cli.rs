@@ -1,4 +1,8 @@
 //! Command-line interface: argument types, parsed in one place.
+//!
+//! The doc comments of the arguments are their `--help` text, which clap prints as written:
+//! placeholders such as `<scene>` stay plain text there, so rustdoc's HTML check is off here.
+#![allow(rustdoc::invalid_html_tags, rustdoc::broken_intra_doc_links)]
 
 use std::path::PathBuf;
 

@@ -290,7 +290,7 @@ pub fn blurred_luminance(rgb: &[Vec3], width: usize, height: usize) -> Vec<f32> 
 }
 
 /// The per-pixel relative error of blurred luminances `test` against `reference`
-/// (`|t − r| / (r + floor)`, floor = [`ERROR_FLOOR`] × the reference's mean).
+/// (`|t − r| / (r + floor)`, floor = `ERROR_FLOOR` (0.01) × the reference's mean).
 pub fn feature_error_map(test: &[f32], reference: &[f32]) -> Vec<f32> {
     let mean = reference.iter().map(|&r| f64::from(r)).sum::<f64>() / reference.len().max(1) as f64;
     let floor = (ERROR_FLOOR as f64 * mean).max(1e-12) as f32;

@@ -14,7 +14,7 @@
 //! specular, e.g. a caustic seen in a mirror) stay with the path tracer for area lights and are
 //! out of both for point lights: light tracing connects to the camera only at D/G vertices.
 //!
-//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`]). [`Paths::Split`]
+//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`](crate::photon::emit)). [`Paths::Split`]
 //! emits only into the bounding cones of the specular objects (the cone of directions from the
 //! emitting point that meet the object's bounding sphere): no split path starts outside them.
 //! A point light's cones are fixed; an emissive triangle's are those of a point sampled
@@ -24,7 +24,7 @@
 //! from its centroid), a cone by its solid angle, a direction uniformly inside it, so the
 //! direction pdf is `Σ_{cones c ∋ ω} 1 / Σ_c Ω_c` (overlapping cones are a mixture). A point
 //! inside a bounding sphere emits over the whole sphere. Particles whose first hit is not S are
-//! dropped. Bounces follow [`photon::scatter`] (importance transport, Russian roulette).
+//! dropped. Bounces follow [`photon::scatter`](crate::photon::scatter) (importance transport, Russian roulette).
 //!
 //! **The splat (camera importance).** A pixel of the path tracer averages radiance over its
 //! box on the image plane at distance 1, so its importance per unit solid angle is

@@ -9,7 +9,7 @@
 //! hit, so the whole partial path can be read back.
 //!
 //! **Russian roulette** after every scattering: the photon survives with probability
-//! q = min(1, max component of [`Bsdf::reflectance_hint`]) and its power is multiplied by the
+//! q = min(1, max component of [`Bsdf::reflectance_hint`](crate::bsdf::Bsdf::reflectance_hint)) and its power is multiplied by the
 //! BSDF weight / q. With the max component (not the mean), a coloured surface never kills more
 //! photons than the channel it reflects best, so no channel's power grows above what it carried:
 //! for a diffuse surface the power after a bounce is `Φ·ρ/max(ρ)`, at most Φ per channel. Grey

@@ -35,7 +35,7 @@ pub enum PipelineSystems {
     Segment,
     /// Forms the components and their approximations (SPEC §6).
     Components,
-    /// Gives every component a [`Priority`](crate::components::Priority); a user's priority
+    /// Gives every component a [`Priority`](crate::systems::components::Priority); a user's priority
     /// is one more system in this set.
     Prioritise,
     /// Adds samples to pixels.
