@@ -605,8 +605,10 @@ pub enum BenchCommand {
         repeats: usize,
     },
     /// Write the synthetic test images of the segmentation benchmarks: per image `<name>.exr`
-    /// (channel `Y`), `<name>.truth.exr` (channel `label`), the same as NumPy `.npy` files, and
-    /// `index.json` (names, sizes, the range bandwidth each set is scored with).
+    /// (channel `Y`), `<name>.truth.exr` (channel `label`), `<name>.resolvable.exr` (the truth
+    /// split where its parts meet only through passages narrower than the blur, which the image
+    /// cannot show), the same as NumPy `.npy` files, and `index.json` (names, sizes, the range
+    /// bandwidth each set is scored with).
     Synthetic {
         /// Output directory.
         #[arg(short, long, value_name = "DIR")]

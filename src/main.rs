@@ -1031,31 +1031,27 @@ fn write_synthetic(dir: &std::path::Path, per_set: u64) -> Result<()> {
             let mut img = ChannelImage::new(w, h);
             img.push_channel("Y", s.image.channel(0));
             write_exr(&dir.join(format!("{name}.exr")), &img)?;
-            let mut truth = ChannelImage::new(w, h);
-            truth.push_channel("label", s.truth.labels.iter().map(|&l| l as f32).collect());
-            write_exr(&dir.join(format!("{name}.truth.exr")), &truth)?;
             let values: Vec<u8> = s
                 .image
                 .channel(0)
                 .iter()
                 .flat_map(|v| v.to_le_bytes())
                 .collect();
-            let labels: Vec<u8> = s
-                .truth
-                .labels
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect();
-            for (file, bytes) in [
-                (
-                    format!("{name}.npy"),
-                    glimpse::bench::npy_bytes("<f4", (h, w), &values),
-                ),
-                (
-                    format!("{name}.truth.npy"),
-                    glimpse::bench::npy_bytes("<u4", (h, w), &labels),
-                ),
-            ] {
+            let mut files = vec![(
+                format!("{name}.npy"),
+                glimpse::bench::npy_bytes("<f4", (h, w), &values),
+            )];
+            for (kind, labels) in [("truth", &s.truth), ("resolvable", &s.resolvable)] {
+                let mut exr = ChannelImage::new(w, h);
+                exr.push_channel("label", labels.labels.iter().map(|&l| l as f32).collect());
+                write_exr(&dir.join(format!("{name}.{kind}.exr")), &exr)?;
+                let bytes: Vec<u8> = labels.labels.iter().flat_map(|v| v.to_le_bytes()).collect();
+                files.push((
+                    format!("{name}.{kind}.npy"),
+                    glimpse::bench::npy_bytes("<u4", (h, w), &bytes),
+                ));
+            }
+            for (file, bytes) in files {
                 let path = dir.join(file);
                 write_atomically(&path, |tmp| {
                     std::fs::write(tmp, &bytes)
@@ -1065,6 +1061,7 @@ fn write_synthetic(dir: &std::path::Path, per_set: u64) -> Result<()> {
             index.push(serde_json::json!({
                 "name": name, "set": set.name, "width": w, "height": h,
                 "hr": set.hr, "regions": s.truth.count,
+                "resolvable_regions": s.resolvable.count,
             }));
         }
     }

@@ -142,6 +142,71 @@ fn synthetic_images_are_reproducible_and_truthful() {
     assert!(u.iter().all(|v| (0.0..1.0).contains(v)));
 }
 
+/// Every region of `fine` lies inside one region of `coarse`.
+fn refines(fine: &Labels, coarse: &Labels) -> bool {
+    let mut parent = vec![u32::MAX; fine.count];
+    fine.labels.iter().zip(&coarse.labels).all(|(&f, &c)| {
+        let p = &mut parent[f as usize];
+        if *p == u32::MAX {
+            *p = c;
+        }
+        *p == c
+    })
+}
+
+#[test]
+fn resolvable_truth_splits_a_region_where_a_passage_is_narrower_than_the_blur() {
+    // Background 0 above and below two rectangles (labels 1 and 2, touching the left and right
+    // borders) that leave a vertical gap of `g` px between them: the only way from the
+    // background's top to its bottom. A 5×5 box blur (radius 2) puts the middle of a 1- or 2-px
+    // gap at 20 % / 40 % background — never near its level — and of a 3-px gap at 60 %.
+    for (g, pieces) in [(1, 4), (2, 4), (3, 3), (6, 3)] {
+        let (w, h) = (40, 40);
+        let v: Vec<u32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                match (x, (10..30).contains(&y)) {
+                    (_, false) => 0,
+                    (x, true) if x < 18 => 1,
+                    (x, true) if x >= 18 + g => 2,
+                    _ => 0,
+                }
+            })
+            .collect();
+        let truth = labels(w, &v);
+        assert_eq!(truth.count, 3);
+        let r = synthetic::resolvable_truth(&truth, 2);
+        assert_eq!(r.count, pieces, "gap {g}");
+        assert!(refines(&r, &truth), "gap {g}");
+        assert_eq!(synthetic::resolvable_truth(&truth, 0), truth);
+        let at = |x: usize, y: usize| r.labels[y * w + x];
+        if pieces == 4 {
+            // The gap's upper half joins the top, its lower half the bottom.
+            assert_eq!(at(18, 12), at(5, 2));
+            assert_eq!(at(18, 27), at(5, 37));
+            assert_ne!(at(5, 2), at(5, 37));
+        } else {
+            assert_eq!(at(5, 2), at(5, 37), "gap {g}");
+        }
+    }
+    // A 1-px line has no core pixel of its own: it stays one region (a sliver, not split).
+    let (w, h) = (20, 20);
+    let v: Vec<u32> = (0..w * h)
+        .map(|i| u32::from(i % w == 10 && (2..18).contains(&(i / w))))
+        .collect();
+    let truth = labels(w, &v);
+    assert_eq!(synthetic::resolvable_truth(&truth, 2), truth);
+    // Any-step shapes, seed 8: its background's top and bottom meet only through a 1-px gap
+    // between two rectangles (looked at: syn/shapes-any-step-8 of `bench synthetic`).
+    let s = synthetic::shapes(&ShapesSpec {
+        seed: 8,
+        ..Default::default()
+    });
+    assert!(refines(&s.resolvable, &s.truth));
+    assert!(s.resolvable.count > s.truth.count);
+    assert_eq!(s.resolvable, synthetic::resolvable_truth(&s.truth, 2));
+}
+
 #[test]
 fn pyramid_of_a_constant_image_is_one_region() {
     let image = Image::from_channel(64, 48, vec![0.3; 64 * 48]);

@@ -375,7 +375,8 @@ fn grid_seeds() -> Vec<u64> {
 /// The `robust` preset over many seeds: per contrast and σ ∈ {c/20, c/2, 0.75 c, 0.9 c, c}
 /// (hr = c / 2, one-step shapes as in [`noise_contrast_grid`]), the minimum and median ARI
 /// and the seed of the minimum. Seeds from `GRID_SEED_FROM` (1) and `GRID_SEEDS` (12), e.g.
-/// `GRID_SEED_FROM=13 GRID_SEEDS=12` for the held-out seeds 13–24. `robust, clipped window`
+/// `GRID_SEED_FROM=13 GRID_SEEDS=12` for the held-out seeds 13–24; `GRID_TRUTH=resolvable`
+/// scores against [`synthetic::resolvable_truth`]. `robust, clipped window`
 /// is `robust` with EDISON's clipped spatial window at the image border (the `robust` of
 /// before the third round).
 #[test]
@@ -387,16 +388,25 @@ fn robust_seed_grid() {
     let factors: Vec<f32> = std::env::var("GRID_FACTORS")
         .map(|v| v.split(',').map(|f| f.parse().expect("factor")).collect())
         .unwrap_or_else(|_| vec![0.05, 0.5, 0.75, 0.9, 1.0]);
+    // `GRID_TRUTH=resolvable` scores against the truth the blurred image can show.
+    let resolvable = std::env::var("GRID_TRUTH").is_ok_and(|v| v == "resolvable");
     println!(
-        "seeds {}–{}: ARI min (seed) / median [images below 0.9]",
+        "seeds {}–{}: ARI against the {} truth, min (seed) / median [images below 0.9: their seeds]",
         seeds[0],
-        seeds[seeds.len() - 1]
+        seeds[seeds.len() - 1],
+        if resolvable { "resolvable" } else { "full" }
     );
     println!("| contrast, variant | σ = c/20 | c/2 | 0.75 c | 0.9 c | c |");
     println!("|---|---|---|---|---|---|");
     for contrast in [0.1f32, 0.2, 0.4] {
         let hr = contrast / 2.0;
-        for (variant, base) in robust_variants() {
+        // `GRID_VARIANTS=robust` (comma-separated names) for a subset.
+        let only = std::env::var("GRID_VARIANTS").ok();
+        let chosen = robust_variants().into_iter().filter(|(name, _)| {
+            only.as_ref()
+                .is_none_or(|o| o.split(',').any(|n| n.trim() == *name))
+        });
+        for (variant, base) in chosen {
             let params = MeanShiftParams {
                 bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
                 ..base
@@ -409,16 +419,28 @@ fn robust_seed_grid() {
                     .map(|&seed| {
                         let s = synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed));
                         let labels = segment_mean_shift(&s.image, None, &params).labels;
-                        (adjusted_rand_index(&labels, &s.truth), seed)
+                        let truth = if resolvable { &s.resolvable } else { &s.truth };
+                        (adjusted_rand_index(&labels, truth), seed)
                     })
                     .collect();
                 aris.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let n = aris.len();
                 let median = 0.5 * (aris[(n - 1) / 2].0 + aris[n / 2].0);
-                let below = aris.iter().filter(|a| a.0 < 0.9).count();
+                let below: Vec<String> = aris
+                    .iter()
+                    .filter(|a| a.0 < 0.9)
+                    .map(|a| a.1.to_string())
+                    .collect();
                 row += &format!(
-                    " {:.3} ({}) / {median:.3} [{below}] |",
-                    aris[0].0, aris[0].1
+                    " {:.3} ({}) / {median:.3} [{}{}] |",
+                    aris[0].0,
+                    aris[0].1,
+                    below.len(),
+                    if below.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": seeds {}", below.join(", "))
+                    }
                 );
             }
             println!("{row}");

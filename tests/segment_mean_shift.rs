@@ -891,6 +891,34 @@ fn robust_keeps_a_shadow_apart_with_near_zero_and_flat_levels() {
     );
 }
 
+/// Two any-step images (`bench synthetic`'s shapes-any-step 4 and 8) whose background meets
+/// itself only through gaps of 1–2 px between shapes, where the blurred image never comes near the
+/// background's level: no segmentation of the image can know the pieces are one region. Against
+/// the full truth `robust --near-zero` scores 0.76 and 0.56; against the truth the image can
+/// show (`resolvable_truth`), 0.98 on both — its other regions are right.
+#[test]
+fn background_split_by_gaps_narrower_than_the_blur_is_all_that_fails_two_any_step_images() {
+    let params = MeanShiftParams {
+        near_zero: Some(NEAR_ZERO_EPSILON),
+        ..robust_at(0.1)
+    };
+    for seed in [4, 8] {
+        let s = synthetic::shapes(&ShapesSpec {
+            seed,
+            ..Default::default()
+        });
+        let labels = segment_mean_shift(&s.image, None, &params).labels;
+        let (full, resolvable) = (
+            adjusted_rand_index(&labels, &s.truth),
+            adjusted_rand_index(&labels, &s.resolvable),
+        );
+        assert!(
+            full < 0.8 && resolvable > 0.97,
+            "seed {seed}: ARI {full} full, {resolvable} resolvable"
+        );
+    }
+}
+
 /// Strip sides: a strip of a soft edge at the level of a third rectangle joins that rectangle at
 /// a T-junction and runs along the edge; after boundary refinement its pixels go to the nearer
 /// side of their ramp (Mondrian seed 6: 0.962 with, 0.865 without).

@@ -5,12 +5,15 @@ Never run in CI. Needs `pip install opencv-python-headless scikit-image numpy` a
 build (`cargo build --release`). Run from the repository root:
 
     python3 benches/segment/peers.py [--per-set 4] [--repeats 3] [--out out/segment-peers]
+                                     [--truth resolvable]
 
 The images and their ground truth come from glimpse's own generator
 (`glimpse bench synthetic -o DIR`, NumPy files read here). Per image and method it scores the
 adjusted Rand index against the ground truth and times the segmentation alone (no file I/O, no
 process start): glimpse's time is what `glimpse segment` reports, the peers' is measured around
 their calls. Medians over the repeats, then the median and mean over the images of each set.
+`--truth resolvable` scores against `<name>.resolvable.*` instead: the truth split where its
+parts meet only through passages narrower than the blur (`synthetic::resolvable_truth`).
 
 Methods (one range bandwidth hr per set, hs = 5 pixels everywhere):
 * glimpse meanshift, `--preset glimpse` (every refinement without geometry), `--preset edison`
@@ -95,6 +98,8 @@ def main():
     ap.add_argument("--per-set", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=None, help="keep the synthetic images here")
+    ap.add_argument("--truth", choices=["truth", "resolvable"], default="truth",
+                    help="which ground truth to score against")
     args = ap.parse_args()
     if not GLIMPSE.exists():
         sys.exit(f"{GLIMPSE} missing: run `cargo build --release` first")
@@ -118,8 +123,8 @@ def main():
     for entry in index:
         name, hr = entry["name"], entry["hr"]
         img = np.load(data / f"{name}.npy")
-        truth = np.load(data / f"{name}.truth.npy")
-        exr, truth_exr = data / f"{name}.exr", data / f"{name}.truth.exr"
+        truth = np.load(data / f"{name}.{args.truth}.npy")
+        exr, truth_exr = data / f"{name}.exr", data / f"{name}.{args.truth}.exr"
         for m, f in methods.items():
             runs = [f(exr, truth_exr, img, truth, hr) for _ in range(args.repeats)]
             t = statistics.median(r[0] for r in runs)

@@ -69,6 +69,9 @@ pub struct Synthetic {
     pub clean: Image,
     /// Ground truth: the 4-connected regions of equal value of `clean`.
     pub truth: Labels,
+    /// The ground truth as the blurred image can show it: each truth region split where its
+    /// parts meet only through passages narrower than the blur ([`resolvable_truth`]).
+    pub resolvable: Labels,
 }
 
 /// Soft edges: a separable box blur of half-width `radius` per channel (clamped borders).
@@ -196,14 +199,95 @@ pub fn truth_of(clean: &Image) -> Labels {
     })
 }
 
+/// The ground truth a box blur of half-width `radius` leaves visible. A pixel is a *core* pixel
+/// of its region when the region holds most of its (2 radius + 1)² window (clamped at the image
+/// border, as [`blur`] clamps), i.e. when its blurred value is mostly its own region's level.
+/// Each region is split into the 4-connected pieces of its core; its other pixels join the
+/// piece nearest to them inside the region (breadth-first from all cores at once); a
+/// region without core pixels (a sliver) stays whole. So the parts of a background that meet
+/// only through a gap of 1–2 px between two shapes (`radius` 2) — where the blurred image
+/// never comes near the background's level — are separate regions here, while a 3-px gap, whose
+/// middle is still mostly background, keeps them one. Every region of the result lies inside
+/// one region of `truth`.
+pub fn resolvable_truth(truth: &Labels, radius: usize) -> Labels {
+    use std::collections::VecDeque;
+    let (w, h) = (truth.width, truth.height);
+    if radius == 0 || w == 0 || h == 0 {
+        return truth.clone();
+    }
+    let r = radius as isize;
+    let clamp = |v: isize, n: usize| v.clamp(0, n as isize - 1) as usize;
+    let window = (2 * radius + 1) * (2 * radius + 1);
+    let core: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            let own = truth.labels[i];
+            let mut count = 0;
+            for dy in -r..=r {
+                let row = clamp(y + dy, h) * w;
+                for dx in -r..=r {
+                    count += usize::from(truth.labels[row + clamp(x + dx, w)] == own);
+                }
+            }
+            2 * count > window
+        })
+        .collect();
+    let pieces = connected_components(w, h, Connectivity::Four, |i, j| {
+        core[i] && core[j] && truth.labels[i] == truth.labels[j]
+    });
+    // Core pixels carry their piece; the rest are claimed breadth-first from the cores.
+    let mut piece = vec![u32::MAX; w * h];
+    let mut queue = VecDeque::new();
+    for i in (0..w * h).filter(|&i| core[i]) {
+        piece[i] = pieces.labels[i];
+        queue.push_back(i);
+    }
+    while let Some(i) = queue.pop_front() {
+        let (x, y) = (i % w, i / w);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ];
+        for j in neighbours.into_iter().flatten() {
+            if piece[j] == u32::MAX && truth.labels[j] == truth.labels[i] {
+                piece[j] = piece[i];
+                queue.push_back(j);
+            }
+        }
+    }
+    // Regions without a core keep their truth label, after the pieces' ids.
+    let offset = pieces.count as u32;
+    let labels: Vec<u32> = (0..w * h)
+        .map(|i| {
+            if piece[i] == u32::MAX {
+                offset + truth.labels[i]
+            } else {
+                piece[i]
+            }
+        })
+        .collect();
+    let mut out = Labels {
+        width: w,
+        height: h,
+        labels,
+        count: offset as usize + truth.count,
+    };
+    super::regions::relabel_contiguous(&mut out);
+    out
+}
+
 /// Finishes a clean image: blur, noise, ground truth.
 fn finish(clean: Image, blur_radius: usize, sigma: f32, seed: u64, skip_zero: bool) -> Synthetic {
     let truth = truth_of(&clean);
+    let resolvable = resolvable_truth(&truth, blur_radius);
     let image = add_noise(&blur(&clean, blur_radius), sigma, seed, skip_zero);
     Synthetic {
         image,
         clean,
         truth,
+        resolvable,
     }
 }
 
@@ -570,6 +654,7 @@ pub fn ramp_spot(size: usize, radius: f32, peak: f32) -> Synthetic {
     Synthetic {
         image: clean.clone(),
         clean,
+        resolvable: truth.clone(),
         truth,
     }
 }
