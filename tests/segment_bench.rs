@@ -376,7 +376,8 @@ fn grid_seeds() -> Vec<u64> {
 /// (hr = c / 2, one-step shapes as in [`noise_contrast_grid`]), the minimum and median ARI
 /// and the seed of the minimum. Seeds from `GRID_SEED_FROM` (1) and `GRID_SEEDS` (12), e.g.
 /// `GRID_SEED_FROM=13 GRID_SEEDS=12` for the held-out seeds 13–24; `GRID_TRUTH=resolvable`
-/// scores against [`synthetic::resolvable_truth`]. `robust, clipped window`
+/// scores against [`synthetic::resolvable_truth`], `GRID_NOISE=unclamped` leaves the noise
+/// unclamped (`ShapesSpec::clamp_noise`). `robust, clipped window`
 /// is `robust` with EDISON's clipped spatial window at the image border (the `robust` of
 /// before the third round).
 #[test]
@@ -390,10 +391,13 @@ fn robust_seed_grid() {
         .unwrap_or_else(|_| vec![0.05, 0.5, 0.75, 0.9, 1.0]);
     // `GRID_TRUTH=resolvable` scores against the truth the blurred image can show.
     let resolvable = std::env::var("GRID_TRUTH").is_ok_and(|v| v == "resolvable");
+    // `GRID_NOISE=unclamped`: Gaussian noise not clamped to [0, 1].
+    let clamp_noise = std::env::var("GRID_NOISE").map_or(true, |v| v != "unclamped");
     println!(
-        "seeds {}–{}: ARI against the {} truth, min (seed) / median [images below 0.9: their seeds]",
+        "seeds {}–{}, noise {}: ARI against the {} truth, min (seed) / median [images below 0.9: their seeds]",
         seeds[0],
         seeds[seeds.len() - 1],
+        if clamp_noise { "clamped" } else { "unclamped" },
         if resolvable { "resolvable" } else { "full" }
     );
     println!("| contrast, variant | σ = c/20 | c/2 | 0.75 c | 0.9 c | c |");
@@ -417,7 +421,10 @@ fn robust_seed_grid() {
                 let mut aris: Vec<(f64, u64)> = seeds
                     .par_iter()
                     .map(|&seed| {
-                        let s = synthetic::shapes(&ShapesSpec::one_step(contrast, sigma, seed));
+                        let s = synthetic::shapes(&ShapesSpec {
+                            clamp_noise,
+                            ..ShapesSpec::one_step(contrast, sigma, seed)
+                        });
                         let labels = segment_mean_shift(&s.image, None, &params).labels;
                         let truth = if resolvable { &s.resolvable } else { &s.truth };
                         (adjusted_rand_index(&labels, truth), seed)

@@ -92,13 +92,23 @@ pub fn blur(image: &Image, radius: usize) -> Image {
 /// Adds N(0, σ²) noise to every value (clamped to [0, 1]); with `skip_zero`, exact zeros stay
 /// zero (a shadow receives no photons, so its relative contribution has no noise).
 pub fn add_noise(image: &Image, sigma: f32, seed: u64, skip_zero: bool) -> Image {
+    noisy(image, sigma, seed, skip_zero, true)
+}
+
+/// [`add_noise`], clamped to [0, 1] or not. Unclamped, the noise stays Gaussian whatever σ;
+/// clamped, a level within about σ of 0 or 1 loses a tail, so its mean moves inward and the
+/// contrast to its neighbours shrinks (at σ = 0.36, levels 0.1 and 0.9 read as ≈ 0.19 and 0.81).
+fn noisy(image: &Image, sigma: f32, seed: u64, skip_zero: bool, clamp: bool) -> Image {
     let mut out = image.clone();
     if sigma > 0.0 {
         for (i, v) in out.data.iter_mut().enumerate() {
             if skip_zero && *v == 0.0 {
                 continue;
             }
-            *v = (*v + sigma * gaussian(seed, i as u64)).clamp(0.0, 1.0);
+            *v += sigma * gaussian(seed, i as u64);
+            if clamp {
+                *v = v.clamp(0.0, 1.0);
+            }
         }
     }
     out
@@ -129,6 +139,9 @@ pub struct ShapesSpec {
     /// every edge has contrast exactly `contrast` (a soft edge then never passes through a third
     /// level). `false`: any level different from those it touches (edges of 0.2, 0.4, …).
     pub one_step_edges: bool,
+    /// Clamp the noisy values to [0, 1] (the benchmarks' images; see [`add_noise`]). `false`
+    /// keeps the noise Gaussian at any σ.
+    pub clamp_noise: bool,
     /// Seed of every random choice.
     pub seed: u64,
 }
@@ -145,6 +158,7 @@ impl Default for ShapesSpec {
             noise_sigma: 0.02,
             separation: None,
             one_step_edges: false,
+            clamp_noise: true,
             seed: 1,
         }
     }
@@ -278,11 +292,18 @@ pub fn resolvable_truth(truth: &Labels, radius: usize) -> Labels {
     out
 }
 
-/// Finishes a clean image: blur, noise, ground truth.
-fn finish(clean: Image, blur_radius: usize, sigma: f32, seed: u64, skip_zero: bool) -> Synthetic {
+/// Finishes a clean image: blur, noise (clamped to [0, 1] with `clamp`), ground truth.
+fn finish(
+    clean: Image,
+    blur_radius: usize,
+    sigma: f32,
+    seed: u64,
+    skip_zero: bool,
+    clamp: bool,
+) -> Synthetic {
     let truth = truth_of(&clean);
     let resolvable = resolvable_truth(&truth, blur_radius);
-    let image = add_noise(&blur(&clean, blur_radius), sigma, seed, skip_zero);
+    let image = noisy(&blur(&clean, blur_radius), sigma, seed, skip_zero, clamp);
     Synthetic {
         image,
         clean,
@@ -393,6 +414,7 @@ pub fn shapes(spec: &ShapesSpec) -> Synthetic {
         spec.noise_sigma,
         spec.seed ^ 0xA5A5,
         false,
+        spec.clamp_noise,
     )
 }
 
@@ -525,6 +547,7 @@ pub fn mondrian(spec: &MondrianSpec) -> Synthetic {
         spec.noise_sigma,
         spec.seed ^ 0x5A5A,
         false,
+        true,
     )
 }
 
@@ -540,7 +563,7 @@ pub fn two_level_step(width: usize, height: usize, low: f32, high: f32) -> Synth
             .map(|&k| if k == 0 { low } else { high })
             .collect(),
     );
-    finish(clean, 0, 0.0, 0, false)
+    finish(clean, 0, 0.0, 0, false, true)
 }
 
 /// A closed boundary with a gap: a `size`² image whose disc (radius 0.3·size, value
@@ -572,7 +595,7 @@ pub fn gapped_ring(size: usize, gap: f32, contrast: f32, noise_sigma: f32, seed:
         }
     }
     let clean = Image::from_channel(size, size, values);
-    finish(clean, 0, noise_sigma, seed, false)
+    finish(clean, 0, noise_sigma, seed, false, true)
 }
 
 /// Thesis-like relative contribution of direct light (§5.6.2): a `size`² image with a lit third
@@ -603,7 +626,7 @@ pub fn shadow_scene(
         size,
         ids.iter().map(|&k| [0.8, 0.0, small][k as usize]).collect(),
     );
-    finish(clean, blur_radius, noise_sigma, seed, true)
+    finish(clean, blur_radius, noise_sigma, seed, true, true)
 }
 
 /// Thesis-like test of the adaptive minimum size (§5.6.3): a `size`² background of 0.4 with a
@@ -627,7 +650,7 @@ pub fn importance_scene(size: usize, side: usize) -> Synthetic {
         size,
         ids.iter().map(|&k| [0.4, 0.9, 0.1][k as usize]).collect(),
     );
-    finish(clean, 0, 0.0, 0, false)
+    finish(clean, 0, 0.0, 0, false, true)
 }
 
 /// A caustic-like spot: on a `size`² background of exactly 0, a radially symmetric smooth ramp
