@@ -97,7 +97,7 @@ pub fn add_noise(image: &Image, sigma: f32, seed: u64, skip_zero: bool) -> Image
 
 /// [`add_noise`], clamped to [0, 1] or not. Unclamped, the noise stays Gaussian whatever σ;
 /// clamped, a level within about σ of 0 or 1 loses a tail, so its mean moves inward and the
-/// contrast to its neighbours shrinks (at σ = 0.36, levels 0.1 and 0.9 read as ≈ 0.19 and 0.81).
+/// contrast to its neighbours shrinks (at σ = 0.36, levels 0.1 and 0.9 read as ≈ 0.20 and 0.80).
 fn noisy(image: &Image, sigma: f32, seed: u64, skip_zero: bool, clamp: bool) -> Image {
     let mut out = image.clone();
     if sigma > 0.0 {
