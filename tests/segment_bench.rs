@@ -400,17 +400,20 @@ fn robust_seed_grid() {
         if clamp_noise { "clamped" } else { "unclamped" },
         if resolvable { "resolvable" } else { "full" }
     );
+    // `GRID_VARIANTS=robust` (comma-separated names) for a subset.
+    let only = std::env::var("GRID_VARIANTS").ok();
+    let variants: Vec<_> = robust_variants()
+        .into_iter()
+        .filter(|(name, _)| {
+            only.as_ref()
+                .is_none_or(|o| o.split(',').any(|n| n.trim() == *name))
+        })
+        .collect();
     println!("| contrast, variant | σ = c/20 | c/2 | 0.75 c | 0.9 c | c |");
     println!("|---|---|---|---|---|---|");
     for contrast in [0.1f32, 0.2, 0.4] {
         let hr = contrast / 2.0;
-        // `GRID_VARIANTS=robust` (comma-separated names) for a subset.
-        let only = std::env::var("GRID_VARIANTS").ok();
-        let chosen = robust_variants().into_iter().filter(|(name, _)| {
-            only.as_ref()
-                .is_none_or(|o| o.split(',').any(|n| n.trim() == *name))
-        });
-        for (variant, base) in chosen {
+        for &(variant, base) in &variants {
             let params = MeanShiftParams {
                 bandwidth: Bandwidth::Fixed { hs: 5.0, hr },
                 ..base

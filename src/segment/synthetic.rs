@@ -5,7 +5,7 @@
 
 use super::edges::box_blur;
 use super::image::{Connectivity, Image, Labels};
-use super::regions::connected_components;
+use super::regions::{FREE, connected_components, grow, relabel_contiguous};
 
 /// splitmix64 (Steele, Lea & Flood 2014): a tiny, statistically decent generator.
 #[derive(Clone, Debug)]
@@ -217,14 +217,14 @@ pub fn truth_of(clean: &Image) -> Labels {
 /// of its region when the region holds most of its (2 radius + 1)² window (clamped at the image
 /// border, as [`blur`] clamps), i.e. when its blurred value is mostly its own region's level.
 /// Each region is split into the 4-connected pieces of its core; its other pixels join the
-/// piece nearest to them inside the region (breadth-first from all cores at once); a
-/// region without core pixels (a sliver) stays whole. So the parts of a background that meet
+/// piece nearest to them inside the region (grown from all cores at once, a tie to the lower
+/// piece id, so the result does not depend on scan order); a region without core pixels (a
+/// sliver) stays whole. So the parts of a background that meet
 /// only through a gap of 1–2 px between two shapes (`radius` 2) — where the blurred image
 /// never comes near the background's level — are separate regions here, while a 3-px gap, whose
 /// middle is still mostly background, keeps them one. Every region of the result lies inside
 /// one region of `truth`.
 pub fn resolvable_truth(truth: &Labels, radius: usize) -> Labels {
-    use std::collections::VecDeque;
     let (w, h) = (truth.width, truth.height);
     if radius == 0 || w == 0 || h == 0 {
         return truth.clone();
@@ -249,33 +249,23 @@ pub fn resolvable_truth(truth: &Labels, radius: usize) -> Labels {
     let pieces = connected_components(w, h, Connectivity::Four, |i, j| {
         core[i] && core[j] && truth.labels[i] == truth.labels[j]
     });
-    // Core pixels carry their piece; the rest are claimed breadth-first from the cores.
-    let mut piece = vec![u32::MAX; w * h];
-    let mut queue = VecDeque::new();
-    for i in (0..w * h).filter(|&i| core[i]) {
-        piece[i] = pieces.labels[i];
-        queue.push_back(i);
-    }
-    while let Some(i) = queue.pop_front() {
-        let (x, y) = (i % w, i / w);
-        let neighbours = [
-            (x > 0).then(|| i - 1),
-            (x + 1 < w).then(|| i + 1),
-            (y > 0).then(|| i - w),
-            (y + 1 < h).then(|| i + w),
-        ];
-        for j in neighbours.into_iter().flatten() {
-            if piece[j] == u32::MAX && truth.labels[j] == truth.labels[i] {
-                piece[j] = piece[i];
-                queue.push_back(j);
-            }
-        }
-    }
+    // Core pixels carry their piece; the rest grow from the cores inside their own region.
+    let mut piece: Vec<u32> = (0..w * h)
+        .map(|i| if core[i] { pieces.labels[i] } else { FREE })
+        .collect();
+    grow(
+        w,
+        h,
+        Connectivity::Four,
+        &mut piece,
+        |i, j| truth.labels[i] == truth.labels[j],
+        |_, candidates| candidates.iter().copied().min(),
+    );
     // Regions without a core keep their truth label, after the pieces' ids.
     let offset = pieces.count as u32;
     let labels: Vec<u32> = (0..w * h)
         .map(|i| {
-            if piece[i] == u32::MAX {
+            if piece[i] == FREE {
                 offset + truth.labels[i]
             } else {
                 piece[i]
@@ -288,7 +278,7 @@ pub fn resolvable_truth(truth: &Labels, radius: usize) -> Labels {
         labels,
         count: offset as usize + truth.count,
     };
-    super::regions::relabel_contiguous(&mut out);
+    relabel_contiguous(&mut out);
     out
 }
 
