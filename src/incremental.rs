@@ -697,18 +697,35 @@ impl Composite {
         }
     }
 
-    /// The composed image (sum over types) and the variance of each pixel's rendered part.
-    pub fn image(&mut self) -> (Vec<Vec3>, Vec<f32>) {
+    /// Blurs the approximated pixels of every layer that changed since it was last composed
+    /// (the pipeline's Blur stage; every reader of the image runs after it).
+    pub fn compose(&mut self) {
         for t in 0..self.approx.len() {
             if self.layers[t].is_none() {
                 self.layers[t] = Some(self.layer(t));
             }
         }
+    }
+
+    /// Whether every layer is composed ([`compose`](Self::compose) ran since the last change).
+    pub fn is_composed(&self) -> bool {
+        self.layers.iter().all(Option::is_some)
+    }
+
+    fn composed(&self, t: usize) -> &[Vec3] {
+        self.layers[t]
+            .as_deref()
+            .expect("the composite is read after the Blur stage composed it")
+    }
+
+    /// The composed image (sum over types) and the variance of each pixel's rendered part.
+    /// Needs [`compose`](Self::compose) after the last change.
+    pub fn image(&self) -> (Vec<Vec3>, Vec<f32>) {
         let n = self.width * self.height;
         let mut rgb = vec![Vec3::ZERO; n];
         let mut var = vec![0.0f32; n];
         for t in 0..self.approx.len() {
-            let layer = self.layers[t].as_ref().expect("composed above");
+            let layer = self.composed(t);
             for i in 0..n {
                 rgb[i] += layer[i];
                 if self.is_rendered(t, i) {
@@ -735,7 +752,8 @@ impl Composite {
     /// noise cancels). Only pixels some component covers count (the others are approximated
     /// for good). `None` when there is no such pair (nothing or everything rendered, or
     /// components that are whole cells, as in VC).
-    pub fn seam_step(&mut self) -> Option<SeamStep> {
+    /// Needs [`compose`](Self::compose) after the last change.
+    pub fn seam_step(&self) -> Option<SeamStep> {
         let n = self.width * self.height;
         let (mut abs, mut offset, mut pairs) = (0.0f64, 0.0f64, 0u64);
         for t in 0..self.approx.len() {
@@ -743,10 +761,7 @@ impl Composite {
             if !mask.iter().any(|&m| m) {
                 continue;
             }
-            if self.layers[t].is_none() {
-                self.layers[t] = Some(self.layer(t));
-            }
-            let layer = self.layers[t].as_ref().expect("composed above");
+            let layer = self.composed(t);
             // Pixels no component of the type covers stay approximated for good: not a seam
             // between rendered and yet-to-render parts. A label of their own (beyond every
             // cell's) keeps them out of every pair.
@@ -867,6 +882,7 @@ mod tests {
             pooled_variance: true,
         });
         comp.add(&def, &render, blend);
+        comp.compose();
         let (img, var) = comp.image();
         (img[0].x, var[0])
     }
@@ -957,6 +973,7 @@ mod tests {
                 pooled_variance,
             };
             comp.add(&def, &render, Some(blend));
+            comp.compose();
             comp.image().0[1].x
         };
         // Pooled: 2 (the mean of 4 and 0) / 16 samples → w = 0.0025 / 0.1275.
@@ -1038,6 +1055,7 @@ mod tests {
         );
         assert_eq!(comp.seam_step(), None, "nothing rendered");
         comp.add_values(&defs[0], &[Vec3::splat(3.0); 2]);
+        comp.compose();
         let s = comp.seam_step().unwrap();
         // One pair (1, 2): |3 − 1|.
         assert_eq!(
@@ -1045,6 +1063,7 @@ mod tests {
             (2.0, 2.0, 1, BlurMode::None)
         );
         comp.add_values(&defs[1], &[Vec3::splat(3.0); 2]);
+        comp.compose();
         assert_eq!(
             comp.seam_step(),
             None,

@@ -22,7 +22,8 @@ use crate::{
     systems,
 };
 
-/// The stages of one pass, in order. Set enums end in `Systems` (bevy's convention).
+/// The stages of the method, in order. Set enums end in `Systems` (bevy's convention). Every
+/// schedule runs its systems in this chain; each stage is a row of the timing table.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PipelineSystems {
     /// Creates the per-pixel entities.
@@ -31,28 +32,54 @@ pub enum PipelineSystems {
     ShootPhotons,
     /// The per-pixel, per-light-path-type estimate from the photon map (SPEC §4).
     Estimate,
-    /// Segmentations of the image (SPEC §5).
+    /// The geometric segmentation, the per-type images the photon segmentation works on, the
+    /// segmenters other than mean shift, DD05's finer pyramid (SPEC §5).
     Segment,
-    /// Forms the components and their approximations (SPEC §6).
+    /// Mean-shift filtering of every type's relative contribution (§5.5).
+    MeanShift,
+    /// Connected regions of close modes (§5.5).
+    Connect,
+    /// Merging: fusion of neighbouring regions and pruning of small ones (§5.6).
+    Merge,
+    /// Boundary refinement, when the segmenter's parameters ask for it.
+    Boundaries,
+    /// Rounding (§5.7).
+    Round,
+    /// Refinement by the geometric segmentation; the photon segments are spawned.
+    Refine,
+    /// Forms the components (SPEC §6).
     Components,
+    /// The components' approximations and the composite image they start (§3.5, §6.3).
+    Approximate,
     /// Gives every component a [`Priority`](crate::systems::components::Priority); a user's priority
     /// is one more system in this set.
     Prioritise,
     /// Adds samples to pixels.
     Render,
+    /// Composes the image: blurs the approximated pixels of every changed layer (§6.4.2), and
+    /// at the end measures the seam and adds the light-traced part.
+    Blur,
     /// Writes images and logs.
     Output,
 }
 
 impl PipelineSystems {
-    pub const ALL: [PipelineSystems; 8] = [
+    pub const ALL: [PipelineSystems; 16] = [
         PipelineSystems::Prepare,
         PipelineSystems::ShootPhotons,
         PipelineSystems::Estimate,
         PipelineSystems::Segment,
+        PipelineSystems::MeanShift,
+        PipelineSystems::Connect,
+        PipelineSystems::Merge,
+        PipelineSystems::Boundaries,
+        PipelineSystems::Round,
+        PipelineSystems::Refine,
         PipelineSystems::Components,
+        PipelineSystems::Approximate,
         PipelineSystems::Prioritise,
         PipelineSystems::Render,
+        PipelineSystems::Blur,
         PipelineSystems::Output,
     ];
 }
@@ -76,49 +103,48 @@ pub struct Schedules {
 }
 
 /// The method in order: every schedule runs its systems in this chain of stages.
-fn configure_stages(schedule: &mut Schedule) {
-    schedule.configure_sets(
-        (
-            PipelineSystems::Prepare,
-            PipelineSystems::ShootPhotons,
-            PipelineSystems::Estimate,
-            PipelineSystems::Segment,
-            PipelineSystems::Components,
-            PipelineSystems::Prioritise,
-            PipelineSystems::Render,
-            PipelineSystems::Output,
-        )
-            .chain(),
-    );
+pub fn configure_stages(schedule: &mut Schedule) {
+    let [a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p] = PipelineSystems::ALL;
+    schedule.configure_sets((a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p).chain());
 }
 
 /// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests).
 pub fn build_schedules(write_outputs: bool) -> Schedules {
     let mut startup = Schedule::new(Startup);
-    configure_stages(&mut startup);
-    startup.add_systems(systems::pixels::spawn_pixels.in_set(PipelineSystems::Prepare));
+    let mut pass = Schedule::new(Pass);
+    let mut finish = Schedule::new(Finish);
+    for s in [&mut startup, &mut pass, &mut finish] {
+        configure_stages(s);
+    }
     // The analysis runs once, in the startup schedule (its systems run only when the run has
-    // `PhotonSettings`).
+    // `PhotonSettings`); so do the incremental methods' components, approximations, first
+    // priorities and step 0.
+    startup.add_systems(systems::pixels::spawn_pixels.in_set(PipelineSystems::Prepare));
     systems::photon_shooting::add_systems(&mut startup);
     systems::estimation::add_systems(&mut startup);
     systems::segmentation::add_systems(&mut startup);
-    systems::components::add_startup_systems(&mut startup, write_outputs);
+    systems::mean_shift::add_systems(&mut startup);
+    systems::components::add_systems(&mut startup);
+    systems::approximation::add_systems(&mut startup);
+    systems::priorities::add_systems(&mut startup, &mut pass);
+    systems::composite::add_systems(&mut startup);
 
-    let mut pass = Schedule::new(Pass);
-    configure_stages(&mut pass);
+    // Every pass: samples (pt) or one component (incremental), then the composed image.
     systems::path_tracing::add_systems(&mut pass);
-    systems::components::add_pass_systems(&mut pass, write_outputs);
-    if write_outputs {
-        systems::output::add_systems(&mut pass);
-    }
+    systems::component_render::add_systems(&mut pass);
+    systems::composite::add_systems(&mut pass);
 
-    let mut finish = Schedule::new(Finish);
-    configure_stages(&mut finish);
+    // The end: light tracing (pt's split), the seam, the final image.
     systems::light_tracing::add_systems(&mut finish);
+    systems::composite::add_finish_systems(&mut finish);
+
     if write_outputs {
+        systems::step_output::add_step_systems(&mut startup);
+        systems::output::add_systems(&mut pass);
+        systems::step_output::add_step_systems(&mut pass);
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
+        systems::step_output::add_finish_systems(&mut finish);
     }
-    systems::components::add_finish_systems(&mut finish, write_outputs);
     Schedules {
         startup,
         pass,
@@ -425,7 +451,94 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
 }
 
 /// Runs a render to completion: startup, passes until a stop condition, finish.
-pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
+pub fn render(job: RenderJob) -> Result<RenderOutcome> {
+    Pipeline::new(job)?.run()
+}
+
+/// A render, schedule by schedule: the world and the three schedules of a job, to run with
+/// [`run`](Self::run), or step by step to look at the world in between (the stage snapshot
+/// tests). A system of one's own joins the method by adding it to a schedule in its stage's
+/// set before the run, e.g.
+/// `pipeline.schedules.startup.add_systems(my_priority.in_set(PipelineSystems::Prioritise))`.
+pub struct Pipeline {
+    pub world: World,
+    pub schedules: Schedules,
+    incremental: bool,
+    target_spp: u32,
+    on_pass: Option<PassCallback>,
+    stopped: bool,
+}
+
+impl Pipeline {
+    /// Checks the job and builds its world and schedules; nothing runs yet.
+    pub fn new(mut job: RenderJob) -> Result<Self> {
+        check_job(&job)?;
+        let world = build_world(&job);
+        let schedules = build_schedules(job.output.is_some());
+        Ok(Self {
+            world,
+            schedules,
+            incremental: job.settings.method.is_incremental(),
+            target_spp: job.settings.spp,
+            on_pass: job.on_pass.take(),
+            stopped: false,
+        })
+    }
+
+    /// The startup schedule: scene preparation, the analysis, the components and step 0.
+    pub fn run_startup(&mut self) -> Result<()> {
+        // The clock starts once the scene is ready: render time excludes loading and BVH
+        // build; for the incremental methods it includes the analysis (their cumulative time).
+        if self.incremental {
+            self.world.insert_resource(Progress::new());
+        }
+        self.schedules.startup.run(&mut self.world);
+        if !self.incremental {
+            self.world.insert_resource(Progress::new());
+        }
+        check_output_errors(&mut self.world)
+    }
+
+    /// One pass; `true` once a stop condition holds.
+    pub fn run_pass(&mut self) -> Result<bool> {
+        self.schedules.pass.run(&mut self.world);
+        check_output_errors(&mut self.world)?;
+        let p = self.world.resource::<Progress>();
+        // Progress counts samples per pixel for `pt`, steps for the incremental methods.
+        let count = if self.incremental { p.pass } else { p.spp_done };
+        let (elapsed, stop) = (p.elapsed(), p.stop);
+        if let Some(cb) = self.on_pass.as_mut() {
+            cb(count, self.target_spp, elapsed);
+        }
+        self.stopped = stop.is_some();
+        Ok(self.stopped)
+    }
+
+    /// The finish schedule: light tracing, the seam, the final image and its files.
+    pub fn run_finish(&mut self) -> Result<()> {
+        self.schedules.finish.run(&mut self.world);
+        check_output_errors(&mut self.world)
+    }
+
+    /// Startup, passes until a stop condition, finish; what the render produced.
+    pub fn run(mut self) -> Result<RenderOutcome> {
+        self.run_startup()?;
+        while !self.run_pass()? {}
+        self.run_finish()?;
+        Ok(self.outcome())
+    }
+
+    /// What the render produced (after [`run_finish`](Self::run_finish)).
+    pub fn outcome(mut self) -> RenderOutcome {
+        let mut stages = stage_map(&self.schedules.startup);
+        stages.extend(stage_map(&self.schedules.pass));
+        stages.extend(stage_map(&self.schedules.finish));
+        outcome(&mut self.world, stages)
+    }
+}
+
+/// The job's parameters that no schedule can run with.
+fn check_job(job: &RenderJob) -> Result<()> {
     if job.width == 0 || job.height == 0 {
         bail!(
             "the resolution must be at least 1×1 (got {}×{})",
@@ -450,97 +563,28 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
             r.height
         );
     }
-    let mut world = build_world(&job);
-    let write = job.output.is_some();
-    let mut schedules = build_schedules(write);
-    // The clock starts once the scene is ready: render time excludes loading and BVH build;
-    // for the incremental methods it includes the analysis (their cumulative time).
-    if job.settings.method.is_incremental() {
-        world.insert_resource(Progress::new());
-    }
-    schedules.startup.run(&mut world);
-    if !job.settings.method.is_incremental() {
-        world.insert_resource(Progress::new());
-    }
-    loop {
-        schedules.pass.run(&mut world);
-        check_output_errors(&mut world)?;
-        let p = world.resource::<Progress>();
-        // Progress counts samples per pixel for `pt`, steps for the incremental methods.
-        let count = if job.settings.method.is_incremental() {
-            p.pass
-        } else {
-            p.spp_done
-        };
-        let (spp, elapsed, stop) = (count, p.elapsed(), p.stop);
-        if let Some(cb) = job.on_pass.as_mut() {
-            cb(spp, job.settings.spp, elapsed);
-        }
-        if stop.is_some() {
-            break;
-        }
-    }
-    schedules.finish.run(&mut world);
-    check_output_errors(&mut world)?;
+    Ok(())
+}
 
-    let mut stages = stage_map(&schedules.startup);
-    stages.extend(stage_map(&schedules.pass));
-    stages.extend(stage_map(&schedules.finish));
-
+/// Reads a finished render's results off its world.
+fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
     let film = world.resource::<Film>().clone();
-    let mut q = world.query::<(&Pixel, &SampleStats)>();
-    let stats = systems::pixels::gather(&film, q.iter(&world).map(|(p, s)| (*p, *s)));
-    let mut lpt_layers = Vec::new();
-    if let (Some(lpt), true) = (
-        world.get_resource::<LptTypes>().cloned(),
-        world.contains_resource::<LptOutput>(),
-    ) {
-        let mut q = world.query::<(&Pixel, &SampleStats, &LptStats)>();
-        for (t, ty) in lpt.0.types().iter().enumerate() {
-            let layer = systems::pixels::gather(
-                &film,
-                q.iter(&world).map(|(p, s, l)| (*p, l.mean(t, s.count))),
-            );
-            lpt_layers.push((ty.name.clone(), layer));
-        }
-    }
     let estimate = world
         .contains_resource::<crate::photon::PhotonMap>()
         .then(|| {
             let mut q = world.query::<(&Pixel, &LptEstimate)>();
-            systems::pixels::gather_cloned(&film, q.iter(&world).map(|(p, e)| (*p, e.clone())))
+            systems::pixels::gather_cloned(&film, q.iter(world).map(|(p, e)| (*p, e.clone())))
         });
     let photon_counts = world
         .get_resource::<crate::photon::PhotonMap>()
         .map(|m| (m.paths, m.len(), m.searchable.len()));
-    let mut seams = Vec::new();
-    let (image, variance) = match world.get_resource_mut::<systems::components::CompositeImage>() {
-        Some(mut c) => {
-            let (rgb, var) = c.0.image();
-            if let Some(s) = c.0.seam_step() {
-                seams.push(s);
-                use crate::incremental::BlurMode;
-                let others = [BlurMode::None, BlurMode::Masked, BlurMode::SeamFree];
-                for other in others.into_iter().filter(|&b| b != s.blur) {
-                    let mut alt = c.0.clone();
-                    alt.set_blur(other);
-                    seams.extend(alt.seam_step());
-                }
-            }
-            (rgb, var)
-        }
-        None => (
-            stats.iter().map(SampleStats::mean).collect(),
-            stats.iter().map(SampleStats::variance_of_mean).collect(),
-        ),
-    };
     let components = {
         let mut q = world.query::<(
             &systems::components::LightComponent,
             Option<&systems::components::Rendered>,
         )>();
         let mut v: Vec<_> = q
-            .iter(&world)
+            .iter(world)
             .map(|(c, r)| (c.id, c.def.lpt, c.def.pixels.len(), r.copied()))
             .collect();
         v.sort_by_key(|c| c.0);
@@ -549,23 +593,22 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
     let light = world
         .get_resource::<systems::light_tracing::LightTraced>()
         .and_then(|l| l.0.clone());
-    let (mut image, mut variance) = (image, variance);
-    if let Some(l) = &light {
-        for (i, v) in image.iter_mut().enumerate() {
-            *v += l.rgb[i];
-            variance[i] += l.variance[i];
-        }
-        for ((_, layer), add) in lpt_layers.iter_mut().zip(&l.per_type) {
-            for (v, a) in layer.iter_mut().zip(add) {
-                *v += *a;
-            }
-        }
-    }
+    let seams = world
+        .remove_resource::<systems::composite::Seams>()
+        .unwrap_or_default()
+        .0;
+    let systems::composite::FinalImage {
+        image,
+        variance,
+        lpt_layers,
+    } = world
+        .remove_resource::<systems::composite::FinalImage>()
+        .expect("the finish schedule composes the final image");
     let progress = world.resource::<Progress>();
     let visible = world
         .get_resource::<crate::measure::ReferenceImage>()
         .and_then(|_| world.resource::<OutputPlan>().visible());
-    Ok(RenderOutcome {
+    RenderOutcome {
         light,
         visible,
         width: film.width,
@@ -584,7 +627,7 @@ pub fn render(mut job: RenderJob) -> Result<RenderOutcome> {
         lpt_layers,
         estimate,
         photon_counts,
-    })
+    }
 }
 
 fn check_output_errors(world: &mut World) -> Result<()> {

@@ -127,8 +127,33 @@ impl<S: Subscriber + for<'a> LookupSpan<'a>> Layer<S> for TimingLayer {
 }
 
 /// Short form of a system path: `glimpse::systems::path_tracing::trace_pass` → `path_tracing::trace_pass`.
-fn short_name(name: &str) -> &str {
-    name.strip_prefix("glimpse::systems::").unwrap_or(name)
+/// A system's name without the crate's and bevy's module paths (`mean_shift::merge_regions`,
+/// `resource_exists<CompositeImage>`).
+fn short_name(name: &str) -> String {
+    let name = name.strip_prefix("glimpse::systems::").unwrap_or(name);
+    let name = name
+        .strip_prefix("bevy_ecs::schedule::condition::common_conditions::")
+        .unwrap_or(name);
+    // Inside generics, keep only each path's last segment.
+    let mut out = String::with_capacity(name.len());
+    let mut word = String::new();
+    for ch in name.chars().chain(std::iter::once('\0')) {
+        if ch.is_alphanumeric() || ch == '_' || ch == ':' {
+            word.push(ch);
+            continue;
+        }
+        let keep = if out.contains('<') {
+            word.rsplit("::").next().unwrap_or(&word)
+        } else {
+            &word
+        };
+        out.push_str(keep);
+        word.clear();
+        if ch != '\0' {
+            out.push(ch);
+        }
+    }
+    out
 }
 
 /// One system's (or coarse step's) accumulated time.
@@ -178,7 +203,7 @@ impl Timings {
                     .clone()
                     .or_else(|| stages.iter().find(|(n, _)| n == k).map(|(_, s)| s.clone()))
                     .unwrap_or_else(|| "-".into()),
-                system: short_name(k).to_string(),
+                system: short_name(k),
                 calls: t.calls,
                 seconds: t.total.as_secs_f64(),
             })
@@ -223,36 +248,70 @@ impl Timings {
     /// The per-system and per-stage table. `stages` maps system names to their pipeline set.
     pub fn table(&self, stages: &[(String, String)], wall: Duration) -> String {
         let report = self.report(("", "", ""), (0, 0), stages, wall);
+        let sw = report
+            .systems
+            .iter()
+            .map(|r| r.stage.len())
+            .max()
+            .unwrap_or(0)
+            .max(12);
+        let nw = report
+            .systems
+            .iter()
+            .map(|r| r.system.len())
+            .max()
+            .unwrap_or(0)
+            .max(40);
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "{:<10} {:<40} {:>8} {:>11} {:>10}",
+            "{:<sw$} {:<nw$} {:>8} {:>11} {:>10}",
             "stage", "system", "calls", "total [s]", "mean [ms]"
         );
         for r in &report.systems {
             let mean = r.seconds * 1e3 / r.calls.max(1) as f64;
             let _ = writeln!(
                 out,
-                "{:<10} {:<40} {:>8} {:>11.3} {mean:>10.3}",
+                "{:<sw$} {:<nw$} {:>8} {:>11.3} {mean:>10.3}",
                 r.stage, r.system, r.calls, r.seconds
             );
         }
-        let _ = writeln!(out, "{:-<83}", "");
+        let _ = writeln!(out, "{:-<w$}", "", w = sw + nw + 33);
         for (stage, total) in &report.stages {
             let _ = writeln!(
                 out,
-                "{stage:<10} {:<40} {:>8} {:>11.3}",
+                "{stage:<sw$} {:<nw$} {:>8} {:>11.3}",
                 "(stage total)", "", total
             );
         }
         let _ = writeln!(
             out,
-            "{:<10} {:<40} {:>8} {:>11.3}",
+            "{:<sw$} {:<nw$} {:>8} {:>11.3}",
             "all",
             "(wall clock)",
             "",
             wall.as_secs_f64()
         );
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::short_name;
+
+    #[test]
+    fn system_names_lose_their_module_paths() {
+        assert_eq!(
+            short_name("glimpse::systems::mean_shift::merge_regions"),
+            "mean_shift::merge_regions"
+        );
+        assert_eq!(
+            short_name(
+                "bevy_ecs::schedule::condition::common_conditions::resource_exists<glimpse::systems::components::CompositeImage>"
+            ),
+            "resource_exists<CompositeImage>"
+        );
+        assert_eq!(short_name("load_scene"), "load_scene");
     }
 }

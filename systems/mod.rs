@@ -1,11 +1,32 @@
-//! The pipeline's systems, one file per family. Each file exposes its systems and an
-//! `add_systems(schedule)` that places them in their [`PipelineSystems`](crate::pipeline::PipelineSystems) set.
+//! The pipeline's systems, one file per family, in the order of the
+//! [`PipelineSystems`](crate::pipeline::PipelineSystems) stages they run in. Each file exposes
+//! its systems and an `add_systems(schedule)` that places them in their set.
+//!
+//! | stage | file |
+//! |---|---|
+//! | Prepare | [`pixels`] |
+//! | ShootPhotons | [`photon_shooting`] |
+//! | Estimate | [`estimation`] |
+//! | Segment | [`segmentation`] (and DD05's finer pyramid in [`components`]) |
+//! | MeanShift, Connect, Merge, Boundaries, Round, Refine | [`mean_shift`] |
+//! | Components | [`components`] |
+//! | Approximate | [`approximation`] |
+//! | Prioritise | [`priorities`] |
+//! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
+//! | Blur | [`composite`] |
+//! | Output | [`output`], [`step_output`] |
 
+pub mod approximation;
+pub mod component_render;
 pub mod components;
+pub mod composite;
 pub mod estimation;
 pub mod light_tracing;
+pub mod mean_shift;
 pub mod output;
 pub mod path_tracing;
 pub mod photon_shooting;
 pub mod pixels;
+pub mod priorities;
 pub mod segmentation;
+pub mod step_output;

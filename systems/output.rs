@@ -203,7 +203,7 @@ pub fn write_final(
     mut errors: ResMut<OutputErrors>,
     lpt: Option<Res<LptTypes>>,
     pixels: OutputPixels,
-    composite: Option<ResMut<crate::systems::components::CompositeImage>>,
+    composite: Option<Res<crate::systems::components::CompositeImage>>,
     (reference, reference_run, data): (
         Option<Res<ReferenceImage>>,
         Option<Res<ReferenceRun>>,
@@ -214,12 +214,12 @@ pub fn write_final(
     let light = light.as_ref().and_then(|l| l.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
     let (mut img, rgb) = match composite {
-        Some(mut c) => crate::systems::components::composite_image(
+        Some(c) => crate::systems::components::composite_image(
             &film,
             &settings,
             progress.elapsed().as_secs_f64(),
             progress.pass,
-            &mut c.0,
+            &c.0,
         ),
         None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, light),
     };

@@ -13,19 +13,30 @@ use crate::{
         Segment, SegmentSettings, luminance,
     },
     pipeline::PipelineSystems,
-    segment::{Image, Labels, Segmenter, relabel_contiguous},
+    segment::{Image, Labels, MeanShiftStages, Segmenter, relabel_contiguous},
+    systems::mean_shift::{PhotonSegmentation, SegmentationRecord, TypeSegmentation},
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
     // Chained: the photon segmentation reads the `PrimaryObject`s the geometric one inserts.
+    // Mean shift's stages follow in their own sets (`systems::mean_shift`); the segments are
+    // spawned after the last of them.
     schedule.add_systems(
         (
             segment_by_object,
-            segment_by_light_path_type.run_if(photon_segments_wanted),
+            (prepare_photon_segmentation, segment_without_mean_shift)
+                .chain()
+                .run_if(photon_segments_wanted),
         )
             .chain()
             .run_if(resource_exists::<PhotonSettings>)
             .in_set(PipelineSystems::Segment),
+    );
+    schedule.add_systems(
+        spawn_photon_segments
+            .run_if(resource_exists::<PhotonSegmentation>)
+            .after(crate::systems::mean_shift::refine_by_geometry)
+            .in_set(PipelineSystems::Refine),
     );
 }
 
@@ -37,11 +48,12 @@ fn photon_segments_wanted(
     settings.is_none_or(|s| s.kind != crate::components::PresetKind::Om)
 }
 
-/// Segments every light path type's relative contribution Y_type / ΣY (SPEC §5) with the
-/// [`SegmentSettings`] method, refined by the geometric segmentation ([`PrimaryObject`]), and
-/// spawns one [`LptSegment`] per region. The per-pixel components are gathered into one flat
-/// buffer; the types run in parallel (rayon) and are spawned in type order.
-pub fn segment_by_light_path_type(
+/// Starts the photon segmentation of every light path type (SPEC §5): per type with energy
+/// somewhere, its relative contribution Y_type / ΣY as an image, with the geometric
+/// segmentation ([`PrimaryObject`]) for rounding and refinement, handed to the
+/// [`SegmentSettings`] segmenter — mean shift's stages run as the systems of
+/// [`crate::systems::mean_shift`].
+pub fn prepare_photon_segmentation(
     mut commands: Commands,
     film: Res<Film>,
     lpt: Res<LptTypes>,
@@ -60,14 +72,72 @@ pub fn segment_by_light_path_type(
         objects[i] = o.0;
     }
     let segmenter = settings.map(|s| s.0).unwrap_or_default();
-    let segments = segment_light_path_types(w, h, types, &rgb, &objects, &segmenter);
-    tracing::debug!(
-        "{} photon segments over {} types ({})",
-        segments.len(),
-        types,
-        segmenter.name()
-    );
+    let geometry = object_labels(w, h, &objects);
+    let per_type = (0..types)
+        .into_par_iter()
+        .map(|t| {
+            if !type_is_lit(&rgb, types, t) {
+                return TypeSegmentation::Unlit;
+            }
+            let image = relative_contribution(w, h, types, &rgb, t);
+            match segmenter {
+                Segmenter::MeanShift(params) => TypeSegmentation::MeanShift(Box::new(
+                    MeanShiftStages::new(image, Some(geometry.clone()), params),
+                )),
+                _ => TypeSegmentation::Waiting(image),
+            }
+        })
+        .collect();
+    commands.insert_resource(PhotonSegmentation {
+        width: w,
+        height: h,
+        rgb,
+        geometry,
+        per_type,
+    });
+    commands.insert_resource(SegmentationRecord::default());
+}
+
+/// The segmenters other than mean shift (DD05's pyramid, edges), whole, on every waiting type.
+pub fn segment_without_mean_shift(
+    settings: Option<Res<SegmentSettings>>,
+    mut work: ResMut<PhotonSegmentation>,
+) {
+    let segmenter = settings.map(|s| s.0).unwrap_or_default();
+    let geometry = work.geometry.clone();
+    work.per_type.par_iter_mut().for_each(|s| {
+        if let TypeSegmentation::Waiting(image) = s {
+            *s = TypeSegmentation::Done(segmenter.segment(image, Some(&geometry)).labels);
+        }
+    });
+}
+
+/// Spawns one [`LptSegment`] per final region, in type order, then region id order, and drops
+/// the work.
+pub fn spawn_photon_segments(
+    mut commands: Commands,
+    work: Res<PhotonSegmentation>,
+    mut record: ResMut<SegmentationRecord>,
+) {
+    let types = work.per_type.len();
+    let mut segments = Vec::new();
+    for (t, s) in work.per_type.iter().enumerate() {
+        if let TypeSegmentation::Done(labels) = s {
+            record.note_final(t, labels);
+            segments.extend(segments_of(labels, |i| work.rgb[i * types + t], t));
+        }
+    }
+    tracing::debug!("{} photon segments over {types} types", segments.len());
     commands.spawn_batch(segments);
+    commands.remove_resource::<PhotonSegmentation>();
+}
+
+/// Whether type `t` has energy at some pixel (`rgb` holds `types` values per pixel).
+fn type_is_lit(rgb: &[Vec3], types: usize, t: usize) -> bool {
+    rgb.iter()
+        .skip(t)
+        .step_by(types.max(1))
+        .any(|&c| luminance(c) > 0.0)
 }
 
 /// The relative contribution Y_t / ΣY of type `t` per pixel (`rgb` holds `types` values per
@@ -112,8 +182,8 @@ pub fn object_labels(width: usize, height: usize, objects: &[Option<u32>]) -> La
     labels
 }
 
-/// The photon segments of every type (the work of [`segment_by_light_path_type`], without the
-/// ECS): per type with energy somewhere, the regions of `segmenter` on its relative contribution,
+/// The photon segments of every type (the work of the photon segmentation's systems, without
+/// the ECS): per type with energy somewhere, the regions of `segmenter` on its relative contribution,
 /// geometry from `objects`; in type order, then region id order. Types run in parallel; each
 /// segmentation is deterministic, so the result does not depend on the thread count.
 pub fn segment_light_path_types(
@@ -129,12 +199,7 @@ pub fn segment_light_path_types(
     let per_type: Vec<Vec<LptSegment>> = (0..types)
         .into_par_iter()
         .map(|t| {
-            let lit = rgb
-                .iter()
-                .skip(t)
-                .step_by(types.max(1))
-                .any(|&c| luminance(c) > 0.0);
-            if !lit {
+            if !type_is_lit(rgb, types, t) {
                 return Vec::new();
             }
             let image = relative_contribution(width, height, types, rgb, t);
@@ -385,7 +450,20 @@ mod tests {
                     ));
                 }
             }
-            world.run_system_once(segment_by_light_path_type).unwrap();
+            // The photon segmentation's systems in their schedule order.
+            world.run_system_once(prepare_photon_segmentation).unwrap();
+            world.run_system_once(segment_without_mean_shift).unwrap();
+            {
+                use crate::systems::mean_shift::*;
+                world.run_system_once(mean_shift_filter).unwrap();
+                world.run_system_once(connect_modes).unwrap();
+                world.run_system_once(merge_regions).unwrap();
+                world.run_system_once(refine_boundaries).unwrap();
+                world.run_system_once(round_regions).unwrap();
+                world.run_system_once(refine_by_geometry).unwrap();
+            }
+            world.run_system_once(spawn_photon_segments).unwrap();
+            assert!(!world.contains_resource::<PhotonSegmentation>());
             let mut q = world.query::<&LptSegment>();
             let mut segs: Vec<LptSegment> = q.iter(&world).cloned().collect();
             segs.sort_by_key(|s| (s.lpt, s.pixels[0]));

@@ -68,177 +68,317 @@ pub struct MeanShiftSegmentation {
 
 /// Segments `image` by mean shift. `geometry` (object ids per pixel) holds rounding back from
 /// geometric borders and drives the refinement; without it both treat the image as one object.
+/// The stages of [`MeanShiftStages`], run one after another.
 pub fn segment_mean_shift(
     image: &Image,
     geometry: Option<&Labels>,
     params: &MeanShiftParams,
 ) -> MeanShiftSegmentation {
-    let mut timings = MeanShiftTimings::default();
-    let mut clock = Instant::now();
-    let mut lap = |slot: &mut Duration| {
-        let now = Instant::now();
-        *slot = now - clock;
-        clock = now;
-    };
-    // σ̂ for the filter's noise floor, the standard errors of fusion by means and the
-    // boundary box; estimated once.
-    let noise = (params.filter_noise_floor.is_some()
-        || matches!(params.fusion, Fusion::Means(_))
-        || params.boundaries.is_some()
-        || params.ramps.is_some())
-    .then(|| estimate_noise(image));
-    lap(&mut timings.noise);
-    let filtered = mean_shift_filter_with_noise(image, params, noise.as_deref());
-    lap(&mut timings.filter);
-    // Fusion, pruning and boundaries judge distances in the bandwidth's hr, not the filter's.
-    let hr = if params.filter_noise_floor.is_some() {
-        resolve_bandwidth(image, &params.bandwidth).1
-    } else {
-        filtered.hr.clone()
-    };
-    let inv_hr: Vec<f32> = hr.iter().map(|h| 1.0 / h).collect();
-    let noise = noise.unwrap_or_default();
-    let mut connected = connect_modes(&filtered, params);
-    // Pixels on a ramp (with the dissolve's test, or its default when it is off): the strip
-    // dissolve's and the strip sides' input, and the boundary refinement's flat ground.
-    let ramp_test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
-    let ramp = (params.ramps.is_some()
-        || params
-            .boundaries
-            .is_some_and(|b| b.flat_levels || b.strip_sides))
-    .then(|| RampMap::new(image, &noise, &inv_hr, &ramp_test));
-    if let (Some(ramps), Some(map)) = (&params.ramps, &ramp) {
-        connected =
-            dissolve_ramps_with(&connected, image, map, &inv_hr, ramps, params.connectivity);
+    let mut stages = MeanShiftStages::new(image.clone(), geometry.cloned(), *params);
+    stages.filter();
+    stages.connect();
+    stages.merge();
+    stages.refine_boundaries();
+    stages.round();
+    stages.refine_with_geometry();
+    stages.finish()
+}
+
+/// The mean-shift segmentation of one image, stage by stage: the pipeline runs each stage as a
+/// system of its own (over every light path type at once), [`segment_mean_shift`] runs them in
+/// a row. Each stage must be called once, in the order of the methods; each records its wall
+/// time in [`MeanShiftTimings`].
+pub struct MeanShiftStages {
+    image: Image,
+    geometry: Option<Labels>,
+    params: MeanShiftParams,
+    /// σ̂ per channel (empty when no stage needs it).
+    noise: Vec<f32>,
+    filtered: Option<Filtered>,
+    /// The bandwidth's hr (fusion, pruning and boundaries judge distances in it) and its inverse.
+    hr: Vec<f32>,
+    inv_hr: Vec<f32>,
+    /// Connected regions of close modes (after the strip dissolve).
+    connected: Option<Labels>,
+    ramp: Option<RampMap>,
+    labels: Option<Labels>,
+    fused_regions: usize,
+    timings: MeanShiftTimings,
+}
+
+impl MeanShiftStages {
+    /// The segmentation of `image` before any stage ran.
+    pub fn new(image: Image, geometry: Option<Labels>, params: MeanShiftParams) -> Self {
+        Self {
+            image,
+            geometry,
+            params,
+            noise: Vec::new(),
+            filtered: None,
+            hr: Vec::new(),
+            inv_hr: Vec::new(),
+            connected: None,
+            ramp: None,
+            labels: None,
+            fused_regions: 0,
+            timings: MeanShiftTimings::default(),
+        }
     }
-    lap(&mut timings.connect);
-    // One region graph for fusion and pruning: built from the connected regions, contracted in
-    // place, pixels relabelled once.
-    let mut graph = match params.fusion {
-        Fusion::Transitive => {
-            let mut graph = RegionGraph::new(&connected, &filtered, params.connectivity);
-            graph.fuse(&inv_hr, params);
-            graph
+
+    /// The stage timings so far.
+    pub fn timings(&self) -> &MeanShiftTimings {
+        &self.timings
+    }
+
+    fn filtered(&self) -> &Filtered {
+        self.filtered.as_ref().expect("filter() runs first")
+    }
+
+    fn labels(&mut self) -> &mut Labels {
+        self.labels.as_mut().expect("merge() runs first")
+    }
+
+    /// The noise estimate σ̂ (when a later stage needs it) and mean-shift filtering.
+    pub fn filter(&mut self) {
+        let params = &self.params;
+        let clock = Instant::now();
+        // σ̂ for the filter's noise floor, the standard errors of fusion by means and the
+        // boundary box; estimated once.
+        let noise = (params.filter_noise_floor.is_some()
+            || matches!(params.fusion, Fusion::Means(_))
+            || params.boundaries.is_some()
+            || params.ramps.is_some())
+        .then(|| estimate_noise(&self.image));
+        self.timings.noise = clock.elapsed();
+        let clock = Instant::now();
+        let filtered = mean_shift_filter_with_noise(&self.image, params, noise.as_deref());
+        self.timings.filter = clock.elapsed();
+        // Fusion, pruning and boundaries judge distances in the bandwidth's hr, not the filter's.
+        self.hr = if params.filter_noise_floor.is_some() {
+            resolve_bandwidth(&self.image, &params.bandwidth).1
+        } else {
+            filtered.hr.clone()
+        };
+        self.inv_hr = self.hr.iter().map(|h| 1.0 / h).collect();
+        self.noise = noise.unwrap_or_default();
+        self.filtered = Some(filtered);
+    }
+
+    /// Connected regions of close modes, and soft-edge strips dissolved.
+    pub fn connect(&mut self) {
+        let clock = Instant::now();
+        let params = &self.params;
+        let mut connected = connect_modes(self.filtered(), params);
+        // Pixels on a ramp (with the dissolve's test, or its default when it is off): the strip
+        // dissolve's and the strip sides' input, and the boundary refinement's flat ground.
+        let ramp_test = params.ramps.unwrap_or(RampDissolve::DEFAULT);
+        let ramp = (params.ramps.is_some()
+            || params
+                .boundaries
+                .is_some_and(|b| b.flat_levels || b.strip_sides))
+        .then(|| RampMap::new(&self.image, &self.noise, &self.inv_hr, &ramp_test));
+        if let (Some(ramps), Some(map)) = (&params.ramps, &ramp) {
+            connected = dissolve_ramps_with(
+                &connected,
+                &self.image,
+                map,
+                &self.inv_hr,
+                ramps,
+                params.connectivity,
+            );
         }
-        Fusion::Means(fusion) => {
-            let fusion = MeanFusion {
-                input_check: fusion.input_check.filter(|c| c.applies(&noise, &hr)),
-                ..fusion
-            };
-            let input =
-                (fusion.mean_of == MeanOf::Input || fusion.input_check.is_some()).then_some(image);
-            let mut graph =
-                RegionGraph::with_input(&connected, &filtered, input, params.connectivity)
-                    .count_near_zero(&connected, &filtered, &inv_hr, params);
-            match fusion.order {
-                FusionOrder::Passes => graph.fuse_by_means(&inv_hr, &noise, &fusion, params),
-                FusionOrder::ClosestFirst => {
-                    graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, None)
-                }
+        self.ramp = ramp;
+        self.connected = Some(connected);
+        self.timings.connect = clock.elapsed();
+    }
+
+    /// Fusion of neighbouring regions (transitive, or by region means), then pruning of small
+    /// regions: one region graph, contracted in place, pixels relabelled once.
+    pub fn merge(&mut self) {
+        let clock = Instant::now();
+        let (params, image, inv_hr) = (&self.params, &self.image, &self.inv_hr);
+        let filtered = self.filtered.as_ref().expect("filter() runs first");
+        let connected = self.connected.as_ref().expect("connect() runs first");
+        let mut graph = match params.fusion {
+            Fusion::Transitive => {
+                let mut graph = RegionGraph::new(connected, filtered, params.connectivity);
+                graph.fuse(inv_hr, params);
+                graph
             }
-            graph
-        }
-    };
-    let fused_regions = graph.len();
-    lap(&mut timings.fuse);
-    graph.prune(&inv_hr, image.len(), params);
-    let mut labels = graph.relabel(&connected);
-    lap(&mut timings.prune);
-    if let Some(b) = params.boundaries {
-        // One set of box means for the blob split and the refinement.
-        let boxes = BoxMeans::new(image, b.radius_for(&noise, &hr));
-        if let Some(blobs) = b.blobs.filter(|s| s.applies(&noise, &hr)) {
-            labels = split_unexplained_with(
+            Fusion::Means(fusion) => {
+                let fusion = MeanFusion {
+                    input_check: fusion
+                        .input_check
+                        .filter(|c| c.applies(&self.noise, &self.hr)),
+                    ..fusion
+                };
+                let input = (fusion.mean_of == MeanOf::Input || fusion.input_check.is_some())
+                    .then_some(image);
+                let mut graph =
+                    RegionGraph::with_input(connected, filtered, input, params.connectivity)
+                        .count_near_zero(connected, filtered, inv_hr, params);
+                match fusion.order {
+                    FusionOrder::Passes => {
+                        graph.fuse_by_means(inv_hr, &self.noise, &fusion, params)
+                    }
+                    FusionOrder::ClosestFirst => graph.fuse_by_means_closest_first(
+                        inv_hr,
+                        &self.noise,
+                        &fusion,
+                        params,
+                        None,
+                    ),
+                }
+                graph
+            }
+        };
+        self.fused_regions = graph.len();
+        self.timings.fuse = clock.elapsed();
+        let clock = Instant::now();
+        graph.prune(inv_hr, image.len(), params);
+        self.labels = Some(graph.relabel(connected));
+        self.timings.prune = clock.elapsed();
+    }
+
+    /// With [`BoundaryRefinement`](super::BoundaryRefinement): unexplained blobs split off,
+    /// boundaries refined by local means, strip sides, disconnected pieces split, flat
+    /// neighbours rejoined, necks split.
+    pub fn refine_boundaries(&mut self) {
+        let clock = Instant::now();
+        if let Some(b) = self.params.boundaries {
+            let mut labels = self.labels.take().expect("merge() runs first");
+            let (params, image, inv_hr, noise) =
+                (&self.params, &self.image, &self.inv_hr, &self.noise);
+            let filtered = self.filtered.as_ref().expect("filter() runs first");
+            // One set of box means for the blob split and the refinement.
+            let boxes = BoxMeans::new(image, b.radius_for(noise, &self.hr));
+            if let Some(blobs) = b.blobs.filter(|s| s.applies(noise, &self.hr)) {
+                labels = split_unexplained_with(
+                    &labels,
+                    image,
+                    &boxes,
+                    inv_hr,
+                    noise,
+                    &blobs,
+                    params.connectivity,
+                );
+            }
+            labels = refine_boundaries_with(
                 &labels,
                 image,
                 &boxes,
-                &inv_hr,
-                &noise,
-                &blobs,
+                self.ramp
+                    .as_ref()
+                    .filter(|_| b.flat_levels)
+                    .map(|m| &m.on[..]),
+                inv_hr,
+                b.max_passes,
                 params.connectivity,
             );
-        }
-        labels = refine_boundaries_with(
-            &labels,
-            image,
-            &boxes,
-            ramp.as_ref().filter(|_| b.flat_levels).map(|m| &m.on[..]),
-            &inv_hr,
-            b.max_passes,
-            params.connectivity,
-        );
-        if b.strip_sides
-            && let Some(map) = &ramp
-        {
-            let min_piece = b.necks.unwrap_or(NeckSplit::DEFAULT).min_core;
-            labels = strips_to_sides(
-                &labels,
-                image,
-                map,
-                &inv_hr,
-                ramp_test.keep_radius,
-                min_piece,
-                params.connectivity,
-            );
-        }
-        if b.split {
-            let pieces = split_disconnected(&labels, params.connectivity);
-            if pieces.count != labels.count {
-                let mut graph = RegionGraph::new(&pieces, &filtered, params.connectivity);
-                graph.prune(&inv_hr, image.len(), params);
-                labels = graph.relabel(&pieces);
+            if b.strip_sides
+                && let Some(map) = &self.ramp
+            {
+                let min_piece = b.necks.unwrap_or(NeckSplit::DEFAULT).min_core;
+                let keep_radius = params.ramps.unwrap_or(RampDissolve::DEFAULT).keep_radius;
+                labels = strips_to_sides(
+                    &labels,
+                    image,
+                    map,
+                    inv_hr,
+                    keep_radius,
+                    min_piece,
+                    params.connectivity,
+                );
             }
+            if b.split {
+                let pieces = split_disconnected(&labels, params.connectivity);
+                if pieces.count != labels.count {
+                    let mut graph = RegionGraph::new(&pieces, filtered, params.connectivity);
+                    graph.prune(inv_hr, image.len(), params);
+                    labels = graph.relabel(&pieces);
+                }
+            }
+            if let Some(rejoin) = b.rejoin {
+                let fusion = MeanFusion {
+                    radius: rejoin.radius,
+                    z: rejoin.z,
+                    mean_of: MeanOf::Input,
+                    order: FusionOrder::ClosestFirst,
+                    input_check: None,
+                };
+                let flat = flat_regions(&labels, image, noise, rejoin.max_variance);
+                let mut graph =
+                    RegionGraph::with_input(&labels, filtered, Some(image), params.connectivity)
+                        .count_near_zero(&labels, filtered, inv_hr, params);
+                graph.fuse_by_means_closest_first(inv_hr, noise, &fusion, params, Some(&flat));
+                labels = graph.relabel(&labels);
+            }
+            if let Some(necks) = b.necks {
+                let flat = flat_regions(&labels, image, noise, necks.max_variance);
+                labels = split_necks(
+                    &labels,
+                    necks.radius,
+                    necks.min_core,
+                    params.connectivity,
+                    &flat,
+                );
+            }
+            self.labels = Some(labels);
         }
-        if let Some(rejoin) = b.rejoin {
-            let fusion = MeanFusion {
-                radius: rejoin.radius,
-                z: rejoin.z,
-                mean_of: MeanOf::Input,
-                order: FusionOrder::ClosestFirst,
-                input_check: None,
+        self.timings.boundaries = clock.elapsed();
+    }
+
+    /// Rounding (§5.7), sequential as the thesis did it or order-independent.
+    pub fn round(&mut self) {
+        let clock = Instant::now();
+        if let Some(rounding) = self.params.rounding {
+            let geometry = self.geometry.as_ref();
+            let labels = self.labels.as_ref().expect("merge() runs first");
+            let mut rounded = match rounding.mode {
+                RoundingMode::Sequential => {
+                    let order: Vec<u32> = (0..labels.count as u32).collect();
+                    round_sequential(labels, geometry, rounding.radius, &order)
+                }
+                RoundingMode::Symmetric => round_symmetric(labels, geometry, rounding.radius),
             };
-            let flat = flat_regions(&labels, image, &noise, rejoin.max_variance);
-            let mut graph =
-                RegionGraph::with_input(&labels, &filtered, Some(image), params.connectivity)
-                    .count_near_zero(&labels, &filtered, &inv_hr, params);
-            graph.fuse_by_means_closest_first(&inv_hr, &noise, &fusion, params, Some(&flat));
-            labels = graph.relabel(&labels);
+            relabel_contiguous(&mut rounded);
+            *self.labels() = rounded;
         }
-        if let Some(necks) = b.necks {
-            let flat = flat_regions(&labels, image, &noise, necks.max_variance);
-            labels = split_necks(
-                &labels,
-                necks.radius,
-                necks.min_core,
-                params.connectivity,
-                &flat,
-            );
+        self.timings.round = clock.elapsed();
+    }
+
+    /// Refinement by the geometric segmentation (regions split at object borders).
+    pub fn refine_with_geometry(&mut self) {
+        let clock = Instant::now();
+        if self.params.refine_with_geometry
+            && let Some(geometry) = &self.geometry
+        {
+            let labels = self.labels.as_ref().expect("merge() runs first");
+            let refined = refine_with_geometry(labels, geometry, self.params.connectivity);
+            *self.labels() = refined;
         }
+        self.timings.refine = clock.elapsed();
     }
-    lap(&mut timings.boundaries);
-    if let Some(rounding) = params.rounding {
-        labels = match rounding.mode {
-            RoundingMode::Sequential => {
-                let order: Vec<u32> = (0..labels.count as u32).collect();
-                round_sequential(&labels, geometry, rounding.radius, &order)
-            }
-            RoundingMode::Symmetric => round_symmetric(&labels, geometry, rounding.radius),
-        };
-        relabel_contiguous(&mut labels);
+
+    /// The connected regions of close modes (after [`connect`](Self::connect)).
+    pub fn connected_labels(&self) -> Option<&Labels> {
+        self.connected.as_ref()
     }
-    lap(&mut timings.round);
-    if params.refine_with_geometry
-        && let Some(geometry) = geometry
-    {
-        labels = refine_with_geometry(&labels, geometry, params.connectivity);
+
+    /// The current regions (after the last stage that ran; `None` before merging).
+    pub fn current_labels(&self) -> Option<&Labels> {
+        self.labels.as_ref()
     }
-    lap(&mut timings.refine);
-    MeanShiftSegmentation {
-        labels,
-        filtered,
-        connected_regions: connected.count,
-        fused_regions,
-        timings,
+
+    /// The result, once every stage ran.
+    pub fn finish(self) -> MeanShiftSegmentation {
+        MeanShiftSegmentation {
+            labels: self.labels.expect("every stage ran"),
+            filtered: self.filtered.expect("every stage ran"),
+            connected_regions: self.connected.map_or(0, |c| c.count),
+            fused_regions: self.fused_regions,
+            timings: self.timings,
+        }
     }
 }
 

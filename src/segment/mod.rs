@@ -45,7 +45,9 @@ pub use filter::{
     variable_scale,
 };
 pub use image::{Connectivity, Image, Labels, Rect};
-pub use mean_shift::{MeanShiftSegmentation, MeanShiftTimings, segment_mean_shift};
+pub use mean_shift::{
+    MeanShiftSegmentation, MeanShiftStages, MeanShiftTimings, segment_mean_shift,
+};
 pub use merge::{connect_modes, fuse_regions, prune_regions};
 pub use noise::estimate_noise;
 pub use params::{

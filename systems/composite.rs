@@ -1,0 +1,126 @@
+//! The Blur stage: composing the image (SPEC §6.4.2, §8.2.1).
+//!
+//! After every change to the incremental composite, [`compose_composite`] blurs the
+//! approximated pixels of each changed layer (masked partitioned or seam-free), so every reader
+//! after it — the next component's threshold map, the written intermediates, the final image —
+//! sees the composed image. At the end of a run, [`measure_seams`] measures the seam between
+//! rendered and approximated parts with the run's blur and with the others, and
+//! [`compose_final`] assembles the final image of any method: the composite or the pixels'
+//! sample means, with the light-traced part added.
+
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+
+use crate::{
+    components::{Film, LptOutput, LptStats, LptTypes, Pixel, SampleStats},
+    incremental::{BlurMode, SeamStep},
+    pipeline::PipelineSystems,
+    systems::{components::CompositeImage, light_tracing::LightTraced, pixels::gather},
+};
+
+/// Composes the incremental composite before the outputs of `schedule` (startup: step 0;
+/// every pass: after the component it rendered).
+pub fn add_systems(schedule: &mut Schedule) {
+    schedule.add_systems(
+        compose_composite
+            .run_if(resource_exists::<CompositeImage>)
+            .in_set(PipelineSystems::Blur),
+    );
+}
+
+/// The finish schedule's part: the seam and the final image.
+pub fn add_finish_systems(finish: &mut Schedule) {
+    finish.add_systems(
+        (
+            measure_seams.run_if(resource_exists::<CompositeImage>),
+            compose_final,
+        )
+            .in_set(PipelineSystems::Blur),
+    );
+}
+
+/// Blurs the approximated pixels of every layer that changed.
+pub fn compose_composite(mut composite: ResMut<CompositeImage>) {
+    composite.0.compose();
+}
+
+/// The seam between rendered and approximated parts of the final composite
+/// ([`Composite::seam_step`](crate::incremental::Composite::seam_step)) with the run's blur,
+/// then with each other blur on the same rendered parts (empty without such a border).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Seams(pub Vec<SeamStep>);
+
+pub fn measure_seams(mut commands: Commands, composite: Res<CompositeImage>) {
+    let mut seams = Vec::new();
+    if let Some(s) = composite.0.seam_step() {
+        seams.push(s);
+        let others = [BlurMode::None, BlurMode::Masked, BlurMode::SeamFree];
+        for other in others.into_iter().filter(|&b| b != s.blur) {
+            let mut alt = composite.0.clone();
+            alt.set_blur(other);
+            alt.compose();
+            seams.extend(alt.seam_step());
+        }
+    }
+    commands.insert_resource(Seams(seams));
+}
+
+/// The final image of a run, whatever its method.
+#[derive(Resource, Clone, Debug)]
+pub struct FinalImage {
+    pub image: Vec<Vec3>,
+    /// Variance of each pixel's mean (of its rendered parts, for the incremental methods).
+    pub variance: Vec<f32>,
+    /// Per-type mean images `(type name, pixels)` when the run classified by light path type.
+    pub lpt_layers: Vec<(String, Vec<Vec3>)>,
+}
+
+/// Assembles [`FinalImage`]: the composite (incremental methods) or every pixel's sample
+/// mean and per-type layers (`pt`), with the light-traced part added when the run has one.
+pub fn compose_final(
+    mut commands: Commands,
+    film: Res<Film>,
+    composite: Option<Res<CompositeImage>>,
+    (lpt, lpt_output): (Option<Res<LptTypes>>, Option<Res<LptOutput>>),
+    light: Option<Res<LightTraced>>,
+    pixels: Query<(&Pixel, &SampleStats, Option<&LptStats>)>,
+) {
+    let mut lpt_layers = Vec::new();
+    if let (Some(lpt), Some(_)) = (&lpt, &lpt_output) {
+        for (t, ty) in lpt.0.types().iter().enumerate() {
+            let layer = gather(
+                &film,
+                pixels
+                    .iter()
+                    .filter_map(|(p, s, l)| l.map(|l| (*p, l.mean(t, s.count)))),
+            );
+            lpt_layers.push((ty.name.clone(), layer));
+        }
+    }
+    let (mut image, mut variance) = match &composite {
+        Some(c) => c.0.image(),
+        None => {
+            let stats = gather(&film, pixels.iter().map(|(p, s, _)| (*p, *s)));
+            (
+                stats.iter().map(SampleStats::mean).collect(),
+                stats.iter().map(SampleStats::variance_of_mean).collect(),
+            )
+        }
+    };
+    if let Some(l) = light.as_ref().and_then(|l| l.0.as_ref()) {
+        for (i, v) in image.iter_mut().enumerate() {
+            *v += l.rgb[i];
+            variance[i] += l.variance[i];
+        }
+        for ((_, layer), add) in lpt_layers.iter_mut().zip(&l.per_type) {
+            for (v, a) in layer.iter_mut().zip(add) {
+                *v += *a;
+            }
+        }
+    }
+    commands.insert_resource(FinalImage {
+        image,
+        variance,
+        lpt_layers,
+    });
+}
