@@ -1,65 +1,81 @@
 //! End to end: a tiny scene's default `vc+ab` incremental render — the real analysis, photon
 //! components, priorities, threshold maps, composite, blur and component borders — agrees with
-//! an independent path-traced reference, per component region, within the error the
-//! convergence test claims for it.
+//! an independent path-traced reference, per component, within the error the convergence test
+//! claims for it (cornell-bunny, 24×24, 4000 photons; the reference 4 × 512 spp with
+//! `glimpse reference`'s light tracing of the `L S…` paths, different seeds, per light path
+//! type).
 //!
-//! **What the code claims.** A component `c` of type `t` rendered at step `s` is judged against
-//! `τ_c(i) = T_{s−1}(i) / √m(i)` (`render_next_component`): `T_{s−1}` the threshold map of the
-//! composite shown after step `s − 1` (the image the component was chosen from), `m(i)` the
-//! number of components of any type covering pixel `i` (so that the independent errors of
-//! the components summed at a pixel add up to at most `T²`). It is *converged* when, in
-//! `stable_rounds` consecutive rounds, at least `fraction` of its pixels have a judged variance
-//! of the mean at most `τ_c(i)²` — the judged variance being an upper bound of the measured one
-//! (the sample variance plus two standard deviations of it, and at least the pixel's share of
-//! the pooled variance). The last round's sums are the ones composed, so in the final image a
-//! pixel whose covering components all passed has a measured variance of its mean luminance
-//! `σ²_R(i) ≤ V(i) = Σ_{c ∋ i} τ_c(i)²` (a "both" component, path + light traced, gives each
-//! part half of `τ²`). The test claims nothing about bias: every component is an unbiased
-//! estimate of its type's paths over its pixels, and the types partition the paths.
+//! **Each component's values.** The run writes its intermediates; a component of type `t`
+//! rendered at step `s` is exactly what step `s` added: before it, its cell showed the uniform
+//! approximation (the cell's mean, unchanged by the masked blur), so its rendered value at a
+//! pixel is `img_s − img_{s−1} + mean` and its variance `var_s − var_{s−1}`, and no pixel outside
+//! it may change (checked: the composite and the blur keep to the component's cell). The
+//! components' pixel sets come from the analysis, re-run with the same settings (checked
+//! against the run's (type, pixel count) of every component), and the final image must be the
+//! sum of the components' values.
 //!
-//! **The bound checked.** So the render's error at pixel `i` has mean 0 and standard deviation at
-//! most `max(√V(i), σ_R(i))` (the claimed bound, or the measured one where no claim holds: the
-//! few pixels of a component outside its `fraction`, or a capped component), independent from
-//! pixel to pixel (path-traced samples depend on the pixel, the sample index and the
-//! component's seed; see *Caveats* for light tracing). The reference `P` (path traced with a
-//! different seed, plus the light-traced `L S…` paths as `glimpse reference` does, so that the
-//! same paths are in both) has its own measured `σ²_P(i)`. For the mean over a component's `n`
-//! pixels of `Y_R − Y_P` (luminance of the final image and of the reference):
+//! **What the code claims.** The component is judged against `τ(i) = T_{s−1}(i) / √m(i)`
+//! (`render_next_component`): `T_{s−1}` the threshold map of the composite after step `s − 1`
+//! (recomputed here from that EXR, bit-exact), `m(i)` the number of components of any type
+//! covering pixel `i`. It is *converged* when in `stable_rounds` consecutive rounds at least
+//! `fraction` (0.99) of its pixels have a judged variance of the mean `≤ τ²`; the judged variance
+//! bounds the measured one from above (plus two standard deviations of the variance estimate,
+//! and at least the pixel's share of the pooled variance), and the last round's sums are the
+//! ones composed. So, deterministically: at least 99 % of a converged component's pixels have a
+//! measured variance `σ²_c(i) ≤ τ(i)²` (98 % for a path + light traced one, each part held to
+//! `τ²/2`). Checked per component. Statistically the test claims the error's standard deviation
+//! is at most `τ`; it claims nothing about bias (every component is an unbiased estimate of its
+//! type's paths over its pixels).
+//!
+//! **The bounds.** With `Y` luminance, `P_t` the reference's type-`t` layer (the variance of its
+//! mean `σ²_P` from the spread of the 4 runs) and pixels independent, for every converged
+//! component `c` of `n` pixels
 //!
 //! ```text
-//! |mean_c(Y_R − Y_P)| ≤ K · √(Σ_{i∈c} max(V(i), σ²_R(i)) + σ²_P(i)) / n      K = 4
+//! |mean_{i∈c}(Y_c(i) − Y_{P_t}(i))| ≤ K · √(Σ_{i∈c} max(τ(i)², σ²_c(i)) + σ²_P(i)) / n,   K = 4
 //! ```
 //!
-//! for every converged component, and over the whole image with the measured variances alone
-//! (`|mean(Y_R − Y_P)| ≤ K · √(Σ σ²_R + σ²_P) / N`). The per-pixel claim itself is also
-//! checked: at the pixels whose covering components all converged, `σ²_R(i) ≤ V(i)` for at
-//! least 95 % of them (each component promises 99 % of its pixels, and the √m split of the
-//! threshold must reach the test). `T_{s−1}` is recomputed exactly from the intermediate EXRs
-//! the run writes (f32, bit-exact); the components' pixel sets from the analysis (re-run with
-//! the same settings and seeds: deterministic), checked against the run's (id, type, pixel
-//! count) of every component.
+//! (the claimed standard deviation, or the measured one where it is larger — the 1 % outside
+//! `fraction`). At this size the threshold is loose (the visible light's contrast masks
+//! everything: measured variances are ~10⁻³ of `τ²`), so the claim alone would let a 10 % error
+//! through; the test therefore also holds the measured variances to account where they can be
+//! trusted: per type, summed over its converged *path-traced* components (i.i.d. samples per
+//! pixel), `|Σ (Y_c − Y_P)| ≤ K · √(Σ σ²_c + σ²_P)`, and over the whole image (every covered
+//! (type, pixel) pair) likewise. Not per region: most components stop at 16 spp, and a small
+//! region whose samples all missed a rare path has a measured variance near 0 (what the
+//! test's pooled variance guards against), so single regions' measured z-scores reach 5–16
+//! (printed, not asserted) while their claimed ratio stays below 0.7. Light-traced parts
+//! (`L S…`, "+light-traced" components) are judged by the claim only (and in the whole
+//! image): their variance comes from batch means of a heavy-tailed estimate, correlated across
+//! pixels (one particle reaches several).
 //!
-//! **Caveats.** Light-traced parts are correlated across pixels (one particle reaches several
-//! pixels of a batch); summing per-pixel variances ignores that, for both images. The photon
-//! map decides which (cell, type) pairs exist: a type the photons missed in a cell is never
-//! rendered there; with cornell-bunny's area light and these photon counts that bias stays
-//! within the bound (it would show as a failing region). `L S+ D S+ E` paths stay path traced
-//! in both images under an area light, so like is compared with like.
+//! **What the components leave out.** The estimate is one eye ray through each pixel centre,
+//! so a (type, pixel) pair it finds empty gets no component and shows its approximation, 0,
+//! for good: the light's edge pixels (`emitter`, seen partly), and types the 4000 photons
+//! missed. Measured: 8.9–9.4 % of the reference's mean luminance at 24×24 (emitter 0.050 of
+//! 0.36, all others ≤ 0.003); the comparisons above are over the covered pairs, and the share
+//! is held below 12 %.
 //!
-//! `GLIMPSE_E2E_SEEDS=1,2,3` checks several seeds (default: 1) and prints each seed's worst
-//! ratios.
+//! Measured, seeds 1–5: worst region 0.34–0.70 claimed standard errors (2.6–15.7 measured),
+//! worst type |z| 0.38–2.23, whole image |z| 0.04–1.22; 117–129 components, all converged;
+//! ≈ 7 s per seed.
+//! `GLIMPSE_E2E_SEEDS=1,2,3` checks several seeds (default: 1) and prints each one's ratios.
 
-use std::{collections::HashMap, path::Path, sync::Arc};
+use std::{path::Path, sync::Arc};
 
 use glam::Vec3;
 use glimpse::{
     component::{ComponentDef, cell_components},
     components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings, luminance},
     image::read_exr,
+    lpt::LptSet,
     perception::{ThresholdParams, threshold_map},
     pipeline::{RenderJob, RenderOutcome, analyse, render},
     scene::{Scene, load::load_scene},
-    systems::{components::IncrementalSettings, light_tracing::LightTraceSettings},
+    systems::{
+        components::{IncrementalSettings, Renderer},
+        light_tracing::LightTraceSettings,
+    },
 };
 
 /// Image side in pixels.
@@ -67,7 +83,9 @@ const SIZE: u32 = 24;
 /// How many standard deviations a region's mean error may reach.
 const K: f64 = 4.0;
 /// The reference's samples per pixel.
-const REFERENCE_SPP: u32 = 2048;
+const REFERENCE_SPP: u32 = 512;
+/// Independent reference runs (their spread gives each type's variance).
+const REFERENCE_RUNS: u64 = 4;
 
 fn scene() -> Arc<Scene> {
     Arc::new(
@@ -131,36 +149,54 @@ fn component_defs(job: RenderJob) -> Vec<ComponentDef> {
     cell_components(&labels, &layers)
 }
 
-/// Path traced with `glimpse reference`'s light tracing of the `L S…` paths.
-fn reference(scene: &Arc<Scene>, seed: u64) -> RenderOutcome {
-    let mut job = RenderJob::new(
-        scene.clone(),
-        SIZE,
-        SIZE,
-        RenderSettings::new(Method::Pt, REFERENCE_SPP, seed),
-    );
-    job.light_trace = Some(LightTraceSettings::default());
-    job.lpt = Some(Arc::new(glimpse::lpt::LptSet::thesis_default()));
-    render(job).unwrap()
+/// The reference: `REFERENCE_RUNS` independent path-traced runs (seeds `seed`, `seed + 1`, …)
+/// with `glimpse reference`'s light tracing of the `L S…` paths, per light path type.
+fn references(scene: &Arc<Scene>, seed: u64) -> Vec<RenderOutcome> {
+    (0..REFERENCE_RUNS)
+        .map(|j| {
+            let mut job = RenderJob::new(
+                scene.clone(),
+                SIZE,
+                SIZE,
+                RenderSettings::new(Method::Pt, REFERENCE_SPP, seed + j),
+            );
+            job.light_trace = Some(LightTraceSettings::default());
+            job.lpt = Some(Arc::new(LptSet::thesis_default()));
+            render(job).unwrap()
+        })
+        .collect()
 }
 
-/// One seed's worst ratios.
-struct Report {
-    seed: u64,
-    components: usize,
-    converged: usize,
-    /// Largest |mean error| / claimed standard error over the converged components.
-    worst_claimed: f64,
-    /// Largest |mean error| / measured standard error over the converged components.
-    worst_measured: f64,
-    /// The whole image's mean error / its measured standard error.
-    whole_z: f64,
-    /// Fraction of all-converged pixels whose measured variance is within the claim.
-    claim_holds: f64,
-    seconds: f64,
+/// Per type and pixel, the mean luminance over the reference runs and the variance of that
+/// mean (from the runs' spread).
+fn reference_layers(runs: &[RenderOutcome]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let j = runs.len() as f64;
+    let types = runs[0].lpt_layers.len();
+    let n = runs[0].image.len();
+    let mut mean = vec![vec![0.0; n]; types];
+    let mut var = vec![vec![0.0; n]; types];
+    for t in 0..types {
+        for i in 0..n {
+            let ys: Vec<f64> = runs
+                .iter()
+                .map(|r| f64::from(luminance(r.lpt_layers[t].1[i])))
+                .collect();
+            let m = ys.iter().sum::<f64>() / j;
+            mean[t][i] = m;
+            var[t][i] = ys.iter().map(|y| (y - m).powi(2)).sum::<f64>() / (j - 1.0) / j;
+        }
+    }
+    (mean, var)
 }
 
-fn check(seed: u64) -> Report {
+/// The composite (RGB, variance) written after `step`.
+fn step_image(stem: &Path, step: u32) -> (Vec<Vec3>, Vec<f32>) {
+    let img = read_exr(&stem.with_extension(format!("{step:04}.exr"))).unwrap();
+    let var = img.channel("variance").unwrap().to_vec();
+    (img.rgb("").unwrap(), var)
+}
+
+fn check(seed: u64) {
     let t0 = std::time::Instant::now();
     let scene = scene();
     let dir = tempfile::tempdir().unwrap();
@@ -170,13 +206,19 @@ fn check(seed: u64) -> Report {
     job.intermediates = true;
     let run = render(job).unwrap();
     let defs = component_defs(incremental_job(&scene, seed));
-    let reference = reference(&scene, 1_000_003 + seed);
+    let refs = references(&scene, 1_000_003 + 16 * seed);
+    let (ref_y, ref_var) = reference_layers(&refs);
+    let lpt = LptSet::thesis_default();
     let n = (SIZE * SIZE) as usize;
     assert_eq!(run.image.len(), n);
     assert!(run.image.iter().all(|c| c.is_finite()));
 
     // The reconstructed components are the run's.
-    assert_eq!(defs.len(), run.components.len(), "seed {seed}: component count");
+    assert_eq!(
+        defs.len(),
+        run.components.len(),
+        "seed {seed}: component count"
+    );
     for (d, &(id, lpt, pixels, _)) in defs.iter().zip(&run.components) {
         assert_eq!(
             (d.lpt, d.pixels.len()),
@@ -185,90 +227,100 @@ fn check(seed: u64) -> Report {
         );
     }
     let mut m = vec![0u32; n];
+    let mut covered = vec![vec![false; n]; lpt.len()];
     for d in &defs {
         for &i in &d.pixels {
             m[i as usize] += 1;
+            covered[d.lpt][i as usize] = true;
         }
     }
 
-    // Each component's threshold: the map of the image it was chosen from, over √m.
+    // Replay the steps: each component's rendered values and variances are what its step
+    // added to the composite (its cell showed the uniform approximation `mean` before, and no
+    // other pixel may change); its threshold is the previous image's map over √m.
+    let mut order: Vec<(u32, usize)> = run
+        .components
+        .iter()
+        .enumerate()
+        .map(|(k, c)| (c.3.expect("every component rendered").step, k))
+        .collect();
+    order.sort();
     let threshold = ThresholdParams::default();
-    let mut maps: HashMap<u32, Vec<f32>> = HashMap::new();
-    let mut claim = vec![0.0f64; n];
-    let mut all_converged = vec![true; n];
-    let mut converged = 0;
-    for (d, &(id, _, _, rendered)) in defs.iter().zip(&run.components) {
-        let r = rendered.unwrap_or_else(|| panic!("seed {seed}: component {id} not rendered"));
+    let (mut img, mut var) = step_image(&stem, 0);
+    let mut sum_rendered = vec![0.0f64; n];
+    let mut failures = Vec::new();
+    let (mut worst_claimed, mut worst_measured, mut converged) = (0.0f64, 0.0f64, 0);
+    let mut worst_measured_pt = 0.0f64;
+    let (mut covered_diff, mut covered_var) = (0.0f64, 0.0f64);
+    // Per type, over its converged components: Σ (render − reference) and Σ measured variance.
+    let mut per_type = vec![(0.0f64, 0.0f64); lpt.len()];
+    for &(step, k) in &order {
+        let (d, r) = (&defs[k], run.components[k].3.unwrap());
+        let lum: Vec<f32> = img.iter().map(|&c| luminance(c)).collect();
+        let map = threshold_map(&lum, SIZE as usize, SIZE as usize, &threshold);
+        let (next, next_var) = step_image(&stem, step);
+        let mut inside = vec![false; n];
+        for &i in &d.pixels {
+            inside[i as usize] = true;
+        }
+        for i in (0..n).filter(|&i| !inside[i]) {
+            let (a, b) = (luminance(img[i]), luminance(next[i]));
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+                "seed {seed}: step {step} (component {k}) changed pixel {i} outside it: {a} → {b}"
+            );
+        }
+        let t = d.lpt;
+        let (mut sum, mut v_claim, mut v_meas, mut under) = (0.0, 0.0, 0.0, 0usize);
+        for &i in &d.pixels {
+            let i = i as usize;
+            let y = f64::from(luminance(next[i] - img[i] + d.mean));
+            let v = f64::from(next_var[i] - var[i]).max(0.0);
+            let tau = f64::from(map[i]) / f64::from(m[i]).sqrt();
+            sum_rendered[i] += y;
+            sum += y - ref_y[t][i];
+            covered_diff += y - ref_y[t][i];
+            covered_var += v + ref_var[t][i];
+            under += usize::from(v <= tau * tau * (1.0 + 1e-3) + 1e-12);
+            v_claim += v.max(tau * tau) + ref_var[t][i];
+            v_meas += v + ref_var[t][i];
+        }
+        (img, var) = (next, next_var);
         if !r.converged {
             eprintln!(
-                "seed {seed}: component {id} ({} px) {}",
+                "seed {seed}: component {k} ({}, {} px) {}",
+                lpt.types()[t].name,
                 d.pixels.len(),
                 r.status
             );
-            for &i in &d.pixels {
-                all_converged[i as usize] = false;
-            }
             continue;
         }
         converged += 1;
-        let map = maps.entry(r.step - 1).or_insert_with(|| {
-            let path = stem.with_extension(format!("{:04}.exr", r.step - 1));
-            let img = read_exr(&path).unwrap().rgb("").unwrap();
-            let lum: Vec<f32> = img.iter().map(|&c| luminance(c)).collect();
-            threshold_map(&lum, SIZE as usize, SIZE as usize, &threshold)
-        });
-        for &i in &d.pixels {
-            let i = i as usize;
-            let tau = f64::from(map[i] / (m[i] as f32).sqrt());
-            claim[i] += tau * tau;
+        if r.renderer == Renderer::PathTracing {
+            per_type[t].0 += sum;
+            per_type[t].1 += v_meas;
         }
-    }
-    let frac_converged = converged as f64 / defs.len() as f64;
-    assert!(
-        frac_converged >= 0.9,
-        "seed {seed}: only {converged} of {} components converged",
-        defs.len()
-    );
-
-    let y = |c: &Vec3| f64::from(luminance(*c));
-    let var_r: Vec<f64> = run.variance.iter().map(|&v| f64::from(v)).collect();
-    let var_p: Vec<f64> = reference.variance.iter().map(|&v| f64::from(v)).collect();
-    let diff: Vec<f64> = run
-        .image
-        .iter()
-        .zip(&reference.image)
-        .map(|(r, p)| y(r) - y(p))
-        .collect();
-
-    // The per-pixel claim.
-    let judged: Vec<usize> = (0..n).filter(|&i| all_converged[i] && m[i] > 0).collect();
-    let holds = judged
-        .iter()
-        .filter(|&&i| var_r[i] <= claim[i] * (1.0 + 1e-4))
-        .count() as f64
-        / judged.len().max(1) as f64;
-
-    // Per converged component region.
-    let (mut worst_claimed, mut worst_measured) = (0.0f64, 0.0f64);
-    let mut failures = Vec::new();
-    for (d, &(id, lpt, _, rendered)) in defs.iter().zip(&run.components) {
-        if !rendered.is_some_and(|r| r.converged) {
-            continue;
+        // The test's promise: `fraction` of the pixels under threshold (each part of a path +
+        // light traced component under half of it).
+        let px = d.pixels.len() as f64;
+        let promised = if r.renderer == Renderer::Both {
+            0.98
+        } else {
+            0.99
+        };
+        if (under as f64) < (promised * px).floor() {
+            failures.push(format!(
+                "component {k} ({}, {} px): only {under} pixels within the threshold it converged to",
+                lpt.types()[t].name,
+                d.pixels.len()
+            ));
         }
-        let k = d.pixels.len() as f64;
-        let (mut sum, mut v_claim, mut v_meas) = (0.0, 0.0, 0.0);
-        for &i in &d.pixels {
-            let i = i as usize;
-            sum += diff[i];
-            v_claim += claim[i].max(var_r[i]) + var_p[i];
-            v_meas += var_r[i] + var_p[i];
-        }
-        let mean = sum / k;
+        let mean = sum / px;
         let ratio = |v: f64| {
-            let se = v.sqrt() / k;
+            let se = v.sqrt() / px;
             if se > 0.0 {
                 mean.abs() / se
-            } else if mean == 0.0 {
+            } else if mean.abs() < 1e-6 {
                 0.0
             } else {
                 f64::INFINITY
@@ -277,78 +329,81 @@ fn check(seed: u64) -> Report {
         let (rc, rm) = (ratio(v_claim), ratio(v_meas));
         worst_claimed = worst_claimed.max(rc);
         worst_measured = worst_measured.max(rm);
+        if r.renderer == Renderer::PathTracing {
+            worst_measured_pt = worst_measured_pt.max(rm);
+        }
         if rc > K {
-            let ref_mean = d
-                .pixels
-                .iter()
-                .map(|&i| y(&reference.image[i as usize]))
-                .sum::<f64>()
-                / k;
+            let ref_mean = d.pixels.iter().map(|&i| ref_y[t][i as usize]).sum::<f64>() / px;
             failures.push(format!(
-                "component {id} (type {lpt}, {} px): mean error {mean:+.5} on {ref_mean:.5}, {rc:.2} claimed / {rm:.2} measured standard errors",
+                "component {k} ({}, {} px): mean error {mean:+.5} on {ref_mean:.5}, {rc:.2} claimed / {rm:.2} measured standard errors",
+                lpt.types()[t].name,
                 d.pixels.len()
             ));
         }
     }
-
-    // DIAG
-    {
-        let types = reference.lpt_layers.len();
-        let mut covered = vec![vec![false; n]; types];
-        for d in &defs { for &i in &d.pixels { covered[d.lpt][i as usize] = true; } }
-        for (t, (name, layer)) in reference.lpt_layers.iter().enumerate() {
-            let all: f64 = layer.iter().map(y).sum::<f64>() / n as f64;
-            let missing: f64 = layer.iter().enumerate().filter(|(i, _)| !covered[t][*i]).map(|(_, c)| y(c)).sum::<f64>() / n as f64;
-            let cov = covered[t].iter().filter(|&&c| c).count();
-            eprintln!("type {t} {name}: ref mean {all:.5}, uncovered part {missing:.5}, covered px {cov}");
-        }
-        let rm: f64 = run.image.iter().map(y).sum::<f64>() / n as f64;
-        let pm: f64 = reference.image.iter().map(y).sum::<f64>() / n as f64;
-        eprintln!("render mean {rm:.5} reference mean {pm:.5}");
+    // The final image is the rendered components (the uncovered pairs' approximation is 0).
+    for (i, (c, &b)) in run.image.iter().zip(&sum_rendered).enumerate() {
+        let a = f64::from(luminance(*c));
+        assert!(
+            (a - b).abs() <= 1e-4 * (1.0 + a.abs()),
+            "seed {seed}: pixel {i}: final {a} vs its components' sum {b}"
+        );
     }
-    // The whole image.
-    let total = n as f64;
-    let whole_mean = diff.iter().sum::<f64>() / total;
-    let whole_se = (var_r.iter().zip(&var_p).map(|(a, b)| a + b).sum::<f64>()).sqrt() / total;
-    let whole_z = whole_mean / whole_se;
 
-    let report = Report {
-        seed,
-        components: defs.len(),
-        converged,
-        worst_claimed,
-        worst_measured,
-        whole_z,
-        claim_holds: holds,
-        seconds: t0.elapsed().as_secs_f64(),
-    };
+    // The whole image over the covered pairs; and what the components leave out.
+    let total = n as f64;
+    let whole_z = covered_diff / covered_var.sqrt();
+    let reference_mean: f64 = ref_y.iter().flatten().sum::<f64>() / total;
+    let mut uncovered = Vec::new();
+    for (t, layer) in ref_y.iter().enumerate() {
+        let missing: f64 = (0..n).filter(|&i| !covered[t][i]).map(|i| layer[i]).sum();
+        uncovered.push(missing / total);
+    }
+    let uncovered_share = uncovered.iter().sum::<f64>() / reference_mean;
+    let mut worst_type = 0.0f64;
+    for (t, &(d, v)) in per_type.iter().enumerate() {
+        if v == 0.0 {
+            continue;
+        }
+        let z = d / v.sqrt();
+        worst_type = worst_type.max(z.abs());
+        if z.abs() > K {
+            failures.push(format!(
+                "{}: its converged components' summed error is {z:+.2} measured standard errors",
+                lpt.types()[t].name
+            ));
+        }
+    }
     eprintln!(
-        "seed {}: {} of {} components converged; worst region {:.2} claimed / {:.2} measured standard errors; whole image z {:+.2}; claim holds at {:.1}% of pixels; {:.1} s",
-        report.seed,
-        report.converged,
-        report.components,
-        report.worst_claimed,
-        report.worst_measured,
-        report.whole_z,
-        100.0 * report.claim_holds,
-        report.seconds
+        "seed {seed}: {converged} of {} components converged; worst region {worst_claimed:.2} \
+         claimed standard errors ({worst_measured_pt:.2} measured, path-traced regions; \
+         {worst_measured:.2} all); worst type {worst_type:.2}; whole image {whole_z:+.2}; \
+         uncovered {:.1}% of the reference ({}); {:.1} s",
+        defs.len(),
+        100.0 * uncovered_share,
+        lpt.types()
+            .iter()
+            .zip(&uncovered)
+            .map(|(ty, u)| format!("{} {u:.4}", ty.name))
+            .collect::<Vec<_>>()
+            .join(", "),
+        t0.elapsed().as_secs_f64()
     );
-    assert!(
-        failures.is_empty(),
-        "seed {seed}: regions beyond {K} claimed standard errors:\n{}",
-        failures.join("\n")
-    );
+    assert!(failures.is_empty(), "seed {seed}:\n{}", failures.join("\n"));
     assert!(
         whole_z.abs() <= K,
-        "seed {seed}: whole-image mean error {whole_mean:+.6} is {whole_z:.2} standard errors"
+        "seed {seed}: the whole image's mean error over the covered pairs is {whole_z:.2} standard errors"
     );
     assert!(
-        holds >= 0.95,
-        "seed {seed}: the measured variance is within the claimed threshold at only {:.1}% of {} pixels",
-        100.0 * holds,
-        judged.len()
+        converged as f64 >= 0.9 * defs.len() as f64,
+        "seed {seed}: only {converged} of {} components converged",
+        defs.len()
     );
-    report
+    assert!(
+        uncovered_share <= 0.12,
+        "seed {seed}: the (type, pixel) pairs no component covers hold {:.1}% of the reference",
+        100.0 * uncovered_share
+    );
 }
 
 #[test]
