@@ -60,6 +60,14 @@
 //! worst type |z| 0.38–2.23, whole image |z| 0.04–1.22; 117–129 components, all converged;
 //! ≈ 7 s per seed.
 //! `GLIMPSE_E2E_SEEDS=1,2,3` checks several seeds (default: 1) and prints each one's ratios.
+//!
+//! The default threshold does not bind here: nearly every component converges at the first
+//! test it can pass (16 spp), so a threshold bug (e.g. no √m split) goes unseen.
+//! `GLIMPSE_E2E_NO_MASKING=1` renders and judges with `ThresholdParams::masking` off (τ about
+//! 10× smaller, components to hundreds of spp, ≈ 25 s per seed): then the √m bug fails the
+//! per-component claim check — and, measured, seed 2's light-traced caustic component 53
+//! (19 px) is 5.4 claimed standard errors low (−0.059 on 0.094) though converged, a heavy
+//! tail the judged variance missed (or the reference's; not settled). Not the default.
 
 use std::{path::Path, sync::Arc};
 
@@ -115,6 +123,9 @@ fn incremental_job(scene: &Arc<Scene>, seed: u64) -> RenderJob {
     let mut s = IncrementalSettings::for_preset(kind);
     s.convergence.max_spp = 1 << 14;
     s.convergence.max_seconds = 1e9;
+    if std::env::var("GLIMPSE_E2E_NO_MASKING").is_ok() {
+        s.threshold.masking = false;
+    }
     job.incremental = Some(s);
     job
 }
@@ -245,7 +256,10 @@ fn check(seed: u64) {
         .map(|(k, c)| (c.3.expect("every component rendered").step, k))
         .collect();
     order.sort();
-    let threshold = ThresholdParams::default();
+    let mut threshold = ThresholdParams::default();
+    if std::env::var("GLIMPSE_E2E_NO_MASKING").is_ok() {
+        threshold.masking = false;
+    }
     let (mut img, mut var) = step_image(&stem, 0);
     let mut sum_rendered = vec![0.0f64; n];
     let mut failures = Vec::new();
