@@ -655,6 +655,11 @@ impl Composite {
         self.layers[t] = None;
     }
 
+    /// Type `t`'s per-pixel variance of the rendered parts (0 where nothing is rendered).
+    pub fn rendered_variance(&self, t: usize) -> &[f32] {
+        &self.variance[t]
+    }
+
     /// Number of components (over all types) covering pixel `i`.
     pub fn components_at(&self, i: usize) -> usize {
         self.needed.iter().map(|n| usize::from(n[i])).sum()
@@ -712,7 +717,9 @@ impl Composite {
         self.layers.iter().all(Option::is_some)
     }
 
-    fn composed(&self, t: usize) -> &[Vec3] {
+    /// Type `t`'s composed (blurred) layer. Needs [`compose`](Self::compose) after the last
+    /// change.
+    pub fn composed(&self, t: usize) -> &[Vec3] {
         self.layers[t]
             .as_deref()
             .expect("the composite is read after the Blur stage composed it")

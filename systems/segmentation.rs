@@ -471,6 +471,27 @@ mod tests {
         };
         let segs = run(None);
         assert_partitions(&segs, (w * h) as usize, &[1, 3]);
+        // The systems, stage by stage, give what the one-call function gives.
+        let flat: Vec<Vec3> = (0..w * h)
+            .flat_map(|i| {
+                let x = i % w;
+                (0..n).map(move |t| match t {
+                    1 => Vec3::splat(if x < 8 { 1.0 } else { 0.0 }),
+                    3 => Vec3::splat(0.25),
+                    _ => Vec3::ZERO,
+                })
+            })
+            .collect();
+        let mut direct = segment_light_path_types(
+            w as usize,
+            h as usize,
+            n,
+            &flat,
+            &vec![Some(0); (w * h) as usize],
+            &Segmenter::default(),
+        );
+        direct.sort_by_key(|s| (s.lpt, s.pixels[0]));
+        assert_eq!(segs, direct);
         let of = |t: usize| segs.iter().filter(|s| s.lpt == t).count();
         assert_eq!((of(0), of(1), of(2), of(3)), (0, 2, 0, 2));
         assert!((segs[0].mean - Vec3::ONE).abs().max_element() < 1e-6);
