@@ -2,8 +2,8 @@
 //! Component Analysis & Rendering* (2005) and the KU Leuven thesis that refines it.
 //!
 //! `src/` holds the data model (components, resources), scene loading, the ray-tracing and
-//! sampling kernels, image files and the CLI; `systems/` holds the pipeline's systems, one file per
-//! family; [`pipeline`] chains them into schedules.
+//! sampling kernels, image files, the CLI and each command's work ([`commands`]); `systems/`
+//! holds the pipeline's systems, one file per family; [`pipeline`] chains them into schedules.
 
 pub mod accel;
 pub mod adaptive;
@@ -14,6 +14,7 @@ pub mod bsdf;
 pub mod camera;
 pub mod chart;
 pub mod cli;
+pub mod commands;
 pub mod component;
 pub mod components;
 pub mod estimate;

@@ -1,0 +1,14 @@
+//! The work of each `glimpse` command, one module per command; `src/main.rs` only parses the
+//! command line, installs logging and calls these.
+//!
+//! `glimpse chart` is [`crate::chart::run`] itself.
+
+pub mod bench;
+pub mod common;
+pub mod compare;
+pub mod estimate;
+pub mod info;
+pub mod reference;
+pub mod render;
+pub mod report;
+pub mod segment;
