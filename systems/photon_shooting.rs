@@ -24,12 +24,7 @@ pub fn shoot_photons(
     lpt: Res<LptTypes>,
     settings: Res<PhotonSettings>,
 ) {
-    let ctx = PhotonContext {
-        scene: &data.scene,
-        accel: &data.accel,
-        lights: &data.lights,
-        lpt: &lpt.0,
-    };
+    let ctx = PhotonContext::new(&data, &lpt.0);
     let map = ctx.shoot(&PhotonParams::new(settings.photons, settings.seed));
     if !map.complete {
         tracing::warn!(

@@ -14,7 +14,7 @@ use crate::{
     bench::{self, TypeAccuracy},
     camera::RasterCamera,
     cli::{BenchCommand, EstimateKind, PhotonArgs, SceneArgs},
-    components::{EstimateMethod, PhotonSettings},
+    components::{EstimateMethod, Film, LptTypes, PhotonSettings},
     image::{ChannelImage, write_exr},
     lpt::LptSet,
     photon::{PhotonContext, PhotonParams},
@@ -303,34 +303,23 @@ fn photons(
     let settings = photons.settings(&scene, 0).map_err(anyhow::Error::msg)?;
     let pool = thread_pool(sargs.threads)?;
     let data = crate::pipeline::prepare_scene(scene.clone());
-    let lpt = LptSet::thesis_default();
-    let camera = RasterCamera::new(&scene.camera, w, h);
+    let lpt = LptTypes(Arc::new(LptSet::thesis_default()));
+    let film = Film {
+        width: w,
+        height: h,
+        camera: RasterCamera::new(&scene.camera, w, h),
+    };
     let (mut shoot, mut est) = (Vec::new(), Vec::new());
     let mut counts = (0, 0, 0);
     let mut fraction = 1.0;
     pool.install(|| {
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            let map = PhotonContext {
-                scene: &data.scene,
-                accel: &data.accel,
-                lights: &data.lights,
-                lpt: &lpt,
-            }
-            .shoot(&PhotonParams::new(settings.photons, 0));
+            let map = PhotonContext::new(&data, &lpt.0)
+                .shoot(&PhotonParams::new(settings.photons, settings.seed));
             shoot.push(t0.elapsed().as_secs_f64());
             counts = (map.paths, map.len(), map.searchable.len());
-            let ctx = crate::estimate::EstimateContext {
-                scene: &data.scene,
-                accel: &data.accel,
-                lights: &data.lights,
-                camera: &camera,
-                map: &map,
-                lpt: &lpt,
-                k: settings.k,
-                radius: settings.radius,
-                seed: 0,
-            };
+            let ctx = crate::systems::estimation::context(&data, &film, &lpt, &settings, &map);
             let t0 = Instant::now();
             match estimate {
                 EstimateKind::Full => {
