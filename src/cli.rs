@@ -179,6 +179,10 @@ pub struct RenderArgs {
     pub aov: Vec<Aov>,
     #[command(flatten)]
     pub lpt: LptArgs,
+    /// The photon segmentation of the incremental methods (`vc` components, `vb`
+    /// approximation).
+    #[command(flatten)]
+    pub segment: SegmentArgs,
 }
 
 /// Settings of the incremental methods (every choice of a preset can be overridden).
@@ -712,34 +716,42 @@ pub enum MeanShiftPreset {
     Robust,
 }
 
-/// The segmenter and its parameters (SPEC §5), shared by `estimate` and `segment`.
+/// `--bandwidth`: how mean shift chooses its range bandwidth (thesis §5.6.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BandwidthKind {
+    /// One range bandwidth, --hr, for every pixel and channel.
+    Fixed,
+    /// Silverman's rule per range channel, from the channel's standard deviation over the
+    /// image (no --hr).
+    Silverman,
+    /// Variable-bandwidth mean shift (Comaniciu, Ramesh & Meer 2001): a pilot density at --hr,
+    /// then each pixel's own range bandwidth.
+    Variable,
+}
+
+/// The segmenter and its parameters (SPEC §5), shared by `render`, `estimate` and `segment`.
 #[derive(Args, Debug, Clone)]
 pub struct SegmentArgs {
     /// Segmentation method.
-    #[arg(long = "segment", value_name = "METHOD", value_enum, default_value_t = SegmentKind::Meanshift)]
+    #[arg(id = "segment", long = "segment", value_name = "METHOD", value_enum, default_value_t = SegmentKind::Meanshift)]
     pub method: SegmentKind,
     /// Shorthand for `--segment edges`.
-    #[arg(long, conflicts_with = "method")]
+    #[arg(long, conflicts_with = "segment")]
     pub edges: bool,
     /// Mean shift: parameter preset the other flags modify.
     #[arg(long, value_enum, default_value_t = MeanShiftPreset::Glimpse)]
     pub preset: MeanShiftPreset,
-    /// Mean shift: spatial bandwidth in pixels.
-    #[arg(
-        long,
-        value_name = "PIXELS",
-        default_value_t = 5.0,
-        allow_hyphen_values = true
-    )]
-    pub hs: f32,
-    /// Mean shift: range bandwidth (relative contributions lie in [0, 1]).
-    #[arg(
-        long,
-        value_name = "RANGE",
-        default_value_t = 0.02,
-        allow_hyphen_values = true
-    )]
-    pub hr: f32,
+    /// Mean shift: how the range bandwidth is chosen [default: the preset's, fixed in every
+    /// preset].
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub bandwidth: Option<BandwidthKind>,
+    /// Mean shift: spatial bandwidth in pixels [default: the preset's, 5].
+    #[arg(long, value_name = "PIXELS", allow_hyphen_values = true)]
+    pub hs: Option<f32>,
+    /// Mean shift: range bandwidth (relative contributions lie in [0, 1]); with `--bandwidth
+    /// variable` the pilot's [default: the preset's, 0.02].
+    #[arg(long, value_name = "RANGE", allow_hyphen_values = true)]
+    pub hr: Option<f32>,
     /// Mean shift: let near-zero modes fuse with others (switches off §5.6.2).
     #[arg(long, conflicts_with = "near_zero")]
     pub no_near_zero: bool,
@@ -812,11 +824,61 @@ pub struct SegmentArgs {
 }
 
 impl SegmentArgs {
+    /// Mean shift's bandwidth: the preset's, its kind replaced by `--bandwidth` and its
+    /// numbers by `--hs`/`--hr` where given; bad values are errors naming the flag.
+    pub fn bandwidth(
+        &self,
+        preset: crate::segment::Bandwidth,
+    ) -> Result<crate::segment::Bandwidth, String> {
+        use crate::segment::Bandwidth;
+        let (preset_hs, preset_hr) = match preset {
+            Bandwidth::Fixed { hs, hr } | Bandwidth::Variable { hs, hr } => (hs, Some(hr)),
+            Bandwidth::Silverman { hs } => (hs, None),
+        };
+        let kind = self.bandwidth.unwrap_or(match preset {
+            Bandwidth::Fixed { .. } => BandwidthKind::Fixed,
+            Bandwidth::Silverman { .. } => BandwidthKind::Silverman,
+            Bandwidth::Variable { .. } => BandwidthKind::Variable,
+        });
+        // As f64, so the error text is the one `segmenter` always gave.
+        let positive = |name: &str, v: f32| {
+            let v = f64::from(v);
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("--{name} must be a positive number (got {v})"))
+            }
+        };
+        let hs = self.hs.unwrap_or(preset_hs);
+        positive("hs", hs)?;
+        if let Some(hr) = self.hr {
+            positive("hr", hr)?;
+        }
+        if hs > 100.0 {
+            return Err(format!(
+                "--hs must be at most 100 pixels (got {hs}); the window is (2·hs + 1)² pixels"
+            ));
+        }
+        // The thesis's empirical range bandwidth, for a fixed or pilot one after Silverman's.
+        let hr = self.hr.or(preset_hr).unwrap_or(0.02);
+        Ok(match kind {
+            BandwidthKind::Fixed => Bandwidth::Fixed { hs, hr },
+            BandwidthKind::Variable => Bandwidth::Variable { hs, hr },
+            BandwidthKind::Silverman if self.hr.is_some() => {
+                return Err(
+                    "--hr has no effect with --bandwidth silverman: Silverman's rule chooses each channel's range bandwidth"
+                        .into(),
+                );
+            }
+            BandwidthKind::Silverman => Bandwidth::Silverman { hs },
+        })
+    }
+
     /// The segmenter these arguments select; bad values are errors naming the flag.
     pub fn segmenter(&self) -> Result<crate::segment::Segmenter, String> {
         use crate::segment::{
-            Bandwidth, BoundaryRefinement, EdgeParams, Fusion, MeanFusion, MeanShiftParams,
-            MinRegion, PruneOrder, PyramidParams, Segmenter,
+            BoundaryRefinement, EdgeParams, Fusion, MeanFusion, MeanShiftParams, MinRegion,
+            PruneOrder, PyramidParams, Segmenter,
         };
         let positive = |name: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
@@ -832,24 +894,13 @@ impl SegmentArgs {
         };
         Ok(match method {
             SegmentKind::Meanshift => {
-                positive("hs", f64::from(self.hs))?;
-                positive("hr", f64::from(self.hr))?;
-                if self.hs > 100.0 {
-                    return Err(format!(
-                        "--hs must be at most 100 pixels (got {}); the window is (2·hs + 1)² pixels",
-                        self.hs
-                    ));
-                }
                 let mut p = match self.preset {
                     MeanShiftPreset::Glimpse => MeanShiftParams::glimpse(),
                     MeanShiftPreset::Thesis => MeanShiftParams::thesis(),
                     MeanShiftPreset::Edison => MeanShiftParams::edison(),
                     MeanShiftPreset::Robust => MeanShiftParams::robust(),
                 };
-                p.bandwidth = Bandwidth::Fixed {
-                    hs: self.hs,
-                    hr: self.hr,
-                };
+                p.bandwidth = self.bandwidth(p.bandwidth)?;
                 if self.no_near_zero {
                     p.near_zero = None;
                 }
@@ -1106,5 +1157,126 @@ mod tests {
         assert!(segmenter(&["--edges", "--segment", "pyramid"]).is_err());
         assert!(segmenter(&["--hr", "-1"]).unwrap_err().contains("--hr"));
         assert!(segmenter(&["--hs", "1000"]).unwrap_err().contains("--hs"));
+    }
+
+    fn segment_args(args: &[&str]) -> SegmentArgs {
+        let mut argv = vec!["glimpse", "segment", "in.exr"];
+        argv.extend(args);
+        match Cli::try_parse_from(argv).unwrap().command {
+            Command::Segment(a) => a.segment,
+            _ => unreachable!(),
+        }
+    }
+
+    /// `--bandwidth` picks the kind, `--hs`/`--hr` the numbers; what is not given stays the
+    /// preset's (every preset's is fixed 5 / 0.02, so no flag gives the old default).
+    #[test]
+    fn bandwidth_flags_reach_the_segmenter() {
+        use crate::segment::Bandwidth;
+        let bandwidth = |args: &[&str]| match segmenter(args) {
+            Ok(Segmenter::MeanShift(p)) => Ok(p.bandwidth),
+            Ok(other) => panic!("{other:?}"),
+            Err(e) => Err(e),
+        };
+        let fixed = Bandwidth::Fixed { hs: 5.0, hr: 0.02 };
+        assert_eq!(bandwidth(&[]), Ok(fixed));
+        assert_eq!(bandwidth(&["--bandwidth", "fixed"]), Ok(fixed));
+        assert_eq!(
+            bandwidth(&["--bandwidth", "silverman"]),
+            Ok(Bandwidth::Silverman { hs: 5.0 })
+        );
+        assert_eq!(
+            bandwidth(&["--bandwidth", "silverman", "--hs", "3"]),
+            Ok(Bandwidth::Silverman { hs: 3.0 })
+        );
+        assert_eq!(
+            bandwidth(&["--bandwidth", "variable", "--hr", "0.05"]),
+            Ok(Bandwidth::Variable { hs: 5.0, hr: 0.05 })
+        );
+        assert_eq!(
+            bandwidth(&["--preset", "robust", "--bandwidth", "variable"]),
+            Ok(Bandwidth::Variable { hs: 5.0, hr: 0.02 })
+        );
+        let e = bandwidth(&["--bandwidth", "silverman", "--hr", "0.1"]).unwrap_err();
+        assert!(
+            e.starts_with("--hr has no effect with --bandwidth silverman"),
+            "{e}"
+        );
+        let e = bandwidth(&["--bandwidth", "variable", "--hs", "0"]).unwrap_err();
+        assert_eq!(e, "--hs must be a positive number (got 0)");
+        let e = segmenter(&["--bandwidth", "adaptive"]).unwrap_err();
+        assert!(
+            e.contains("invalid value 'adaptive' for '--bandwidth <MODE>'"),
+            "{e}"
+        );
+        // A preset of another kind keeps it unless --bandwidth says otherwise; --hs and --hr
+        // replace only its numbers.
+        let silverman = Bandwidth::Silverman { hs: 4.0 };
+        let variable = Bandwidth::Variable { hs: 6.0, hr: 0.1 };
+        assert_eq!(segment_args(&[]).bandwidth(silverman), Ok(silverman));
+        assert_eq!(segment_args(&[]).bandwidth(variable), Ok(variable));
+        assert_eq!(
+            segment_args(&["--hs", "3"]).bandwidth(variable),
+            Ok(Bandwidth::Variable { hs: 3.0, hr: 0.1 })
+        );
+        assert_eq!(
+            segment_args(&["--bandwidth", "fixed"]).bandwidth(variable),
+            Ok(Bandwidth::Fixed { hs: 6.0, hr: 0.1 })
+        );
+        assert_eq!(
+            segment_args(&["--bandwidth", "fixed"]).bandwidth(silverman),
+            Ok(Bandwidth::Fixed { hs: 4.0, hr: 0.02 })
+        );
+        assert!(
+            segment_args(&["--hr", "0.03"])
+                .bandwidth(silverman)
+                .is_err()
+        );
+    }
+
+    /// `render` takes the segmenter flags; `--segment` does not clash with `--method`.
+    #[test]
+    fn render_takes_the_segmenter_flags() {
+        let render = |args: &[&str]| {
+            let mut argv = vec!["glimpse", "render"];
+            argv.extend(args);
+            match Cli::try_parse_from(argv)
+                .map_err(|e| e.to_string())?
+                .command
+            {
+                Command::Render(a) => Ok::<_, String>(a),
+                _ => unreachable!(),
+            }
+        };
+        assert_eq!(
+            render(&[]).unwrap().segment.segmenter(),
+            Ok(Segmenter::default())
+        );
+        let a = render(&[
+            "--method",
+            "vc",
+            "--segment",
+            "pyramid",
+            "--threshold",
+            "0.05",
+        ])
+        .unwrap();
+        assert_eq!(a.method, "vc".parse::<Method>().unwrap());
+        assert!(matches!(a.segment.segmenter(), Ok(Segmenter::Pyramid(p)) if p.threshold == 0.05));
+        let a = render(&["--method", "vb", "--edges"]).unwrap();
+        assert!(matches!(a.segment.segmenter(), Ok(Segmenter::Edges(_))));
+        let e = render(&["--edges", "--segment", "pyramid"]).unwrap_err();
+        assert!(e.contains("cannot be used with"), "{e}");
+        let a = render(&["--preset", "thesis", "--bandwidth", "silverman"]).unwrap();
+        match a.segment.segmenter() {
+            Ok(Segmenter::MeanShift(p)) => {
+                assert_eq!(
+                    p.bandwidth,
+                    crate::segment::Bandwidth::Silverman { hs: 5.0 }
+                );
+                assert_eq!(p.rounding, MeanShiftParams::thesis().rounding);
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -825,3 +825,89 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_ne!(out.status.code(), Some(101), "{err}");
 }
+
+/// A tiny glass-egg render cut after its first component, with extra flags; returns the
+/// number of components formed (from the summary).
+fn components_formed(extra: &[&str]) -> usize {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.exr");
+    let mut args = vec![
+        "render",
+        "glass-egg",
+        "--resolution",
+        "24x24",
+        "--photons",
+        "4000",
+        "--time",
+        "0.001",
+        "--no-intermediates",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = run(&args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{extra:?}: {err}");
+    let line = err
+        .lines()
+        .find_map(|l| l.strip_prefix("components: "))
+        .unwrap_or_else(|| panic!("no component summary: {err}"));
+    line.split(' ').next().unwrap().parse().unwrap()
+}
+
+/// `glimpse render` takes the segmenter of `estimate`: the photon segment components of a
+/// `vc` run come from the chosen segmenter, so the pyramid forms another number of them than
+/// mean shift (the default, the same as `--segment meanshift`).
+#[test]
+fn render_segments_with_the_chosen_segmenter() {
+    let default = components_formed(&[]);
+    assert_eq!(components_formed(&["--segment", "meanshift"]), default);
+    let pyramid = components_formed(&["--segment", "pyramid"]);
+    assert_ne!(
+        pyramid, default,
+        "pyramid and mean shift both formed {default}"
+    );
+    assert!(pyramid > 0);
+}
+
+/// Bad segmenter values are clap's or the segmenter's errors, before rendering.
+#[test]
+fn render_rejects_bad_segmenter_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s.exr");
+    let o = run(&[
+        "render",
+        "glass-egg",
+        "--segment",
+        "watershed",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("invalid value 'watershed' for '--segment <METHOD>'"),
+        "{err}"
+    );
+    assert!(
+        err.contains("[possible values: meanshift, pyramid, edges]"),
+        "{err}"
+    );
+    let o = run(&[
+        "render",
+        "glass-egg",
+        "--bandwidth",
+        "silverman",
+        "--hr",
+        "0.1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("error: --hr has no effect with --bandwidth silverman"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}

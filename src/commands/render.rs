@@ -184,8 +184,10 @@ fn base_job(
     }
 }
 
-/// An incremental method's photons, settings, estimate and budget.
+/// An incremental method's photons, settings, segmenter, estimate and budget; the segmenter
+/// flags are checked for every method.
 fn configure_incremental(args: &RenderArgs, scene: &Scene, job: &mut RenderJob) -> Result<()> {
+    let segmenter = args.segment.segmenter().map_err(anyhow::Error::msg)?;
     let Method::Incremental(preset) = args.method else {
         return Ok(());
     };
@@ -199,6 +201,7 @@ fn configure_incremental(args: &RenderArgs, scene: &Scene, job: &mut RenderJob) 
             .settings(preset.kind)
             .map_err(anyhow::Error::msg)?,
     );
+    job.segmenter = segmenter;
     if preset.adaptive {
         job.estimate = EstimateMethod::Adaptive(crate::adaptive::GridParams {
             threshold: args.incremental.overlap,
@@ -468,6 +471,34 @@ mod tests {
             e.to_string(),
             "a/b.png: the output must be an .exr path (the PNG is written beside it)"
         );
+    }
+
+    /// The segmenter flags reach the job of an incremental run (and are checked for any).
+    #[test]
+    fn the_segmenter_flags_reach_the_incremental_job() {
+        let scene = Arc::new(crate::scenes::load(None).unwrap());
+        let job = |flags: &[&str]| {
+            let a = args(flags);
+            let mut job = RenderJob::new(scene.clone(), 4, 4, RenderSettings::new(a.method, 1, 0));
+            configure_incremental(&a, &scene, &mut job).map(|()| job)
+        };
+        let default = job(&["--method", "vc"]).unwrap();
+        assert_eq!(default.segmenter, crate::segment::Segmenter::default());
+        assert!(default.photons.is_some() && default.incremental.is_some());
+        let pyramid = job(&["--method", "vc", "--segment", "pyramid"]).unwrap();
+        assert!(matches!(
+            pyramid.segmenter,
+            crate::segment::Segmenter::Pyramid(_)
+        ));
+        let pt = job(&["--method", "pt", "--segment", "pyramid"]).unwrap();
+        assert!(pt.photons.is_none() && pt.incremental.is_none());
+        let e = job(&["--method", "pt", "--hr", "0"]).err().unwrap();
+        assert!(e.to_string().contains("--hr"), "{e}");
+        let adaptive = job(&["--method", "vc+ab", "--overlap", "0.5"]).unwrap();
+        assert!(matches!(
+            adaptive.estimate,
+            EstimateMethod::Adaptive(g) if g.threshold == 0.5
+        ));
     }
 
     /// An incremental run gets its photons, settings and estimate; a `pt` run none.
