@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::components::Method;
+use crate::model::Method;
 
 /// glimpse — an incremental physically based renderer.
 ///
@@ -214,8 +214,8 @@ pub struct IncrementalArgs {
     #[arg(long)]
     pub per_pixel_variance: bool,
     /// How approximated pixels are blurred.
-    #[arg(long, value_enum, default_value_t = crate::incremental::BlurMode::Masked)]
-    pub blur: crate::incremental::BlurMode,
+    #[arg(long, value_enum, default_value_t = crate::method::incremental::BlurMode::Masked)]
+    pub blur: crate::method::incremental::BlurMode,
     /// Time-constrained strategy: seconds for all components, split by size × priority.
     #[arg(long, value_name = "SECONDS")]
     pub budget: Option<f64>,
@@ -225,8 +225,8 @@ pub struct IncrementalArgs {
     /// The approximation the run starts from: each region's mean (uniform), or the photon
     /// approximation of thesis §6.3.3 with per-pixel photon references (photon, memory-hungry)
     /// or with radii projected from the gather radius (lean).
-    #[arg(long, value_enum, default_value_t = crate::approx::ApproxKind::Uniform)]
-    pub approximation: crate::approx::ApproxKind,
+    #[arg(long, value_enum, default_value_t = crate::method::approx::ApproxKind::Uniform)]
+    pub approximation: crate::method::approx::ApproxKind,
     /// Components whose light path type the path tracer cannot sample (point-light caustics):
     /// light traced to the convergence test (light) or the photon map's estimate (photon).
     /// With `light`, paths of area lights whose first hit is specular (caustics through
@@ -235,7 +235,7 @@ pub struct IncrementalArgs {
     pub caustics: crate::systems::components::CausticsKind,
     /// Particles per batch of a light-traced component (one batch is one "sample" of each of
     /// its pixels for the convergence test and `--min-spp`/`--max-spp`).
-    #[arg(long, value_name = "N", default_value_t = crate::lighttrace::DEFAULT_BATCH)]
+    #[arg(long, value_name = "N", default_value_t = crate::render::lighttrace::DEFAULT_BATCH)]
     pub light_batch: u64,
 }
 
@@ -243,7 +243,7 @@ impl IncrementalArgs {
     /// The settings of preset `kind` with these overrides; bad values are errors.
     pub fn settings(
         &self,
-        kind: crate::components::PresetKind,
+        kind: crate::model::PresetKind,
     ) -> Result<crate::systems::components::IncrementalSettings, String> {
         if !(self.fraction > 0.0 && self.fraction <= 1.0) {
             return Err(format!(
@@ -333,8 +333,8 @@ pub struct LptArgs {
 
 impl LptArgs {
     /// The set these arguments name (the thesis's default set without any).
-    pub fn to_set(&self) -> Result<crate::lpt::LptSet, crate::lpt::LptError> {
-        use crate::lpt::LptSet;
+    pub fn to_set(&self) -> Result<crate::analysis::lpt::LptSet, crate::analysis::lpt::LptError> {
+        use crate::analysis::lpt::LptSet;
         if let Some(file) = &self.lpt_file {
             return LptSet::from_file(file);
         }
@@ -365,8 +365,8 @@ pub struct EstimateArgs {
     #[arg(long, value_name = "D", default_value_t = 0.75)]
     pub overlap: f32,
     /// Adaptive grid: the overlap formula.
-    #[arg(long, value_enum, default_value_t = crate::adaptive::OverlapForm::Linear)]
-    pub overlap_form: crate::adaptive::OverlapForm,
+    #[arg(long, value_enum, default_value_t = crate::analysis::adaptive::OverlapForm::Linear)]
+    pub overlap_form: crate::analysis::adaptive::OverlapForm,
     /// Adaptive grid: straight distances between gather points, not measured across creases.
     #[arg(long)]
     pub euclidean: bool,
@@ -527,8 +527,8 @@ pub enum EstimateKind {
 
 impl EstimateArgs {
     /// The estimate method these arguments select.
-    pub fn method(&self) -> Result<crate::components::EstimateMethod, String> {
-        use crate::components::EstimateMethod;
+    pub fn method(&self) -> Result<crate::model::EstimateMethod, String> {
+        use crate::model::EstimateMethod;
         if !(self.overlap > 0.0 && self.overlap <= 1.0) {
             return Err(format!(
                 "--overlap must be in (0, 1] (got {})",
@@ -537,11 +537,13 @@ impl EstimateArgs {
         }
         Ok(match self.estimate {
             EstimateKind::Full => EstimateMethod::Full,
-            EstimateKind::Adaptive => EstimateMethod::Adaptive(crate::adaptive::GridParams {
-                threshold: self.overlap,
-                form: self.overlap_form,
-                normals: !self.euclidean,
-            }),
+            EstimateKind::Adaptive => {
+                EstimateMethod::Adaptive(crate::analysis::adaptive::GridParams {
+                    threshold: self.overlap,
+                    form: self.overlap_form,
+                    normals: !self.euclidean,
+                })
+            }
         })
     }
 }
@@ -627,10 +629,10 @@ pub enum BenchCommand {
 #[derive(Args, Debug, Clone)]
 pub struct PhotonArgs {
     /// Stored D/G photons.
-    #[arg(long, default_value_t = crate::components::PhotonSettings::DEFAULT_PHOTONS)]
+    #[arg(long, default_value_t = crate::model::PhotonSettings::DEFAULT_PHOTONS)]
     pub photons: usize,
     /// Photons gathered per estimate.
-    #[arg(long, default_value_t = crate::components::PhotonSettings::DEFAULT_K)]
+    #[arg(long, default_value_t = crate::model::PhotonSettings::DEFAULT_K)]
     pub k: usize,
     /// Maximum gather radius in scene units [default: 0.05 × the scene's bounding-box diagonal].
     #[arg(long)]
@@ -643,7 +645,7 @@ impl PhotonArgs {
         &self,
         scene: &crate::scene::Scene,
         seed: u64,
-    ) -> Result<crate::components::PhotonSettings, String> {
+    ) -> Result<crate::model::PhotonSettings, String> {
         if self.photons == 0 {
             return Err("--photons must be at least 1".into());
         }
@@ -655,7 +657,7 @@ impl PhotonArgs {
         {
             return Err(format!("--radius must be a positive length (got {r})"));
         }
-        let mut s = crate::components::PhotonSettings::for_scene(scene, seed);
+        let mut s = crate::model::PhotonSettings::for_scene(scene, seed);
         s.photons = self.photons;
         s.k = self.k;
         if let Some(r) = self.radius {
@@ -1027,7 +1029,7 @@ mod tests {
             .map_err(|e| e.to_string())?
             .command
         {
-            Command::Render(a) => a.incremental.settings(crate::components::PresetKind::Vc),
+            Command::Render(a) => a.incremental.settings(crate::model::PresetKind::Vc),
             _ => unreachable!(),
         }
     }

@@ -1,42 +1,33 @@
 //! glimpse — an incremental physically based renderer after Dumont & Dutré's *Light Transport
 //! Component Analysis & Rendering* (2005) and the KU Leuven thesis that refines it.
 //!
-//! `src/` holds the data model (components, resources), scene loading, the ray-tracing and
-//! sampling kernels, image files, the CLI and each command's work ([`commands`]); `systems/`
-//! holds the pipeline's systems, one file per family; [`pipeline`] chains them into schedules.
+//! The crate is laid out by concern, each layer importing only those below it:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`image`] | colour (luminance), image files (EXR, PNG) — imports nothing of the method |
+//! | [`scene`] | the scene model, the glTF loader, the bundled scenes |
+//! | [`render`] | ray tracing and light transport: BVH, BSDFs, sampling, lights, the path and light tracers |
+//! | [`analysis`] | light path types, photons, the per-pixel estimate and its adaptive grid |
+//! | [`segment`] | segmentation kernels (mean shift and its stages, pyramid, edges) |
+//! | [`method`] | components, approximations, perception, blur, incremental rendering |
+//! | [`evaluation`] | references and errors, metrics, features, charts, pictures, benchmarks, reports |
+//! | [`model`] | the ECS data model (components, resources) and the pipeline's stages |
+//! | `systems` | the pipeline's systems, one family per file, per stage |
+//! | [`pipeline`] | the schedules assembled from the systems, and a render run through them |
+//! | [`cli`], [`commands`] | the command line and each command's work |
+//! | [`timing`] | per-system timings from tracing spans |
 
-pub mod accel;
-pub mod adaptive;
-pub mod approx;
-pub mod bench;
-pub mod blur;
-pub mod bsdf;
-pub mod camera;
-pub mod chart;
+pub mod analysis;
 pub mod cli;
 pub mod commands;
-pub mod component;
-pub mod components;
-pub mod estimate;
-pub mod features;
-pub mod geometry;
+pub mod evaluation;
 pub mod image;
-pub mod incremental;
-pub mod integrator;
-pub mod knn;
-pub mod lights;
-pub mod lighttrace;
-pub mod lpt;
-pub mod measure;
-pub mod metrics;
-pub mod perception;
-pub mod photon;
-pub mod pictures;
+pub mod method;
+pub mod model;
 pub mod pipeline;
-pub mod report;
-pub mod sampling;
+pub mod render;
 pub mod scene;
-pub mod scenes;
 pub mod segment;
 pub mod timing;
 

@@ -18,8 +18,8 @@ use bevy_ecs::{prelude::*, schedule::ScheduleLabel};
 use glam::Vec3;
 
 use crate::{
-    accel::Accel, camera::RasterCamera, components::*, lights::Lights, lpt::LptSet, scene::Scene,
-    systems,
+    analysis::lpt::LptSet, model::*, render::accel::Accel, render::camera::RasterCamera,
+    render::lights::Lights, scene::Scene, systems,
 };
 
 /// The stages of the method, in order. Set enums end in `Systems` (bevy's convention). Every
@@ -201,10 +201,10 @@ pub struct RenderJob {
     /// How each light path type's photon segmentation is computed (with `photons`).
     pub segmenter: crate::segment::Segmenter,
     /// Measure every written image against this reference (the log's `relmse,flip`).
-    pub reference: Option<crate::measure::ReferenceImage>,
+    pub reference: Option<crate::evaluation::measure::ReferenceImage>,
     /// A `glimpse reference` run: the final EXR gets the reference attributes.
     pub reference_run: bool,
-    /// Light trace the split's paths ([`crate::lighttrace`]: a light, then a specular hit)
+    /// Light trace the split's paths ([`crate::render::lighttrace`]: a light, then a specular hit)
     /// after the path tracer's last pass and add them; the path tracer leaves those of area
     /// lights to it (`glimpse reference`; with `--method pt` only).
     pub light_trace: Option<crate::systems::light_tracing::LightTraceSettings>,
@@ -247,7 +247,7 @@ impl RenderJob {
             width,
             height,
             RenderSettings {
-                path: crate::integrator::PathParams {
+                path: crate::render::integrator::PathParams {
                     max_depth,
                     ..Default::default()
                 },
@@ -283,14 +283,14 @@ pub struct RenderOutcome {
     /// Incremental methods: the seam between rendered and approximated parts of the final
     /// composite with the run's blur, then with the other of masked / seam-free on the same
     /// rendered parts (empty without such a border; the second is left out with `--blur none`).
-    pub seams: Vec<crate::incremental::SeamStep>,
+    pub seams: Vec<crate::method::incremental::SeamStep>,
     /// The light-traced part (the split's paths: a light, then a specular hit) when the job
     /// light traced:
     /// already added to `image`, `variance` and `lpt_layers`.
-    pub light: Option<crate::lighttrace::LightImage>,
+    pub light: Option<crate::render::lighttrace::LightImage>,
     /// With a `--reference` that marks a shadow or a caustic: when each (and both) became
-    /// visible for good ([`crate::features`]).
-    pub visible: Option<[crate::features::Visible; 3]>,
+    /// visible for good ([`crate::evaluation::features`]).
+    pub visible: Option<[crate::evaluation::features::Visible; 3]>,
 }
 
 /// Builds the scene's BVH and light distribution (spans named for the timing table).
@@ -367,7 +367,7 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(r.clone());
     }
     if job.reference_run {
-        world.insert_resource(crate::measure::ReferenceRun);
+        world.insert_resource(crate::evaluation::measure::ReferenceRun);
     }
     if let (Some(lt), Method::Pt) = (job.light_trace, job.settings.method) {
         world.insert_resource(lt);
@@ -435,7 +435,7 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     let mut q = world.query::<&LptSegment>();
     let mut lpt_segments: Vec<LptSegment> = q.iter(&world).cloned().collect();
     lpt_segments.sort_by_key(|s| (s.lpt, s.pixels.first().copied()));
-    let map = world.resource::<crate::photon::PhotonMap>();
+    let map = world.resource::<crate::analysis::photon::PhotonMap>();
     Ok(Analysis {
         width: film.width,
         height: film.height,
@@ -570,13 +570,13 @@ fn check_job(job: &RenderJob) -> Result<()> {
 fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
     let film = world.resource::<Film>().clone();
     let estimate = world
-        .contains_resource::<crate::photon::PhotonMap>()
+        .contains_resource::<crate::analysis::photon::PhotonMap>()
         .then(|| {
             let mut q = world.query::<(&Pixel, &LptEstimate)>();
             systems::pixels::gather_cloned(&film, q.iter(world).map(|(p, e)| (*p, e.clone())))
         });
     let photon_counts = world
-        .get_resource::<crate::photon::PhotonMap>()
+        .get_resource::<crate::analysis::photon::PhotonMap>()
         .map(|m| (m.paths, m.len(), m.searchable.len()));
     let components = {
         let mut q = world.query::<(
@@ -606,7 +606,7 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
         .expect("the finish schedule composes the final image");
     let progress = world.resource::<Progress>();
     let visible = world
-        .get_resource::<crate::measure::ReferenceImage>()
+        .get_resource::<crate::evaluation::measure::ReferenceImage>()
         .and_then(|_| world.resource::<OutputPlan>().visible());
     RenderOutcome {
         light,

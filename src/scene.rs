@@ -8,8 +8,9 @@
 
 use glam::{Mat4, Vec3};
 
-use crate::bsdf::Bsdf;
+use crate::render::bsdf::Bsdf;
 
+pub mod bundled;
 pub mod info;
 pub mod load;
 

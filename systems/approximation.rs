@@ -7,14 +7,14 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    approx::{
+    analysis::photon::PhotonMap,
+    method::approx::{
         ApproxKind, RadiusSource, lean_r_max, photon_approximation, radii, reference_bytes,
         thesis_r_max,
     },
-    component::uniform_approximation,
-    components::{Film, LptEstimate, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData},
-    incremental::Composite,
-    photon::PhotonMap,
+    method::component::uniform_approximation,
+    method::incremental::Composite,
+    model::{Film, LptEstimate, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData},
     pipeline::PipelineSystems,
     systems::components::{
         ComponentCells, CompositeImage, EstimateLayers, IncrementalSettings, LightComponent,
@@ -78,7 +78,7 @@ impl Analysis<'_> {
         data: &'a SceneData,
         film: &'a Film,
         lpt: &'a LptTypes,
-    ) -> crate::estimate::EstimateContext<'a> {
+    ) -> crate::analysis::estimate::EstimateContext<'a> {
         crate::systems::estimation::context(data, film, lpt, &self.settings, &self.map)
     }
 }
@@ -90,7 +90,7 @@ fn approximations(
     cells: &[Vec<u32>],
     pixels: &Query<(&Pixel, &LptEstimate, &PrimaryObject)>,
     film: &Film,
-    ctx: Option<crate::estimate::EstimateContext>,
+    ctx: Option<crate::analysis::estimate::EstimateContext>,
 ) -> Vec<Vec<Vec3>> {
     let (w, h) = (film.width as usize, film.height as usize);
     let types = layers.len();
@@ -140,7 +140,7 @@ fn approximations(
             let refs: Vec<Vec<(u32, u8)>> = (0..h)
                 .into_par_iter()
                 .flat_map_iter(|y| {
-                    let mut scratch = crate::estimate::Scratch {
+                    let mut scratch = crate::analysis::estimate::Scratch {
                         refs: Some(Vec::new()),
                         ..Default::default()
                     };

@@ -7,14 +7,14 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    component::ComponentDef,
-    components::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData, StopReason},
-    incremental::{
+    method::component::ComponentDef,
+    method::incremental::{
         Blend, CapHits, ComponentRender, ComponentStatus, ConvergenceParams, render_component,
     },
-    integrator::{PathParams, RenderContext},
-    lighttrace::{LightBank, LightTracer, Paths},
+    model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData, StopReason},
     pipeline::PipelineSystems,
+    render::integrator::{PathParams, RenderContext},
+    render::lighttrace::{LightBank, LightTracer, Paths},
     systems::components::{
         CausticsKind, CompositeImage, Costs, EstimateLayers, IncrementalSettings, LastStep,
         LightComponent, PartlyOutOfReach, PhotonOnly, Priority, Rendered, Renderer, incremental,
@@ -164,12 +164,9 @@ fn from_photon_map(
 /// sum of its components' independent errors.
 fn component_threshold(inputs: &RenderInputs, composite: &CompositeImage) -> Vec<f32> {
     let (image, _) = composite.0.image();
-    let lum: Vec<f32> = image
-        .iter()
-        .map(|&c| crate::components::luminance(c))
-        .collect();
+    let lum: Vec<f32> = image.iter().map(|&c| crate::model::luminance(c)).collect();
     let film = &inputs.film;
-    crate::perception::threshold_map(
+    crate::method::perception::threshold_map(
         &lum,
         film.width as usize,
         film.height as usize,

@@ -13,14 +13,16 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    approx::ApproxKind,
-    component::{ComponentDef, CostModel, cell_components, geometric_components, object_labels},
-    components::{
+    method::approx::ApproxKind,
+    method::component::{
+        ComponentDef, CostModel, cell_components, geometric_components, object_labels,
+    },
+    method::incremental::{BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams},
+    method::perception::ThresholdParams,
+    model::{
         Film, LptEstimate, LptSegment, LptTypes, Pixel, PresetKind, PrimaryObject, RenderSettings,
         SceneData, Segment, luminance,
     },
-    incremental::{BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams},
-    perception::ThresholdParams,
     pipeline::PipelineSystems,
     segment::{Image, PyramidParams, pyramid_segment},
 };
@@ -97,11 +99,11 @@ impl IncrementalSettings {
             convergence: ConvergenceParams::default(),
             threshold: ThresholdParams::default(),
             blur: BlurMode::Masked,
-            blur_passes: crate::blur::DEFAULT_PASSES,
+            blur_passes: crate::method::blur::DEFAULT_PASSES,
             budget: None,
             approximation: ApproxKind::Uniform,
             caustics: CausticsKind::Light,
-            light_batch: crate::lighttrace::DEFAULT_BATCH,
+            light_batch: crate::render::lighttrace::DEFAULT_BATCH,
         }
     }
 }
@@ -158,7 +160,7 @@ pub struct EstimateLayers(pub Vec<Vec<Vec3>>);
 pub struct PhotonOnly(pub Vec<bool>);
 
 /// Per type: whether some of its paths, but not all, are the light tracer's in the split of
-/// [`crate::lighttrace`] (a light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`, or
+/// [`crate::render::lighttrace`] (a light, then a specular hit: e.g. `L S D D E` of `multi-diffuse`, or
 /// every `L S+ D E` of `caustic` under an area light, whose `L S+ D S+ E` stay path traced).
 /// With `--caustics light` its components are path traced and light traced, the two parts
 /// added.
@@ -167,8 +169,11 @@ pub struct PartlyOutOfReach(pub Vec<bool>);
 
 /// [`PartlyOutOfReach`] for `scene`: a type that is not [`photon_only_types`] and that a light
 /// followed by a specular hit on some object can start.
-pub fn partly_out_of_reach_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
-    use crate::{lpt::Symbol, scene::SurfaceKind};
+pub fn partly_out_of_reach_types(
+    data: &SceneData,
+    lpt: &crate::analysis::lpt::LptSet,
+) -> Vec<bool> {
+    use crate::{analysis::lpt::Symbol, scene::SurfaceKind};
     let lights = &data.lights;
     let scene = &data.scene;
     let only = photon_only_types(data, lpt);
@@ -191,8 +196,8 @@ pub fn partly_out_of_reach_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> 
 
 /// [`PhotonOnly`] for `scene`'s lights: a type is reachable by the path tracer when an area
 /// light can start it, or a point light followed by a D or G hit on some object.
-pub fn photon_only_types(data: &SceneData, lpt: &crate::lpt::LptSet) -> Vec<bool> {
-    use crate::{lights::LightRef, lpt::Symbol, scene::SurfaceKind};
+pub fn photon_only_types(data: &SceneData, lpt: &crate::analysis::lpt::LptSet) -> Vec<bool> {
+    use crate::{analysis::lpt::Symbol, render::lights::LightRef, scene::SurfaceKind};
     let lights = &data.lights;
     let objects = data.scene.objects.len() as u32;
     (0..lpt.len())

@@ -12,8 +12,8 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    components::{Film, LptOutput, LptStats, LptTypes, Pixel, SampleStats},
-    incremental::{BlurMode, SeamStep},
+    method::incremental::{BlurMode, SeamStep},
+    model::{Film, LptOutput, LptStats, LptTypes, Pixel, SampleStats},
     pipeline::PipelineSystems,
     systems::{components::CompositeImage, light_tracing::LightTraced, pixels::gather},
 };
@@ -45,7 +45,7 @@ pub fn compose_composite(mut composite: ResMut<CompositeImage>) {
 }
 
 /// The seam between rendered and approximated parts of the final composite
-/// ([`Composite::seam_step`](crate::incremental::Composite::seam_step)) with the run's blur,
+/// ([`Composite::seam_step`](crate::method::incremental::Composite::seam_step)) with the run's blur,
 /// then with each other blur on the same rendered parts (empty without such a border).
 #[derive(Resource, Clone, Debug, Default)]
 pub struct Seams(pub Vec<SeamStep>);

@@ -4,10 +4,10 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::{
-    adaptive::adaptive_estimate,
-    components::{EstimateMethod, Film, LptEstimate, LptTypes, PhotonSettings, Pixel, SceneData},
-    estimate::{EstimateContext, PixelEstimate, rgb_to_luv},
-    photon::PhotonMap,
+    analysis::adaptive::adaptive_estimate,
+    analysis::estimate::{EstimateContext, PixelEstimate, rgb_to_luv},
+    analysis::photon::PhotonMap,
+    model::{EstimateMethod, Film, LptEstimate, LptTypes, PhotonSettings, Pixel, SceneData},
     pipeline::PipelineSystems,
 };
 

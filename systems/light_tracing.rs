@@ -1,15 +1,15 @@
 //! The light-traced part of a reference (issue 5): after the path tracer's last pass, the paths
-//! whose first hit after the light is specular ([`crate::lighttrace`]'s split: out of its reach
+//! whose first hit after the light is specular ([`crate::render::lighttrace`]'s split: out of its reach
 //! for point lights, left to the light tracer for area lights) are light
 //! traced and added to the image, its variance and its `lpt` layers.
 
 use bevy_ecs::prelude::*;
 
 use crate::{
-    components::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData},
-    lighttrace::{LightImage, LightTracer, Paths},
-    lpt::LptSet,
+    analysis::lpt::LptSet,
+    model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData},
     pipeline::PipelineSystems,
+    render::lighttrace::{LightImage, LightTracer, Paths},
 };
 
 /// How much to light trace (present only in runs that light trace: `glimpse reference`).

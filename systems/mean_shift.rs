@@ -6,7 +6,7 @@
 //! [`prepare_photon_segmentation`](super::segmentation::prepare_photon_segmentation) fills the
 //! [`PhotonSegmentation`] resource with one [`TypeSegmentation`] per type; these systems advance
 //! the mean-shift ones; `spawn_photon_segments` turns the result into
-//! [`LptSegment`](crate::components::LptSegment) entities.
+//! [`LptSegment`](crate::model::LptSegment) entities.
 
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;

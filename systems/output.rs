@@ -8,13 +8,13 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    components::{
+    evaluation::measure::{ImageError, ReferenceImage, ReferenceRun},
+    image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
+    model::{
         Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings, SampleStats,
     },
-    image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
-    lighttrace::LightImage,
-    measure::{ImageError, ReferenceImage, ReferenceRun},
     pipeline::{OutputErrors, PipelineSystems},
+    render::lighttrace::LightImage,
     systems::{light_tracing::LightTraced, pixels::gather},
 };
 
@@ -207,7 +207,7 @@ pub fn write_final(
     (reference, reference_run, data): (
         Option<Res<ReferenceImage>>,
         Option<Res<ReferenceRun>>,
-        Res<crate::components::SceneData>,
+        Res<crate::model::SceneData>,
     ),
     light: Option<Res<LightTraced>>,
 ) {
@@ -231,15 +231,16 @@ pub fn write_final(
                 *v += lv;
             }
         }
-        img.attributes.extend(crate::measure::reference_attributes(
-            progress.spp_done,
-            seconds,
-            settings.seed,
-            crate::measure::relative_std_error(&rgb, &variance),
-        ));
         img.attributes
-            .extend(crate::measure::light_attributes(light));
-        crate::features::add_masks(
+            .extend(crate::evaluation::measure::reference_attributes(
+                progress.spp_done,
+                seconds,
+                settings.seed,
+                crate::evaluation::measure::relative_std_error(&rgb, &variance),
+            ));
+        img.attributes
+            .extend(crate::evaluation::measure::light_attributes(light));
+        crate::evaluation::features::add_masks(
             &mut img,
             &rgb,
             &data.scene,
@@ -253,7 +254,8 @@ pub fn write_final(
         return;
     }
     if reference_run.is_some()
-        && let Err(e) = crate::features::write_overlay(&plan.sibling("features.png"), &img, &rgb)
+        && let Err(e) =
+            crate::evaluation::features::write_overlay(&plan.sibling("features.png"), &img, &rgb)
     {
         errors.0.push(format!("{e:#}"));
     }

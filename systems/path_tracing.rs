@@ -4,12 +4,12 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::{
-    components::{
+    model::{
         Film, Interrupt, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderCounters,
         RenderSettings, SampleStats, SceneData, StopReason,
     },
-    integrator::RenderContext,
     pipeline::PipelineSystems,
+    render::integrator::RenderContext,
 };
 
 /// Aim for about this many samples per pass: small images get several spp per pass so the
@@ -27,7 +27,7 @@ pub fn add_systems(schedule: &mut Schedule) {
 
 /// Run condition: the job renders progressively (`--method pt`).
 pub fn method_is_pt(settings: Res<RenderSettings>) -> bool {
-    settings.method == crate::components::Method::Pt
+    settings.method == crate::model::Method::Pt
 }
 
 /// Chooses how many samples per pixel this pass adds: never past the requested count, and never
@@ -130,11 +130,11 @@ mod tests {
     use bevy_ecs::system::RunSystemOnce;
 
     use super::*;
-    use crate::components::Method;
+    use crate::model::Method;
 
     fn world(w: u32, h: u32, spp: u32, intermediates: bool) -> World {
         let mut world = World::new();
-        let camera = crate::camera::RasterCamera::new(
+        let camera = crate::render::camera::RasterCamera::new(
             &crate::scene::Camera {
                 name: "c".into(),
                 world_from_camera: glam::Mat4::IDENTITY,

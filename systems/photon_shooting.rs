@@ -3,8 +3,8 @@
 use bevy_ecs::prelude::*;
 
 use crate::{
-    components::{LptTypes, PhotonSettings, SceneData},
-    photon::{PhotonContext, PhotonParams},
+    analysis::photon::{PhotonContext, PhotonParams},
+    model::{LptTypes, PhotonSettings, SceneData},
     pipeline::PipelineSystems,
 };
 
@@ -16,8 +16,8 @@ pub fn add_systems(schedule: &mut Schedule) {
     );
 }
 
-/// Shoots the photons, spawns one [`Photon`](crate::photon::Photon) entity per stored hit (in
-/// one batch) and inserts the flat [`PhotonMap`](crate::photon::PhotonMap) resource.
+/// Shoots the photons, spawns one [`Photon`](crate::analysis::photon::Photon) entity per stored hit (in
+/// one batch) and inserts the flat [`PhotonMap`](crate::analysis::photon::PhotonMap) resource.
 pub fn shoot_photons(
     mut commands: Commands,
     data: Res<SceneData>,
@@ -52,7 +52,7 @@ mod tests {
     use bevy_ecs::system::RunSystemOnce;
 
     use super::*;
-    use crate::{lpt::LptSet, photon::Photon, photon::PhotonMap};
+    use crate::{analysis::lpt::LptSet, analysis::photon::Photon, analysis::photon::PhotonMap};
 
     /// The system spawns one entity per row of the flat map, with the same contents.
     #[test]

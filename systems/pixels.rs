@@ -2,7 +2,7 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::components::{
+use crate::model::{
     Film, LptEstimate, LptOutput, LptStats, LptTypes, PhotonSettings, Pixel, SampleStats,
 };
 

@@ -8,7 +8,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    components::{
+    model::{
         Film, LptEstimate, LptSegment, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData,
         Segment, SegmentSettings, luminance,
     },
@@ -45,7 +45,7 @@ pub fn add_systems(schedule: &mut Schedule) {
 fn photon_segments_wanted(
     settings: Option<Res<crate::systems::components::IncrementalSettings>>,
 ) -> bool {
-    settings.is_none_or(|s| s.kind != crate::components::PresetKind::Om)
+    settings.is_none_or(|s| s.kind != crate::model::PresetKind::Om)
 }
 
 /// Starts the photon segmentation of every light path type (SPEC §5): per type with energy
@@ -421,14 +421,14 @@ mod tests {
             yfov: 1.0,
             aspect_ratio: None,
         };
-        let types = crate::lpt::LptSet::thesis_default();
+        let types = crate::analysis::lpt::LptSet::thesis_default();
         let n = types.len();
         let run = |settings: Option<SegmentSettings>| {
             let mut world = World::new();
             world.insert_resource(Film {
                 width: w,
                 height: h,
-                camera: crate::camera::RasterCamera::new(&camera, w, h),
+                camera: crate::render::camera::RasterCamera::new(&camera, w, h),
             });
             world.insert_resource(LptTypes(std::sync::Arc::new(types.clone())));
             if let Some(s) = settings {

@@ -6,8 +6,8 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    components::{Film, LogRow, LptTypes, OutputPlan, Progress, RenderSettings, luminance},
-    incremental::Composite,
+    method::incremental::Composite,
+    model::{Film, LogRow, LptTypes, OutputPlan, Progress, RenderSettings, luminance},
     pipeline::{OutputErrors, PipelineSystems},
     systems::components::{
         CompositeImage, IncrementalSettings, LastStep, LightComponent, Rendered, incremental,
@@ -51,7 +51,7 @@ pub fn write_step(
     mut errors: ResMut<OutputErrors>,
     composite: Res<CompositeImage>,
     last: Res<LastStep>,
-    reference: Option<Res<crate::measure::ReferenceImage>>,
+    reference: Option<Res<crate::evaluation::measure::ReferenceImage>>,
 ) {
     let Some(what) = last.0.clone() else {
         return; // nothing rendered this pass (the run is ending)
@@ -114,7 +114,7 @@ pub fn composite_image(
 /// Intermediates kept for the contact sheets: the first [`SHEET_STEPS`] steps' thumbnails and
 /// labels.
 #[derive(Resource, Clone, Debug, Default)]
-pub struct Thumbnails(pub Vec<crate::pictures::SheetEntry>);
+pub struct Thumbnails(pub Vec<crate::evaluation::pictures::SheetEntry>);
 
 /// Steps on the larger contact sheet (`<stem>.sheet40.png`); `<stem>.sheet.png` shows the first
 /// [`SHEET_STEPS_SMALL`].
@@ -142,7 +142,7 @@ pub fn write_step_pictures(
     last: Res<LastStep>,
     rendered: Query<(&LightComponent, &Rendered)>,
 ) {
-    use crate::{image::write_png_rgb8, pictures};
+    use crate::{evaluation::pictures, image::write_png_rgb8};
     if last.0.is_none() || !plan.intermediates {
         return;
     }
@@ -158,9 +158,12 @@ pub fn write_step_pictures(
     };
     if step == 0 {
         let lum: Vec<f32> = rgb.iter().map(|&c| luminance(c)).collect();
-        let map = crate::perception::threshold_map(&lum, w, h, &settings.threshold);
-        let bytes =
-            crate::perception::threshold_picture(&map, None, crate::perception::Palette::Grey);
+        let map = crate::method::perception::threshold_map(&lum, w, h, &settings.threshold);
+        let bytes = crate::method::perception::threshold_picture(
+            &map,
+            None,
+            crate::method::perception::Palette::Grey,
+        );
         let pic = pictures::Picture {
             width: w,
             height: h,
@@ -206,7 +209,7 @@ pub fn write_contact_sheets(
     }
     for (name, steps) in sheets {
         let entries = &thumbs.0[..thumbs.0.len().min(steps)];
-        let pic = crate::pictures::contact_sheet(entries, SHEET_COLUMNS);
+        let pic = crate::evaluation::pictures::contact_sheet(entries, SHEET_COLUMNS);
         if let Err(e) =
             crate::image::write_png_rgb8(&plan.sibling(name), pic.width, pic.height, &pic.bytes)
         {

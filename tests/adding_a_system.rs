@@ -6,7 +6,7 @@
 use std::{path::Path, sync::Arc};
 
 use glimpse::{
-    components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     scene::load::load_scene,
     systems::components::IncrementalSettings,
 };

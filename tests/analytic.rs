@@ -10,10 +10,10 @@ use std::path::Path;
 
 use glam::{DVec3, Vec2};
 use glimpse::{
-    accel::Accel,
-    bsdf::Bsdf,
-    camera::RasterCamera,
-    geometry::SurfacePoint,
+    render::accel::Accel,
+    render::bsdf::Bsdf,
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
     scene::{Scene, load::load_scene},
 };
 

@@ -14,8 +14,8 @@
 use std::f64::consts::PI as PI64;
 
 use glam::{Vec2, Vec3};
-use glimpse::bsdf::*;
-use glimpse::sampling::*;
+use glimpse::render::bsdf::*;
+use glimpse::render::sampling::*;
 
 // ---------------------------------------------------------------------------------------------
 // Statistics: regularised incomplete gamma and the chi-square p-value.
@@ -1670,7 +1670,7 @@ fn ray_triangle(o: Vec3, d: Vec3, tri: [Vec3; 3]) -> Option<f64> {
 #[test]
 fn chi2_area_light_sampling() {
     let scene = light_scene();
-    let lights = glimpse::lights::Lights::new(&scene);
+    let lights = glimpse::render::lights::Lights::new(&scene);
     let p = Vec3::new(0.05, -0.1, 0.02);
     // The pdf of a direction sums over every emissive triangle the ray crosses (sampling ignores
     // occlusion), each through the same conversion the integrator uses for MIS.

@@ -5,25 +5,22 @@ use std::path::Path;
 
 use glam::Vec3;
 use glimpse::{
-    camera::RasterCamera,
-    component::ComponentDef,
-    incremental::{ConvergenceParams, render_component},
-    integrator::{Only, PathParams, RenderContext},
-    lpt::LptSet,
+    analysis::lpt::LptSet,
+    method::component::ComponentDef,
+    method::incremental::{ConvergenceParams, render_component},
     pipeline::prepare_scene,
+    render::camera::RasterCamera,
+    render::integrator::{Only, PathParams, RenderContext},
     scene::load::load_scene,
 };
 
-fn data(file: &str) -> glimpse::components::SceneData {
+fn data(file: &str) -> glimpse::model::SceneData {
     let s = load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
     prepare_scene(std::sync::Arc::new(s))
 }
 
 /// The path tracer over `d` seen through `camera`, default depth.
-fn context<'a>(
-    d: &'a glimpse::components::SceneData,
-    camera: &'a RasterCamera,
-) -> RenderContext<'a> {
+fn context<'a>(d: &'a glimpse::model::SceneData, camera: &'a RasterCamera) -> RenderContext<'a> {
     RenderContext {
         scene: &d.scene,
         accel: &d.accel,
@@ -107,7 +104,7 @@ fn rendering_every_component_reproduces_the_path_tracer() {
             let r = render_component(&ctx, &lpt, &c, &zero, &params, 77, &|| false);
             assert!(r.caps.samples && !r.converged);
             for (i, s) in r.sums.iter().enumerate() {
-                mean[i] += f64::from(glimpse::components::luminance(s.mean()));
+                mean[i] += f64::from(glimpse::model::luminance(s.mean()));
                 var[i] += s.variance_of_mean();
             }
         }
@@ -116,11 +113,11 @@ fn rendering_every_component_reproduces_the_path_tracer() {
     let mut z = Vec::new();
     for i in 0..n {
         let (x, y) = (i as u32 % w, i as u32 / w);
-        let mut s = glimpse::components::SampleStats::default();
+        let mut s = glimpse::model::SampleStats::default();
         for k in 0..spp {
             s.add(ctx.sample_pixel(x, y, k, 1234));
         }
-        let pt = f64::from(glimpse::components::luminance(s.mean()));
+        let pt = f64::from(glimpse::model::luminance(s.mean()));
         let v = var[i] + f64::from(s.variance_of_mean());
         if v > 0.0 {
             z.push((mean[i] - pt) / v.sqrt());
@@ -197,7 +194,7 @@ fn a_component_that_cannot_converge_is_bounded_and_reported() {
 /// exactly at the cap and is `converged`, not capped.
 #[test]
 fn a_pass_at_the_sample_cap_is_capped_and_a_stable_pass_at_the_cap_is_converged() {
-    use glimpse::incremental::ComponentStatus;
+    use glimpse::method::incremental::ComponentStatus;
     let d = data("scenes/cornell-bunny.gltf");
     let lpt = LptSet::thesis_default();
     let camera = RasterCamera::new(&d.scene.camera, 16, 16);
@@ -274,8 +271,8 @@ fn pixel_block(n: u32) -> ComponentDef {
 /// under the threshold.
 #[test]
 fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
-    use glimpse::incremental::{PixelSums, pooled_sample_variance, render_rounds};
-    use glimpse::sampling::hash4;
+    use glimpse::method::incremental::{PixelSums, pooled_sample_variance, render_rounds};
+    use glimpse::render::sampling::hash4;
     let (p, f, t) = (0.002f64, 200.0f32, 1.118f32);
     let n_pixels = 4096u32;
     let c = pixel_block(n_pixels);
@@ -336,8 +333,8 @@ fn rare_bright_paths_do_not_pass_the_test_on_zero_sample_pixels() {
 /// the dim pixels expect 1/16 of the pooled variance, and the component converges at 256 spp.
 #[test]
 fn the_pooled_variance_is_spread_by_the_estimate() {
-    use glimpse::incremental::{PixelSums, pooled_spread, render_rounds};
-    use glimpse::sampling::hash4;
+    use glimpse::method::incremental::{PixelSums, pooled_spread, render_rounds};
+    use glimpse::render::sampling::hash4;
     let n_pixels = 1024u32;
     let value = |px: u32| if px.is_multiple_of(2) { 10.0f32 } else { 1.0 };
     let estimate: Vec<f32> = (0..n_pixels).map(value).collect();
@@ -376,7 +373,7 @@ fn the_pooled_variance_is_spread_by_the_estimate() {
 /// outlast the cap is shortened to the samples that fit at the rate seen so far.
 #[test]
 fn the_time_cap_shortens_the_round_that_would_outlast_it() {
-    use glimpse::incremental::{PixelSums, render_rounds, samples_that_fit};
+    use glimpse::method::incremental::{PixelSums, render_rounds, samples_that_fit};
     assert_eq!(samples_that_fit(0.0, 0, 1.0), u32::MAX);
     assert_eq!(samples_that_fit(0.32, 32, 0.5), 18);
     assert_eq!(samples_that_fit(0.6, 32, 0.5), 1, "at least one sample");

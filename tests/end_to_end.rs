@@ -73,11 +73,11 @@ use std::{path::Path, sync::Arc};
 
 use glam::Vec3;
 use glimpse::{
-    component::{ComponentDef, cell_components},
-    components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings, luminance},
+    analysis::lpt::LptSet,
     image::read_exr,
-    lpt::LptSet,
-    perception::{ThresholdParams, threshold_map},
+    method::component::{ComponentDef, cell_components},
+    method::perception::{ThresholdParams, threshold_map},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings, luminance},
     pipeline::{RenderJob, RenderOutcome, analyse, render},
     scene::{Scene, load::load_scene},
     systems::{

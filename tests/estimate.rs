@@ -3,8 +3,8 @@
 use std::{path::Path, sync::Arc};
 
 use glimpse::{
-    adaptive::GridParams,
-    components::{EstimateMethod, Method, PhotonSettings, RenderSettings},
+    analysis::adaptive::GridParams,
+    model::{EstimateMethod, Method, PhotonSettings, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
     scene::{Scene, load::load_scene},
 };
@@ -61,7 +61,7 @@ fn direct_estimate_matches_the_analytic_radiance() {
     let (paths, _, dg) = o.photon_counts.unwrap();
     assert_eq!(dg, 640_000);
     assert!(paths > 640_000);
-    let lpt = glimpse::lpt::LptSet::thesis_default();
+    let lpt = glimpse::analysis::lpt::LptSet::thesis_default();
     let direct = lpt.index_of("direct").unwrap();
     let mut checked = 0;
     for (i, e) in est.iter().enumerate() {
@@ -83,7 +83,10 @@ fn direct_estimate_matches_the_analytic_radiance() {
                 assert_eq!(*c, glam::Vec3::ZERO, "pixel {i}: only direct light here");
             }
         }
-        assert!((e.luv[direct].x - glimpse::estimate::rgb_to_luv(e.rgb[direct]).x).abs() < 1e-6);
+        assert!(
+            (e.luv[direct].x - glimpse::analysis::estimate::rgb_to_luv(e.rgb[direct]).x).abs()
+                < 1e-6
+        );
         checked += 1;
     }
     assert!(checked > 60, "only {checked} pixels checked");
@@ -100,7 +103,7 @@ fn egg_estimate_has_caustics_and_is_finite() {
     };
     let o = estimate(s, 24, settings);
     let est = o.estimate.unwrap();
-    let lpt = glimpse::lpt::LptSet::thesis_default();
+    let lpt = glimpse::analysis::lpt::LptSet::thesis_default();
     let mut per_type = vec![0.0f64; lpt.len()];
     for e in &est {
         for (t, c) in e.rgb.iter().enumerate() {
@@ -177,7 +180,7 @@ fn adaptive_grid_refines_the_crease_with_normals() {
         "the grid interpolates somewhere"
     );
     assert!(count(&euclid, &all) <= count(&aware, &all));
-    let lpt = glimpse::lpt::LptSet::thesis_default();
+    let lpt = glimpse::analysis::lpt::LptSet::thesis_default();
     let direct = lpt.index_of("direct").unwrap();
     let mut err = 0.0f64;
     let mut mean = 0.0f64;

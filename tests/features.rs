@@ -1,5 +1,5 @@
 //! The feature masks of a reference (shadow, caustic) and the "visible" criterion built on them
-//! (`glimpse::features`): the shadow mask against an analytic shadow, and end to end on the
+//! (`glimpse::evaluation::features`): the shadow mask against an analytic shadow, and end to end on the
 //! metal-ring scene, where the path tracer never shows the point-light caustic.
 
 mod common;
@@ -8,12 +8,12 @@ use std::process::Command;
 
 use glam::{Vec2, Vec3};
 use glimpse::{
-    accel::Accel,
-    bsdf::Bsdf,
-    camera::RasterCamera,
-    features::{self, CAUSTIC_CHANNEL, SHADOW_CHANNEL, VISIBLE_ERROR},
+    evaluation::features::{self, CAUSTIC_CHANNEL, SHADOW_CHANNEL, VISIBLE_ERROR},
     image::read_exr,
-    lights::Lights,
+    render::accel::Accel,
+    render::bsdf::Bsdf,
+    render::camera::RasterCamera,
+    render::lights::Lights,
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene},
 };
 

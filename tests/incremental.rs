@@ -4,7 +4,7 @@
 use std::{path::Path, sync::Arc};
 
 use glimpse::{
-    components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
     scene::load::load_scene,
     systems::components::IncrementalSettings,
@@ -181,7 +181,7 @@ fn out_of_reach_types_of_the_glass_egg() {
         load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-egg.gltf")).unwrap();
     assert_eq!(scene.point_lights.len(), 2);
     let data = glimpse::pipeline::prepare_scene(Arc::new(scene));
-    let lpt = glimpse::lpt::LptSet::thesis_default();
+    let lpt = glimpse::analysis::lpt::LptSet::thesis_default();
     let names = |flags: Vec<bool>| -> Vec<String> {
         flags
             .iter()
@@ -205,7 +205,7 @@ fn out_of_reach_types_of_the_glass_egg() {
 /// a little across cells), differ from it, and are deterministic whatever the thread count.
 #[test]
 fn photon_approximations_keep_the_energy_and_are_deterministic() {
-    use glimpse::approx::ApproxKind;
+    use glimpse::method::approx::ApproxKind;
     let first_step = |approximation, threads| {
         run_with(PresetKind::Vc, threads, |job| {
             job.incremental.as_mut().unwrap().approximation = approximation;
@@ -254,7 +254,11 @@ fn photon_approximations_keep_the_energy_and_are_deterministic() {
 
 /// A partial VB run (stopped after `steps` components through the interrupt flag, so the
 /// rendered set does not depend on timing) of cornell-bunny at 32×32 with `blur`.
-fn partial(kind: PresetKind, blur: glimpse::incremental::BlurMode, steps: u32) -> RenderOutcome {
+fn partial(
+    kind: PresetKind,
+    blur: glimpse::method::incremental::BlurMode,
+    steps: u32,
+) -> RenderOutcome {
     run_with(kind, 2, |job| {
         (job.width, job.height) = (32, 32);
         let s = job.incremental.as_mut().unwrap();
@@ -279,7 +283,7 @@ fn partial(kind: PresetKind, blur: glimpse::incremental::BlurMode, steps: u32) -
 /// almost only the rendered pixels' noise, so the seam-free blur gains little there.
 #[test]
 fn seam_steps_of_a_partial_run() {
-    use glimpse::incremental::BlurMode;
+    use glimpse::method::incremental::BlurMode;
     let mut report = String::new();
     for kind in [PresetKind::Vb, PresetKind::Om] {
         let o = partial(kind, BlurMode::Masked, 4);

@@ -8,16 +8,16 @@ use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 use glimpse::{
-    accel::Accel,
-    bsdf::Bsdf,
-    camera::RasterCamera,
-    components::{Method, RenderSettings, luminance},
-    geometry::SurfacePoint,
-    integrator::PathParams,
-    lights::Lights,
-    lighttrace::{LightImage, LightTracer, Paths, split_to_light},
-    lpt::LptSet,
+    analysis::lpt::LptSet,
+    model::{Method, RenderSettings, luminance},
     pipeline::{RenderJob, RenderOutcome, render},
+    render::accel::Accel,
+    render::bsdf::Bsdf,
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
+    render::integrator::PathParams,
+    render::lights::Lights,
+    render::lighttrace::{LightImage, LightTracer, Paths, split_to_light},
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene, SurfaceKind},
 };
 
@@ -445,7 +445,7 @@ impl MirrorTracer {
 /// to the batch cap.
 #[test]
 fn light_traced_component_matches_the_reference_layer() {
-    use glimpse::{component::ComponentDef, incremental::ConvergenceParams};
+    use glimpse::{method::component::ComponentDef, method::incremental::ConvergenceParams};
     let f = MirrorTracer::new();
     let (tracer, lpt) = (f.tracer(), &f.lpt);
     let caustic_type = lpt.index_of("caustic").unwrap();
@@ -497,7 +497,10 @@ fn light_traced_component_matches_the_reference_layer() {
 /// the two-round test); the result does not depend on the thread count.
 #[test]
 fn banked_components_hold_the_light_image_of_the_shared_batches() {
-    use glimpse::{component::ComponentDef, incremental::ConvergenceParams, lighttrace::LightBank};
+    use glimpse::{
+        method::component::ComponentDef, method::incremental::ConvergenceParams,
+        render::lighttrace::LightBank,
+    };
     let f = MirrorTracer::new();
     let (tracer, lpt) = (f.tracer(), &f.lpt);
     let ty = lpt.index_of("caustic").unwrap();

@@ -4,7 +4,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use glimpse::lpt::*;
+use glimpse::analysis::lpt::*;
 use glimpse::scene::SurfaceKind;
 
 // ---------------------------------------------------------------------------------------------

@@ -4,10 +4,10 @@
 use std::{path::Path, sync::Arc};
 
 use glimpse::{
-    components::{Method, RenderSettings},
-    integrator::PathParams,
-    lpt::{Lpt, LptSet},
+    analysis::lpt::{Lpt, LptSet},
+    model::{Method, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
+    render::integrator::PathParams,
     scene::{Scene, load::load_scene},
 };
 

@@ -639,7 +639,7 @@ fn compare_map_shows_where_images_differ() {
     let dir = tempfile::tempdir().unwrap();
     let scene = test_scene("quad-area.gltf");
     let (a, b) = two_references(dir.path(), &scene, 4, ["22", "21"]);
-    let zero = glimpse::estimate::false_colour(0.0);
+    let zero = glimpse::analysis::estimate::false_colour(0.0);
     let same = dir.path().join("same.png");
     let out = run_ok(&["compare", s(&a), s(&a), "--map", s(&same)]);
     assert!(out.contains("HDR-FLIP 0.0000"), "{out}");

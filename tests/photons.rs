@@ -5,11 +5,11 @@ use std::path::Path;
 
 use glam::Vec3;
 use glimpse::{
-    accel::Accel,
-    lights::Lights,
-    lpt::{LptSet, Symbol},
-    photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams, Search},
-    sampling::SampleRng,
+    analysis::lpt::{LptSet, Symbol},
+    analysis::photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams, Search},
+    render::accel::Accel,
+    render::lights::Lights,
+    render::sampling::SampleRng,
     scene::{Scene, SurfaceKind, load::load_scene},
 };
 

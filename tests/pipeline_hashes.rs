@@ -7,7 +7,7 @@
 use std::{path::Path, sync::Arc};
 
 use glimpse::{
-    components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
     scene::load::load_scene,
     systems::components::IncrementalSettings,

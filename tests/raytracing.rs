@@ -5,10 +5,10 @@ use common::*;
 
 use glam::{Mat4, Vec3};
 use glimpse::{
-    accel::{Accel, offset_ray_origin},
-    bsdf::Bsdf,
-    geometry::SurfacePoint,
-    sampling::{SampleRng, square_to_uniform_sphere},
+    render::accel::{Accel, offset_ray_origin},
+    render::bsdf::Bsdf,
+    render::geometry::SurfacePoint,
+    render::sampling::{SampleRng, square_to_uniform_sphere},
     scene::{Camera, LoadReport, Material, Object, Scene},
 };
 

@@ -150,8 +150,8 @@ fn report_of_a_tiny_run() {
         } else {
             format!("{secs:.1} s")
         },
-        glimpse::report::sig3(flip),
-        glimpse::report::sig3(relmse)
+        glimpse::evaluation::report::sig3(flip),
+        glimpse::evaluation::report::sig3(relmse)
     );
     assert!(
         html.contains(&format!("<td>{cell}</td>")),
@@ -212,7 +212,12 @@ fn report_of_a_tiny_run() {
     ]);
     let again = std::fs::read_to_string(&md_path).unwrap();
     assert!(again.starts_with("Hand-written intro.") && again.ends_with("Hand-written outro.\n"));
-    assert_eq!(again.matches(glimpse::report::BEGIN_MARKER).count(), 1);
+    assert_eq!(
+        again
+            .matches(glimpse::evaluation::report::BEGIN_MARKER)
+            .count(),
+        1
+    );
     for f in std::fs::read_dir(dir.path()).unwrap() {
         let name = f.unwrap().file_name().to_string_lossy().into_owned();
         assert!(!name.contains(".tmp-"), "{name}");

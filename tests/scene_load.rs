@@ -3,7 +3,7 @@
 //! expected to fail with its own error variant naming the file and the element.
 
 use glam::Vec3;
-use glimpse::bsdf::Bsdf;
+use glimpse::render::bsdf::Bsdf;
 use glimpse::scene::Scene;
 use glimpse::scene::info::describe;
 use glimpse::scene::load::{SceneError, load_scene, load_scene_from_slice};

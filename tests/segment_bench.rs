@@ -172,7 +172,7 @@ fn mean_shift_timings_at_512() {
 fn quality_table() {
     // The sets `glimpse bench synthetic` exports (8 images each; 4 shadow scenes), without
     // the one 512² timing image.
-    let sets: Vec<(&str, Vec<Synthetic>, f32)> = glimpse::bench::synthetic_sets(8)
+    let sets: Vec<(&str, Vec<Synthetic>, f32)> = glimpse::evaluation::bench::synthetic_sets(8)
         .into_iter()
         .filter(|s| s.name != "shapes-512")
         .map(|mut s| {

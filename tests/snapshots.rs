@@ -90,7 +90,7 @@ fn two_digits(x: usize) -> usize {
 #[test]
 fn photon_segment_sizes() {
     use glimpse::{
-        components::{Method, PhotonSettings, RenderSettings},
+        model::{Method, PhotonSettings, RenderSettings},
         pipeline::{RenderJob, analyse},
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -9,7 +9,7 @@
 use std::{fmt::Write, path::Path, sync::Arc};
 
 use glimpse::{
-    components::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     pipeline::{Pipeline, RenderJob},
     scene::load::load_scene,
     systems::{

@@ -9,16 +9,16 @@ use super::common::{
     analysis_job, estimated_fraction, load_scene, resolution, thread_pool, write_file,
 };
 use crate::{
-    accel::Accel,
-    adaptive::GridParams,
-    bench::{self, TypeAccuracy},
-    camera::RasterCamera,
+    analysis::adaptive::GridParams,
+    analysis::lpt::LptSet,
+    analysis::photon::{PhotonContext, PhotonParams},
     cli::{BenchCommand, EstimateKind, PhotonArgs, SceneArgs},
-    components::{EstimateMethod, Film, LptTypes, PhotonSettings},
+    evaluation::bench::{self, TypeAccuracy},
     image::{ChannelImage, write_exr},
-    lpt::LptSet,
-    photon::{PhotonContext, PhotonParams},
+    model::{EstimateMethod, Film, LptTypes, PhotonSettings},
     pipeline::{RenderJob, analyse},
+    render::accel::Accel,
+    render::camera::RasterCamera,
 };
 
 /// `glimpse bench …`.
@@ -330,9 +330,10 @@ fn photons(
                         threshold: overlap,
                         ..Default::default()
                     };
-                    let grid = crate::adaptive::adaptive_estimate(w, h, &params, |x, y, s| {
-                        ctx.estimate_pixel(x, y, s)
-                    });
+                    let grid =
+                        crate::analysis::adaptive::adaptive_estimate(w, h, &params, |x, y, s| {
+                            ctx.estimate_pixel(x, y, s)
+                        });
                     fraction = grid.estimated_fraction();
                     std::hint::black_box(grid);
                 }

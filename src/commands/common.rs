@@ -7,12 +7,12 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::{
+    analysis::lpt::LptSet,
     cli::SceneArgs,
-    components::{EstimateMethod, Method, PhotonSettings, RenderSettings},
-    lpt::LptSet,
+    model::{EstimateMethod, Method, PhotonSettings, RenderSettings},
     pipeline::RenderJob,
     scene::Scene,
-    scenes,
+    scene::bundled,
 };
 
 /// The image size when neither `--resolution` nor the scene names one.
@@ -35,7 +35,7 @@ pub fn load_scene(args: &SceneArgs) -> Result<Arc<Scene>> {
     let t0 = Instant::now();
     let scene = {
         let _s = tracing::info_span!("load_scene", stage = "Prepare").entered();
-        scenes::load(args.scene.as_deref())?
+        bundled::load(args.scene.as_deref())?
     };
     tracing::info!(
         "loaded {} in {:.3} s",
@@ -126,7 +126,7 @@ pub fn analysis_job(
 
 /// The fraction of `estimate`'s pixels estimated from the photon map (the rest interpolated
 /// by the adaptive grid); 0 for an empty image.
-pub fn estimated_fraction(estimate: &[crate::components::LptEstimate]) -> f64 {
+pub fn estimated_fraction(estimate: &[crate::model::LptEstimate]) -> f64 {
     estimate.iter().filter(|e| e.estimated).count() as f64 / estimate.len().max(1) as f64
 }
 
@@ -143,7 +143,7 @@ mod tests {
     }
 
     fn scene_with(default_resolution: Option<(u32, u32)>) -> Scene {
-        let mut s = scenes::load(None).expect("the embedded scene loads");
+        let mut s = bundled::load(None).expect("the embedded scene loads");
         s.default_resolution = default_resolution;
         s
     }
@@ -194,7 +194,7 @@ mod tests {
 
     #[test]
     fn estimated_fraction_counts_estimated_pixels() {
-        let e = |estimated| crate::components::LptEstimate {
+        let e = |estimated| crate::model::LptEstimate {
             estimated,
             ..Default::default()
         };

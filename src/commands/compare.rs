@@ -6,10 +6,10 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 
 use crate::{
-    features::Feature,
+    evaluation::features::Feature,
+    evaluation::measure::ReferenceImage,
+    evaluation::metrics::{self, FlipResult},
     image::{self, ChannelImage},
-    measure::ReferenceImage,
-    metrics::{self, FlipResult},
 };
 
 /// `glimpse compare TEST REFERENCE [--map OUT.png]`.
@@ -28,7 +28,7 @@ pub fn run(test: &Path, reference: &Path, map: Option<&Path>) -> Result<()> {
             .flip
             .error_map
             .iter()
-            .flat_map(|&e| crate::estimate::false_colour(e))
+            .flat_map(|&e| crate::analysis::estimate::false_colour(e))
             .collect();
         image::write_png_rgb8(m, c.width, c.height, &bytes)?;
         println!("wrote {} (HDR-FLIP per pixel, blue 0 → red 1)", m.display());

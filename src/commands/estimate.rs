@@ -10,7 +10,7 @@ use super::common::{
 };
 use crate::{
     cli::{EstimateArgs, EstimateKind},
-    components::PhotonSettings,
+    model::PhotonSettings,
     pipeline::Analysis,
     timing::Timings,
 };
@@ -46,7 +46,7 @@ pub fn run(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()> {
     let segmenter = job.segmenter.name();
     let analysis = pool.install(|| crate::pipeline::analyse(job))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let files = crate::estimate::write_estimate_images(&dir, &analysis)?;
+    let files = crate::analysis::estimate::write_estimate_images(&dir, &analysis)?;
     if !quiet {
         eprintln!(
             "{}: {}; wrote {files} files to {}",
@@ -155,13 +155,13 @@ mod tests {
             photons: 2000,
             ..PhotonSettings::for_scene(&scene, 0)
         };
-        let lpt = Arc::new(crate::lpt::LptSet::thesis_default());
+        let lpt = Arc::new(crate::analysis::lpt::LptSet::thesis_default());
         let job = analysis_job(
             &scene,
             (8, 6),
             photons,
             lpt,
-            crate::components::EstimateMethod::Full,
+            crate::model::EstimateMethod::Full,
             0,
         );
         let analysis = crate::pipeline::analyse(job).unwrap();

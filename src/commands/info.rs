@@ -30,7 +30,7 @@ mod tests {
         let egg = text("glass-egg").unwrap();
         assert_eq!(
             egg,
-            describe(&crate::scenes::load(Some("glass-egg")).unwrap())
+            describe(&crate::scene::bundled::load(Some("glass-egg")).unwrap())
         );
         assert!(!egg.is_empty());
         let e = text("no-such-scene-xyz").unwrap_err().to_string();

@@ -12,10 +12,11 @@ use clap::Parser;
 use super::common::{load_scene, same_file};
 use crate::{
     cli::{Aov, Cli, Command, ReferenceArgs, RenderArgs, SceneArgs},
-    components::Method,
-    features::{self, Feature},
+    evaluation::features::{self, Feature},
+    evaluation::measure,
+    evaluation::metrics,
     image::{self, Attribute, ChannelImage},
-    measure, metrics,
+    model::Method,
     scene::Scene,
     systems::light_tracing::LightTraceSettings,
     timing::Timings,
@@ -84,7 +85,7 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
     r.max_depth = args.max_depth;
     r.seed = args.seed;
     r.no_intermediates = true;
-    // Always per light path type: the caustic mask (`crate::features`) reads the layers.
+    // Always per light path type: the caustic mask (`crate::evaluation::features`) reads the layers.
     r.aov = args.aov.clone();
     if !r.aov.contains(&Aov::Lpt) {
         r.aov.push(Aov::Lpt);
@@ -161,7 +162,7 @@ fn read_parts(parts: &[PathBuf], output: &Path) -> Result<Vec<(String, ChannelIm
 }
 
 /// `glimpse reference SCENE --combine A.exr B.exr … -o OUT.exr`: independent references
-/// combined into one (`crate::measure::combine_references`), its masks recomputed, written
+/// combined into one (`crate::evaluation::measure::combine_references`), its masks recomputed, written
 /// atomically; prints the combined header and how far the first two parts differ.
 pub fn combine(
     scene_args: &SceneArgs,
@@ -221,7 +222,7 @@ fn attribute_text(img: &ChannelImage, key: &str) -> String {
 /// image's `lpt` layers, replacing any it has.
 pub fn add_masks(scene: Arc<Scene>, img: &mut ChannelImage, rgb: &[glam::Vec3], w: u32, h: u32) {
     let data = crate::pipeline::prepare_scene(scene);
-    let camera = crate::camera::RasterCamera::new(&data.scene.camera, w, h);
+    let camera = crate::render::camera::RasterCamera::new(&data.scene.camera, w, h);
     img.channels.retain(|(n, _)| !Feature::is_mask_channel(n));
     features::add_masks(img, rgb, &data.scene, &data.accel, &data.lights, &camera);
 }

@@ -12,12 +12,12 @@ use indicatif::ProgressBar;
 
 use super::common::{load_scene, progress_bar, resolution, thread_pool, write_json};
 use crate::{
+    analysis::lpt::LptSet,
     cli::RenderArgs,
-    components::{EstimateMethod, Interrupt, Method, RenderSettings},
-    incremental::{BlurMode, ComponentStatus},
-    integrator::PathParams,
-    lpt::LptSet,
+    method::incremental::{BlurMode, ComponentStatus},
+    model::{EstimateMethod, Interrupt, Method, RenderSettings},
     pipeline::{RenderJob, RenderOutcome},
+    render::integrator::PathParams,
     scene::Scene,
     systems::{
         components::{Rendered, Renderer},
@@ -52,7 +52,9 @@ pub(crate) fn render(
     let output = output_path(&args, &scene.name, reference_run)?;
     // Checked before rendering: a missing or mismatched reference fails at once.
     let reference = match &args.reference {
-        Some(path) => Some(crate::measure::ReferenceImage::load(path, width, height)?),
+        Some(path) => Some(crate::evaluation::measure::ReferenceImage::load(
+            path, width, height,
+        )?),
         None => None,
     };
     let bar = progress_bar(quiet, args.method.is_incremental(), args.spp);
@@ -203,7 +205,7 @@ fn configure_incremental(args: &RenderArgs, scene: &Scene, job: &mut RenderJob) 
     );
     job.segmenter = segmenter;
     if preset.adaptive {
-        job.estimate = EstimateMethod::Adaptive(crate::adaptive::GridParams {
+        job.estimate = EstimateMethod::Adaptive(crate::analysis::adaptive::GridParams {
             threshold: args.incremental.overlap,
             ..Default::default()
         });
@@ -245,7 +247,7 @@ fn incremental_summary(
 
 /// The seam step between rendered and approximated parts (`blur` the run's, for the line
 /// without any such border).
-fn seam_line(seams: &[crate::incremental::SeamStep], blur: BlurMode) -> String {
+fn seam_line(seams: &[crate::method::incremental::SeamStep], blur: BlurMode) -> String {
     match seams {
         [] => format!(
             "seam step: none ({}; no rendered/approximated neighbours inside one approximation cell)",
@@ -304,7 +306,7 @@ fn visible_line(outcome: &RenderOutcome) -> Option<String> {
     let [shadow, caustic, both] = outcome.visible?;
     Some(format!(
         "visible (feature error ≤ {} from then on): shadow {}, caustic {}, both {}",
-        crate::features::VISIBLE_ERROR,
+        crate::evaluation::features::VISIBLE_ERROR,
         shadow.text(),
         caustic.text(),
         both.text()
@@ -410,7 +412,7 @@ mod tests {
     use clap::Parser;
 
     use super::*;
-    use crate::{cli::Cli, cli::Command, incremental::CapHits};
+    use crate::{cli::Cli, cli::Command, method::incremental::CapHits};
 
     fn args(flags: &[&str]) -> RenderArgs {
         let mut argv = vec!["glimpse", "render"];
@@ -476,7 +478,7 @@ mod tests {
     /// The segmenter flags reach the job of an incremental run (and are checked for any).
     #[test]
     fn the_segmenter_flags_reach_the_incremental_job() {
-        let scene = Arc::new(crate::scenes::load(None).unwrap());
+        let scene = Arc::new(crate::scene::bundled::load(None).unwrap());
         let job = |flags: &[&str]| {
             let a = args(flags);
             let mut job = RenderJob::new(scene.clone(), 4, 4, RenderSettings::new(a.method, 1, 0));
@@ -504,7 +506,7 @@ mod tests {
     /// An incremental run gets its photons, settings and estimate; a `pt` run none.
     #[test]
     fn an_incremental_job_gets_photons_settings_and_its_estimate() {
-        let scene = Arc::new(crate::scenes::load(None).unwrap());
+        let scene = Arc::new(crate::scene::bundled::load(None).unwrap());
         let job = |flags: &[&str]| {
             let a = args(flags);
             let mut job = RenderJob::new(scene.clone(), 4, 4, RenderSettings::new(a.method, 1, 0));

@@ -1,15 +1,15 @@
 //! `glimpse report`: the options of the HTML (and Markdown) report, checked; the report itself
-//! is [`crate::report`].
+//! is [`crate::evaluation::report`].
 
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
-use crate::{cli::ReportArgs, report::ReportOptions};
+use crate::{cli::ReportArgs, evaluation::report::ReportOptions};
 
 /// `glimpse report`.
 pub fn run(args: ReportArgs, quiet: bool) -> Result<()> {
-    crate::report::run(&options(args)?, quiet)
+    crate::evaluation::report::run(&options(args)?, quiet)
 }
 
 /// The report's options: the HTML page defaults to `DIR/report.html` of the first directory,

@@ -88,7 +88,7 @@ use gltf::mesh::Mode;
 use gltf::{Document, Semantic};
 
 use super::{Camera, LoadReport, Material, Object, PointLight, Scene};
-use crate::bsdf::Bsdf;
+use crate::render::bsdf::Bsdf;
 
 /// Why a scene could not be loaded. Every message names the file and the element (buffer, mesh
 /// primitive, node, material, light, camera) and says what to change.

@@ -4,7 +4,7 @@
 use bevy_ecs::prelude::*;
 
 use crate::{
-    component::priority_dd05,
+    method::component::priority_dd05,
     systems::components::{EstimateLayers, FinerLabels, LightComponent, Priority},
 };
 

@@ -3,7 +3,7 @@
 use bevy_ecs::prelude::*;
 
 use crate::{
-    component::priority_mean_luminance,
+    method::component::priority_mean_luminance,
     systems::components::{LightComponent, Priority},
 };
 

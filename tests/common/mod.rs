@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use glam::{Mat4, Vec3};
 use glimpse::{
-    bsdf::Bsdf,
     pipeline::{RenderJob, RenderOutcome, render},
+    render::bsdf::Bsdf,
     scene::{Camera, LoadReport, Material, Object, PointLight, Scene},
 };
 

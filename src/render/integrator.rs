@@ -8,13 +8,13 @@
 use glam::Vec3;
 
 use crate::{
-    accel::{Accel, offset_ray_origin},
-    bsdf::{Bsdf, TransportMode},
-    camera::RasterCamera,
-    geometry::SurfacePoint,
-    lights::Lights,
-    lpt::{LptRevState, LptSet, Symbol},
-    sampling::{Frame, SampleRng, power_heuristic},
+    analysis::lpt::{LptRevState, LptSet, Symbol},
+    render::accel::{Accel, offset_ray_origin},
+    render::bsdf::{Bsdf, TransportMode},
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
+    render::lights::Lights,
+    render::sampling::{Frame, SampleRng, power_heuristic},
     scene::Scene,
 };
 
@@ -28,7 +28,7 @@ pub struct PathParams {
     pub max_depth: i32,
     /// Russian roulette starts once a path has this many segments.
     pub rr_depth: u32,
-    /// Leave to the light tracer the paths it books in a split ([`crate::lighttrace::Paths::
+    /// Leave to the light tracer the paths it books in a split ([`crate::render::lighttrace::Paths::
     /// Split`]): an area light reached by a BSDF-sampled ray from a specular vertex (`L S…`,
     /// read from the light) on a path whose primary hit is D/G (`…D E`). Such paths — a
     /// caustic through glass lit by a small light — are found here only by rare hits, the
@@ -124,7 +124,7 @@ impl Shading {
         u_lobe: f32,
         u: glam::Vec2,
         mode: TransportMode,
-    ) -> Option<(crate::bsdf::BsdfSample, Vec3, f32)> {
+    ) -> Option<(crate::render::bsdf::BsdfSample, Vec3, f32)> {
         let bs = bsdf.sample(self.wo_local, u_lobe, u, mode)?;
         let wi = self.frame.to_world(bs.wi);
         let wi_side = wi.dot(self.ng);

@@ -31,9 +31,9 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    blur::partitioned_blur_each,
-    component::{cells, mean_over},
-    estimate::GatherPoint,
+    analysis::estimate::GatherPoint,
+    method::blur::partitioned_blur_each,
+    method::component::{cells, mean_over},
 };
 
 /// Which approximation the incremental methods start from (`--approximation`).

@@ -23,11 +23,11 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    component::ComponentDef,
-    components::{SampleStats, luminance},
-    integrator::{Only, RenderContext},
-    lpt::LptSet,
-    sampling::hash4,
+    analysis::lpt::LptSet,
+    method::component::ComponentDef,
+    model::{SampleStats, luminance},
+    render::integrator::{Only, RenderContext},
+    render::sampling::hash4,
 };
 
 /// Convergence test and caps of one component's render.
@@ -685,16 +685,21 @@ impl Composite {
         let (w, h, passes) = (self.width, self.height, self.blur_passes);
         match self.blur {
             BlurMode::None => raw,
-            BlurMode::Masked => {
-                crate::blur::masked_partitioned_blur(&raw, &self.cells[t], &mask, w, h, passes)
-            }
-            BlurMode::SeamFree => crate::blur::seam_free_blur(
+            BlurMode::Masked => crate::method::blur::masked_partitioned_blur(
                 &raw,
                 &self.cells[t],
                 &mask,
                 w,
                 h,
-                &crate::blur::SeamFreeParams {
+                passes,
+            ),
+            BlurMode::SeamFree => crate::method::blur::seam_free_blur(
+                &raw,
+                &self.cells[t],
+                &mask,
+                w,
+                h,
+                &crate::method::blur::SeamFreeParams {
                     passes,
                     ..Default::default()
                 },
@@ -754,7 +759,7 @@ impl Composite {
     /// The seam between the rendered and the approximated parts (SPEC §6): per type, the
     /// luminance step of its composed layer across 4-neighbour pairs of one approximation cell
     /// where one pixel shows rendered values and the other the approximation
-    /// ([`crate::blur::seam_sums`]), pooled over the types: the mean absolute step, and the
+    /// ([`crate::method::blur::seam_sums`]), pooled over the types: the mean absolute step, and the
     /// mean per-cell offset (signed steps averaged per (type, cell), so the rendered pixels'
     /// noise cancels). Only pixels some component covers count (the others are approximated
     /// for good). `None` when there is no such pair (nothing or everything rendered, or
@@ -785,7 +790,7 @@ impl Composite {
                     }
                 })
                 .collect();
-            let s = crate::blur::seam_sums(layer, &mask, &cells, self.width, self.height);
+            let s = crate::method::blur::seam_sums(layer, &mask, &cells, self.width, self.height);
             abs += s.abs_sum;
             offset += s.offset() * s.pairs as f64;
             pairs += s.pairs;

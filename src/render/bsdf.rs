@@ -19,7 +19,7 @@ use std::f32::consts::{FRAC_1_PI, PI};
 
 use glam::{Vec2, Vec3};
 
-use crate::sampling::square_to_cosine_hemisphere;
+use crate::render::sampling::square_to_cosine_hemisphere;
 use crate::scene::SurfaceKind;
 
 /// Which quantity a path carries through the BSDF (matters only for refraction's 1/η² scaling).

@@ -577,7 +577,7 @@ mod tests {
 
     /// Deterministic hash noise in [0, 1) (the sampler's hash).
     fn hash01(i: u32) -> f32 {
-        crate::sampling::unit_f32(crate::sampling::hash4(i, 0, 0, 0x006e_6f69_7365))
+        crate::render::sampling::unit_f32(crate::render::sampling::hash4(i, 0, 0, 0x006e_6f69_7365))
     }
 
     fn log_sweep(lo: f32, hi: f32, n: usize) -> impl Iterator<Item = f32> {

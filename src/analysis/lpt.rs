@@ -33,7 +33,7 @@
 //! which are direct here and would have to be reconstructed from a byte-level regex DFA.
 //!
 //! ```
-//! use glimpse::lpt::{LptSet, parse_path};
+//! use glimpse::analysis::lpt::{LptSet, parse_path};
 //!
 //! let set = LptSet::thesis_default();
 //! assert_eq!(set.len(), 6); // a partition already: no `rest`

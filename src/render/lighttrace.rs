@@ -14,7 +14,7 @@
 //! specular, e.g. a caustic seen in a mirror) stay with the path tracer for area lights and are
 //! out of both for point lights: light tracing connects to the camera only at D/G vertices.
 //!
-//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`](crate::photon::emit)). [`Paths::Split`]
+//! **Emission.** [`Paths::All`] emits as photon paths do ([`photon::emit`](crate::analysis::photon::emit)). [`Paths::Split`]
 //! emits only into the bounding cones of the specular objects (the cone of directions from the
 //! emitting point that meet the object's bounding sphere): no split path starts outside them.
 //! A point light's cones are fixed; an emissive triangle's are those of a point sampled
@@ -24,7 +24,7 @@
 //! from its centroid), a cone by its solid angle, a direction uniformly inside it, so the
 //! direction pdf is `Σ_{cones c ∋ ω} 1 / Σ_c Ω_c` (overlapping cones are a mixture). A point
 //! inside a bounding sphere emits over the whole sphere. Particles whose first hit is not S are
-//! dropped. Bounces follow [`photon::scatter`](crate::photon::scatter) (importance transport, Russian roulette).
+//! dropped. Bounces follow [`photon::scatter`](crate::analysis::photon::scatter) (importance transport, Russian roulette).
 //!
 //! **The splat (camera importance).** A pixel of the path tracer averages radiance over its
 //! box on the image plane at distance 1, so its importance per unit solid angle is
@@ -46,21 +46,21 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::{
-    accel::{Accel, offset_ray_origin},
-    bsdf::TransportMode,
-    camera::RasterCamera,
-    component::ComponentDef,
-    components::SampleStats,
-    geometry::SurfacePoint,
-    incremental::{
+    analysis::lpt::{LptSet, Symbol},
+    analysis::photon::{Emission, emit, scatter},
+    method::component::ComponentDef,
+    method::incremental::{
         ComponentRender, ConvergenceParams, PixelSums, component_seed, render_rounds,
         render_rounds_from,
     },
-    integrator::{PathParams, Shading},
-    lights::{LightRef, Lights},
-    lpt::{LptSet, Symbol},
-    photon::{Emission, emit, scatter},
-    sampling::{Distribution1D, Frame, SampleRng, square_to_uniform_triangle},
+    model::SampleStats,
+    render::accel::{Accel, offset_ray_origin},
+    render::bsdf::TransportMode,
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
+    render::integrator::{PathParams, Shading},
+    render::lights::{LightRef, Lights},
+    render::sampling::{Distribution1D, Frame, SampleRng, square_to_uniform_triangle},
     scene::{Scene, SurfaceKind},
 };
 
@@ -428,7 +428,7 @@ impl<'a> LightTracer<'a> {
     #[inline]
     fn connect(
         &self,
-        bsdf: &crate::bsdf::Bsdf,
+        bsdf: &crate::render::bsdf::Bsdf,
         sh: &Shading,
         sp: &SurfacePoint,
         beta: Vec3,
@@ -560,7 +560,7 @@ impl<'a> LightTracer<'a> {
     /// Renders component `c` (its type and pixels only; its object when given) by light
     /// tracing in batches of `per_batch` particles: every batch is one "sample" of each of the
     /// component's pixels, and the rounds, the convergence test and the caps are those of
-    /// [`crate::incremental::render_component`] with batches in place of samples per pixel.
+    /// [`crate::method::incremental::render_component`] with batches in place of samples per pixel.
     #[allow(clippy::too_many_arguments)] // the component render's inputs plus the batch size
     pub fn render_component(
         &self,

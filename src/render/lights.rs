@@ -3,7 +3,7 @@
 use glam::{Vec2, Vec3};
 
 use crate::{
-    sampling::{Distribution1D, square_to_uniform_triangle},
+    render::sampling::{Distribution1D, square_to_uniform_triangle},
     scene::Scene,
 };
 

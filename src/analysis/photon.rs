@@ -9,7 +9,7 @@
 //! hit, so the whole partial path can be read back.
 //!
 //! **Russian roulette** after every scattering: the photon survives with probability
-//! q = min(1, max component of [`Bsdf::reflectance_hint`](crate::bsdf::Bsdf::reflectance_hint)) and its power is multiplied by the
+//! q = min(1, max component of [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)) and its power is multiplied by the
 //! BSDF weight / q. With the max component (not the mean), a coloured surface never kills more
 //! photons than the channel it reflects best, so no channel's power grows above what it carried:
 //! for a diffuse surface the power after a bounce is `Φ·ρ/max(ρ)`, at most Φ per channel. Grey
@@ -31,19 +31,19 @@
 //! Shading normals: the adjoint BSDF correction for shading normals (Veach §5.3) is not applied;
 //! the photon power uses the same BSDF weight as eye paths, which is exact for flat shading.
 
-use crate::knn::BlockTree;
+use crate::analysis::knn::BlockTree;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
-    accel::{Accel, offset_ray_origin},
-    bsdf::TransportMode,
-    geometry::SurfacePoint,
-    integrator::Shading,
-    lights::{LightRef, Lights},
-    lpt::{LptSet, LptState, Symbol},
-    sampling::{
+    analysis::lpt::{LptSet, LptState, Symbol},
+    render::accel::{Accel, offset_ray_origin},
+    render::bsdf::TransportMode,
+    render::geometry::SurfacePoint,
+    render::integrator::Shading,
+    render::lights::{LightRef, Lights},
+    render::sampling::{
         Frame, SampleRng, square_to_cosine_hemisphere, square_to_uniform_sphere,
         square_to_uniform_triangle,
     },
@@ -443,12 +443,12 @@ pub fn emit(scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emiss
 
 /// One bounce of a particle at a hit (`sh` its shading at `p`): samples the BSDF with
 /// [`TransportMode::Importance`] and plays Russian roulette with survival probability
-/// q = min(1, max component of [`Bsdf::reflectance_hint`](crate::bsdf::Bsdf::reflectance_hint)).
+/// q = min(1, max component of [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)).
 /// Returns the factor the power is multiplied by (BSDF weight / q), the next ray's origin and
 /// direction; `None` when the path ends. Draws one number, one pair and one number from `rng`.
 #[inline]
 pub fn scatter(
-    bsdf: &crate::bsdf::Bsdf,
+    bsdf: &crate::render::bsdf::Bsdf,
     sh: &Shading,
     p: Vec3,
     rng: &mut SampleRng,
@@ -475,7 +475,7 @@ pub struct PhotonContext<'a> {
 
 impl<'a> PhotonContext<'a> {
     /// What photon shooting reads: the prepared scene and the light path types.
-    pub fn new(data: &'a crate::components::SceneData, lpt: &'a LptSet) -> Self {
+    pub fn new(data: &'a crate::model::SceneData, lpt: &'a LptSet) -> Self {
         Self {
             scene: &data.scene,
             accel: &data.accel,

@@ -13,7 +13,8 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    accel::Accel, camera::RasterCamera, integrator::PathParams, lights::Lights, scene::Scene,
+    render::accel::Accel, render::camera::RasterCamera, render::integrator::PathParams,
+    render::lights::Lights, scene::Scene,
 };
 
 /// A pixel of the image. Pixels are entities so later stages can hang estimates, segment ids
@@ -314,7 +315,7 @@ pub struct OutputPlan {
     /// Write intermediates at all.
     pub intermediates: bool,
     /// The final image's logged time and error against the reference (the log's `final` row).
-    pub final_row: (f64, crate::measure::ImageError),
+    pub final_row: (f64, crate::evaluation::measure::ImageError),
 }
 
 /// One row of the CSV log.
@@ -328,7 +329,7 @@ pub struct LogRow {
     /// Incremental rendering: the component this step rendered (empty for `pt`).
     pub component: String,
     /// Error against the reference (`--reference`; empty fields without one).
-    pub error: crate::measure::ImageError,
+    pub error: crate::evaluation::measure::ImageError,
 }
 
 impl OutputPlan {
@@ -344,9 +345,9 @@ impl OutputPlan {
         }
     }
 
-    /// When the shadow and the caustic become visible for good ([`crate::features`]), from the
+    /// When the shadow and the caustic become visible for good ([`crate::evaluation::features`]), from the
     /// logged images and the final one; `None` when the reference marks neither.
-    pub fn visible(&self) -> Option<[crate::features::Visible; 3]> {
+    pub fn visible(&self) -> Option<[crate::evaluation::features::Visible; 3]> {
         let mut seconds: Vec<f64> = self.log.iter().map(|r| r.seconds).collect();
         seconds.push(self.final_row.0);
         let column = |f: usize| -> Vec<Option<f64>> {
@@ -357,8 +358,8 @@ impl OutputPlan {
                 .collect()
         };
         let (shadow, caustic) = (column(0), column(1));
-        let v = crate::features::visible_times(&seconds, [&shadow, &caustic]);
-        (v[2] != crate::features::Visible::Absent).then_some(v)
+        let v = crate::evaluation::features::visible_times(&seconds, [&shadow, &caustic]);
+        (v[2] != crate::evaluation::features::Visible::Absent).then_some(v)
     }
 
     /// `<dir>/<stem>.<ext>` beside the final image.
@@ -382,7 +383,7 @@ pub struct RenderCounters {
 /// The light path types of the run (SPEC §2): photons carry states of its automaton, the
 /// estimate and the per-type path-tracer output are indexed by its types.
 #[derive(Resource, Clone)]
-pub struct LptTypes(pub Arc<crate::lpt::LptSet>);
+pub struct LptTypes(pub Arc<crate::analysis::lpt::LptSet>);
 
 /// Photon-map parameters (`--photons`, `--k`, `--radius`). Present only when a run needs the
 /// photon map: its absence leaves photon shooting and the estimate out.
@@ -478,11 +479,11 @@ pub type PerType = smallvec::SmallVec<[Vec3; 8]>;
 pub struct LptEstimate {
     /// Radiance per type (index = type of [`LptTypes`]).
     pub rgb: Vec<Vec3>,
-    /// The same as CIE L*u*v* (D65 white, Y_n = 1; see [`crate::estimate::rgb_to_luv`]).
+    /// The same as CIE L*u*v* (D65 white, Y_n = 1; see [`crate::analysis::estimate::rgb_to_luv`]).
     pub luv: Vec<Vec3>,
     /// Where the photons were gathered (none when the eye ray found no D/G surface, or the
     /// pixel was interpolated).
-    pub hit: Option<crate::estimate::GatherPoint>,
+    pub hit: Option<crate::analysis::estimate::GatherPoint>,
     /// Estimated from the photon map (false: interpolated by the adaptive grid).
     pub estimated: bool,
 }
@@ -494,7 +495,7 @@ pub enum EstimateMethod {
     #[default]
     Full,
     /// The adaptive grid (SPEC §4 AB): corners estimated, smooth rectangles interpolated.
-    Adaptive(crate::adaptive::GridParams),
+    Adaptive(crate::analysis::adaptive::GridParams),
 }
 
 /// A geometric segment (SPEC §5, thesis §3.3.2): the pixels whose primary hit is on `object`

@@ -20,8 +20,8 @@ use std::{
 use anyhow::{Context, Result, bail};
 
 use crate::{
-    chart::{self, Csv},
-    features::{Feature, Visible},
+    evaluation::chart::{self, Csv},
+    evaluation::features::{Feature, Visible},
     image::write_atomically,
     timing::TimingReport,
 };
@@ -191,13 +191,13 @@ impl RunLog {
     }
 
     /// When the reference's shadow and caustic became visible for good
-    /// ([`crate::features`]); `None` when the log has no feature column values.
+    /// ([`crate::evaluation::features`]); `None` when the log has no feature column values.
     pub fn visible(&self) -> Option<[Visible; 3]> {
         let seconds: Vec<f64> = self.rows.iter().map(|r| r.seconds).collect();
         let column =
             |f: usize| -> Vec<Option<f64>> { self.rows.iter().map(|r| r.features[f]).collect() };
         let (shadow, caustic) = (column(0), column(1));
-        let v = crate::features::visible_times(&seconds, [&shadow, &caustic]);
+        let v = crate::evaluation::features::visible_times(&seconds, [&shadow, &caustic]);
         (v[2] != Visible::Absent).then_some(v)
     }
 
@@ -593,7 +593,7 @@ pub fn accuracy_table(runs: &[Run], targets: &[f64]) -> Table {
 }
 
 /// Table 7.3's question for one scene's runs: when the shadow and the caustic became visible
-/// (the criterion of [`crate::features`]); `None` when no run's log has feature columns.
+/// (the criterion of [`crate::evaluation::features`]); `None` when no run's log has feature columns.
 pub fn visible_table(runs: &[Run]) -> Option<Table> {
     let rows: Vec<Vec<String>> = runs
         .iter()
@@ -607,7 +607,7 @@ pub fn visible_table(runs: &[Run]) -> Option<Table> {
     (!rows.is_empty()).then(|| Table {
         caption: format!(
             "Time until the shadow and the caustic are visible (Table 7.3): from the first image on which the feature error (blurred luminance, relative, over the reference's shadow / caustic mask) stays ≤ {} (run time, analysis included)",
-            crate::features::VISIBLE_ERROR
+            crate::evaluation::features::VISIBLE_ERROR
         ),
         header: ["method", "shadow", "caustic", "both"].map(String::from).to_vec(),
         rows,
@@ -616,7 +616,7 @@ pub fn visible_table(runs: &[Run]) -> Option<Table> {
 
 /// The median of `v` (non-empty).
 pub fn median(v: &[f64]) -> f64 {
-    crate::bench::median(v.to_vec())
+    crate::evaluation::bench::median(v.to_vec())
 }
 
 /// Per-system preprocessing times (rows) per method (columns): medians over each method's

@@ -33,11 +33,11 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::{
-    accel::{Accel, offset_ray_origin},
-    camera::RasterCamera,
-    components::luminance,
-    geometry::SurfacePoint,
-    lights::Lights,
+    model::luminance,
+    render::accel::{Accel, offset_ray_origin},
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
+    render::lights::Lights,
     scene::{Scene, SurfaceKind},
 };
 
@@ -283,7 +283,7 @@ pub fn blurred_luminance(rgb: &[Vec3], width: usize, height: usize) -> Vec<f32> 
             }
         })
         .collect();
-    crate::blur::gaussian_blur(&clean, width, height, BLUR_PASSES)
+    crate::method::blur::gaussian_blur(&clean, width, height, BLUR_PASSES)
         .iter()
         .map(|c| luminance(*c))
         .collect()

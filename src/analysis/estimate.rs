@@ -23,15 +23,15 @@
 use glam::Vec3;
 
 use crate::{
-    accel::Accel,
-    bsdf::TransportMode,
-    camera::RasterCamera,
-    geometry::SurfacePoint,
-    integrator::Shading,
-    lights::Lights,
-    lpt::{LptSet, Symbol},
-    photon::{PhotonMap, Search},
-    sampling::{Frame, SampleRng},
+    analysis::lpt::{LptSet, Symbol},
+    analysis::photon::{PhotonMap, Search},
+    render::accel::Accel,
+    render::bsdf::TransportMode,
+    render::camera::RasterCamera,
+    render::geometry::SurfacePoint,
+    render::integrator::Shading,
+    render::lights::Lights,
+    render::sampling::{Frame, SampleRng},
     scene::{Scene, SurfaceKind},
 };
 
@@ -49,7 +49,7 @@ pub const ESTIMATE_SALT: u64 = 0x6573_7469_6d61_7465; // "estimate"
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PixelEstimate {
     /// Radiance per light path type (index = type of the set).
-    pub rgb: crate::components::PerType,
+    pub rgb: crate::model::PerType,
     /// The first D/G hit the photons were gathered at, if any.
     pub hit: Option<GatherPoint>,
 }
@@ -196,7 +196,7 @@ impl EstimateContext<'_> {
         frame: &Frame,
         wo_local: Vec3,
         beta: Vec3,
-        rev: crate::lpt::LptRevState,
+        rev: crate::analysis::lpt::LptRevState,
         rgb: &mut [Vec3],
         scratch: &mut Scratch,
     ) -> GatherPoint {
@@ -223,11 +223,13 @@ impl EstimateContext<'_> {
         }
         let scale = beta / (std::f32::consts::PI * radius * radius);
         let lambert = match bsdf {
-            crate::bsdf::Bsdf::Diffuse { albedo } => Some(albedo * std::f32::consts::FRAC_1_PI),
+            crate::render::bsdf::Bsdf::Diffuse { albedo } => {
+                Some(albedo * std::f32::consts::FRAC_1_PI)
+            }
             _ => None,
         };
         // The join of the last photon's state, reused while states repeat (they mostly do).
-        let mut last: Option<(crate::lpt::LptState, Option<usize>)> = None;
+        let mut last: Option<(crate::analysis::lpt::LptState, Option<usize>)> = None;
         for f in found.iter() {
             let g = &map.gather[f.slot as usize];
             if g.wi.dot(ng) * wo_side <= 0.0 || g.normal.dot(ng).abs() < MIN_NORMAL_COS {
@@ -322,8 +324,8 @@ pub fn write_estimate_images(
     a: &crate::pipeline::Analysis,
 ) -> anyhow::Result<usize> {
     use crate::{
-        components::luminance,
         image::{ChannelImage, write_exr, write_png_rgb8},
+        model::luminance,
     };
     let (w, h) = (a.width as usize, a.height as usize);
     let mut img = ChannelImage::new(w, h);
@@ -344,8 +346,7 @@ pub fn write_estimate_images(
     );
     write_exr(&dir.join("estimate.exr"), &img)?;
     let mut files = 1;
-    let lum =
-        |e: &crate::components::LptEstimate, t: usize| e.rgb.get(t).map_or(0.0, |&c| luminance(c));
+    let lum = |e: &crate::model::LptEstimate, t: usize| e.rgb.get(t).map_or(0.0, |&c| luminance(c));
     let max = a
         .estimate
         .iter()

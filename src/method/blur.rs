@@ -42,7 +42,7 @@ const PIXELS_PER_TASK: usize = 4096;
 /// Neighbour-flag word with all nine bits set: the complete 3×3 neighbourhood.
 const FULL: u16 = 0x1FF;
 
-pub use crate::components::luminance;
+pub use crate::model::luminance;
 
 /// Bit t = 3(dy+1) + (dx+1) set when the neighbour (x+dx, y+dy) exists and, with a partition, is in
 /// the same cell.
@@ -732,7 +732,7 @@ mod tests {
 
     /// Deterministic hash noise in [0, 1) (the sampler's hash).
     fn hash01(i: u32) -> f32 {
-        crate::sampling::unit_f32(crate::sampling::hash4(i, 0, 0, 0x006e_6f69_7365))
+        crate::render::sampling::unit_f32(crate::render::sampling::hash4(i, 0, 0, 0x006e_6f69_7365))
     }
 
     fn noise_image(w: usize, h: usize) -> Vec<Vec3> {

@@ -28,7 +28,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::estimate::{GatherPoint, PixelEstimate};
+use crate::analysis::estimate::{GatherPoint, PixelEstimate};
 
 /// Rectangles whose corners all see no surface are split until their sides are at most this
 /// many pixels (a background pixel costs one ray; an object smaller than this that no corner

@@ -176,7 +176,7 @@ impl BlockTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sampling::{hash4, unit_f32};
+    use crate::render::sampling::{hash4, unit_f32};
 
     fn noise(i: u32, j: u32) -> f32 {
         unit_f32(hash4(i, j, 5, 9))

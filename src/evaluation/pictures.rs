@@ -11,8 +11,8 @@
 use glam::Vec3;
 
 use crate::{
-    components::luminance,
     image::{linear_to_srgb, to_srgb8},
+    model::luminance,
 };
 
 /// Luminance factor of the pixels outside the highlighted region.
@@ -320,7 +320,7 @@ mod tests {
 
     #[test]
     fn the_font_covers_the_type_names_and_labels() {
-        let names = crate::lpt::LptSet::thesis_default();
+        let names = crate::analysis::lpt::LptSet::thesis_default();
         let mut text: String = names.types().iter().map(|t| t.name.as_str()).collect();
         text += "rest approximation 0123456789 s . + * ( ) | [ ] - _ : / % = # ";
         text += "ABCDEFGHIJKLMNOPQRSTUVWXYZ abcdefghijklmnopqrstuvwxyz";

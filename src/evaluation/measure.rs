@@ -9,10 +9,10 @@ use bevy_ecs::prelude::Resource;
 use glam::Vec3;
 
 use crate::{
-    components::luminance,
-    features::{self, Feature},
+    evaluation::features::{self, Feature},
+    evaluation::metrics,
     image::Attribute,
-    metrics,
+    model::luminance,
 };
 
 /// The floor of the luminance in [`relative_std_error`]: pixels darker than this are judged
@@ -30,7 +30,7 @@ pub struct ReferenceImage {
     pub width: usize,
     pub height: usize,
     pub rgb: Vec<Vec3>,
-    /// The feature masks of [`crate::features`] (shadow, caustic) when the reference holds
+    /// The feature masks of [`crate::evaluation::features`] (shadow, caustic) when the reference holds
     /// them with at least one pixel.
     pub masks: [Option<Vec<f32>>; 2],
     /// The reference's blurred luminance for the feature error (empty without masks).
@@ -128,7 +128,7 @@ impl ReferenceImage {
 }
 
 impl ReferenceImage {
-    /// The feature error ([`crate::features`]) of `rgb` over each of the reference's masks.
+    /// The feature error ([`crate::evaluation::features`]) of `rgb` over each of the reference's masks.
     pub fn feature_errors(&self, rgb: &[Vec3]) -> [Option<f64>; 2] {
         if self.masks.iter().all(Option::is_none) {
             return [None, None];
@@ -218,7 +218,9 @@ pub fn reference_attributes(
 /// it may pass 2³¹), `referenceLightBatches`, `referenceLightSeconds`, and
 /// `referenceLightPaths` saying which paths it holds; a reference without one says so
 /// (`referenceLightParticles` 0).
-pub fn light_attributes(light: Option<&crate::lighttrace::LightImage>) -> Vec<(String, Attribute)> {
+pub fn light_attributes(
+    light: Option<&crate::render::lighttrace::LightImage>,
+) -> Vec<(String, Attribute)> {
     let (particles, batches, seconds) =
         light.map_or((0, 0, 0.0), |l| (l.particles, l.batches, l.seconds));
     vec![
@@ -487,7 +489,7 @@ mod tests {
         let mut img = crate::image::ChannelImage::new(2, 1);
         img.push_rgb("", &[Vec3::splat(v); 2]);
         img.push_channel("variance", vec![var; 2]);
-        img.push_channel(crate::features::SHADOW_CHANNEL, vec![1.0, 0.0]);
+        img.push_channel(crate::evaluation::features::SHADOW_CHANNEL, vec![1.0, 0.0]);
         img.attributes = reference_attributes(spp, 10.0, seed, Some(0.5));
         img.attributes.extend(light_attributes(None));
         img.attributes
@@ -508,7 +510,8 @@ mod tests {
         // (0.04 + 0.08) / 4.
         assert!((c.channel("variance").unwrap()[0] - 0.03).abs() < 1e-7);
         assert!(
-            c.channel(crate::features::SHADOW_CHANNEL).is_none(),
+            c.channel(crate::evaluation::features::SHADOW_CHANNEL)
+                .is_none(),
             "masks are recomputed"
         );
         assert_eq!(c.attribute("referenceSpp"), Some(&Attribute::I32(32)));

@@ -8,7 +8,7 @@ use crate::scene::{Scene, load};
 
 /// The default scene, embedded so `glimpse render` works with no files around.
 pub const DEFAULT_SCENE: &str = "glass-egg";
-const EMBEDDED_DEFAULT: &[u8] = include_bytes!("../scenes/glass-egg.gltf");
+const EMBEDDED_DEFAULT: &[u8] = include_bytes!("../../scenes/glass-egg.gltf");
 
 /// Scenes that ship in `scenes/`.
 pub const BUNDLED: [&str; 4] = ["glass-egg", "cornell-bunny", "metal-ring", "two-rooms"];

@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 
-use crate::{accel::Hit, scene::Scene};
+use crate::{render::accel::Hit, scene::Scene};
 
 /// A point on a surface where a ray hit.
 #[derive(Clone, Copy, Debug)]

@@ -1,0 +1,12 @@
+//! Ray tracing and light transport (SPEC §1–§2): the BVH and its queries, hit reconstruction,
+//! the camera, BSDFs with their sampling, light sampling, the reference path tracer and the
+//! light tracer.
+
+pub mod accel;
+pub mod bsdf;
+pub mod camera;
+pub mod geometry;
+pub mod integrator;
+pub mod lights;
+pub mod lighttrace;
+pub mod sampling;
