@@ -190,7 +190,7 @@ pub struct RenderArgs {
 pub struct IncrementalArgs {
     /// Priority of components [default: dd05 for om and vb, luminance for vc].
     #[arg(long, value_enum)]
-    pub priority: Option<crate::systems::components::PriorityKind>,
+    pub priority: Option<crate::systems::priorities::PriorityKind>,
     /// A component is converged when this fraction of its pixels is under the threshold map.
     #[arg(long, default_value_t = 0.99)]
     pub fraction: f32,

@@ -1,11 +1,18 @@
 //! Image files: EXR (linear, any named channels, header attributes) and PNG (sRGB), always
 //! written atomically — to a temporary name in the same directory, then renamed — so a reader
 //! never sees a half-written file and an interrupted run leaves the previous image intact.
+//! Also the one colour helper every layer shares, [`luminance`].
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use glam::Vec3;
+
+/// Rec. 709 luminance.
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
 
 /// A header attribute value for EXR files.
 #[derive(Clone, Debug, PartialEq)]

@@ -92,7 +92,7 @@ fn run(cli: Cli) -> Result<()> {
     let result = match cli.command {
         Command::Render(args) => commands::render::run(args, quiet, &timings),
         Command::Reference(args) => commands::reference::run(args, quiet, &timings),
-        Command::Chart { what } => glimpse::evaluation::chart::run(&what, quiet),
+        Command::Chart { what } => glimpse::commands::chart::run(&what, quiet),
         Command::Report(args) => commands::report::run(args, quiet),
         Command::Info { scene } => commands::info::run(&scene),
         Command::Estimate(args) => commands::estimate::run(args, quiet, &timings),

@@ -14,98 +14,23 @@
 use std::{path::PathBuf, sync::Arc, time::Duration};
 
 use anyhow::{Result, bail};
-use bevy_ecs::{prelude::*, schedule::ScheduleLabel};
+use bevy_ecs::prelude::*;
 use glam::Vec3;
 
-use crate::{
-    analysis::lpt::LptSet, model::*, render::accel::Accel, render::camera::RasterCamera,
-    render::lights::Lights, scene::Scene, systems,
+pub use crate::model::stages::{
+    Finish, OutputErrors, Pass, PipelineSystems, Startup, configure_stages,
 };
 
-/// The stages of the method, in order. Set enums end in `Systems` (bevy's convention). Every
-/// schedule runs its systems in this chain; each stage is a row of the timing table.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PipelineSystems {
-    /// Creates the per-pixel entities.
-    Prepare,
-    /// Shoots photons: photon entities and the photon map (SPEC §3).
-    ShootPhotons,
-    /// The per-pixel, per-light-path-type estimate from the photon map (SPEC §4).
-    Estimate,
-    /// The geometric segmentation, the per-type images the photon segmentation works on, the
-    /// segmenters other than mean shift, DD05's finer pyramid (SPEC §5).
-    Segment,
-    /// Mean-shift filtering of every type's relative contribution (§5.5).
-    MeanShift,
-    /// Connected regions of close modes (§5.5).
-    Connect,
-    /// Merging: fusion of neighbouring regions and pruning of small ones (§5.6).
-    Merge,
-    /// Boundary refinement, when the segmenter's parameters ask for it.
-    Boundaries,
-    /// Rounding (§5.7).
-    Round,
-    /// Refinement by the geometric segmentation; the photon segments are spawned.
-    Refine,
-    /// Forms the components (SPEC §6).
-    Components,
-    /// The components' approximations and the composite image they start (§3.5, §6.3).
-    Approximate,
-    /// Gives every component a [`Priority`](crate::systems::components::Priority); a user's priority
-    /// is one more system in this set.
-    Prioritise,
-    /// Adds samples to pixels.
-    Render,
-    /// Composes the image: blurs the approximated pixels of every changed layer (§6.4.2), and
-    /// at the end measures the seam and adds the light-traced part.
-    Blur,
-    /// Writes images and logs.
-    Output,
-}
-
-impl PipelineSystems {
-    pub const ALL: [PipelineSystems; 16] = [
-        PipelineSystems::Prepare,
-        PipelineSystems::ShootPhotons,
-        PipelineSystems::Estimate,
-        PipelineSystems::Segment,
-        PipelineSystems::MeanShift,
-        PipelineSystems::Connect,
-        PipelineSystems::Merge,
-        PipelineSystems::Boundaries,
-        PipelineSystems::Round,
-        PipelineSystems::Refine,
-        PipelineSystems::Components,
-        PipelineSystems::Approximate,
-        PipelineSystems::Prioritise,
-        PipelineSystems::Render,
-        PipelineSystems::Blur,
-        PipelineSystems::Output,
-    ];
-}
-
-#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
-pub struct Startup;
-#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
-pub struct Pass;
-#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
-pub struct Finish;
-
-/// Errors raised inside output systems, reported by the driver after the schedule ran.
-#[derive(Resource, Default, Debug)]
-pub struct OutputErrors(pub Vec<String>);
+use crate::{
+    analysis::estimate::LptEstimate, analysis::lpt::LptSet, model::*, render::accel::Accel,
+    render::camera::RasterCamera, render::lights::Lights, scene::Scene, systems,
+};
 
 /// The three schedules of a render.
 pub struct Schedules {
     pub startup: Schedule,
     pub pass: Schedule,
     pub finish: Schedule,
-}
-
-/// The method in order: every schedule runs its systems in this chain of stages.
-pub fn configure_stages(schedule: &mut Schedule) {
-    let [a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p] = PipelineSystems::ALL;
-    schedule.configure_sets((a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, p).chain());
 }
 
 /// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests).
@@ -349,6 +274,9 @@ fn build_world(job: &RenderJob) -> World {
             world.insert_resource(job.incremental.clone().unwrap_or_else(|| {
                 crate::systems::components::IncrementalSettings::for_preset(preset.kind)
             }));
+            // The render stage's shared light tracing and the contact sheets' thumbnails.
+            world.insert_resource(systems::component_render::SharedLightTracing::default());
+            world.insert_resource(systems::step_output::Thumbnails::default());
             // Incremental rendering shows approximations, not the path tracer's per-type sums.
             world.remove_resource::<LptOutput>();
             (Some(photons), estimate)
@@ -607,7 +535,7 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
     let progress = world.resource::<Progress>();
     let visible = world
         .get_resource::<crate::evaluation::measure::ReferenceImage>()
-        .and_then(|_| world.resource::<OutputPlan>().visible());
+        .and_then(|_| visible(world.resource::<OutputPlan>()));
     RenderOutcome {
         light,
         visible,
@@ -628,6 +556,23 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
         estimate,
         photon_counts,
     }
+}
+
+/// When the shadow and the caustic become visible for good ([`crate::evaluation::features`]),
+/// from the logged images and the final one; `None` when the reference marks neither.
+fn visible(plan: &OutputPlan) -> Option<[crate::evaluation::features::Visible; 3]> {
+    let mut seconds: Vec<f64> = plan.log.iter().map(|r| r.seconds).collect();
+    seconds.push(plan.final_row.0);
+    let column = |f: usize| -> Vec<Option<f64>> {
+        plan.log
+            .iter()
+            .map(|r| r.error.features[f])
+            .chain([plan.final_row.1.features[f]])
+            .collect()
+    };
+    let (shadow, caustic) = (column(0), column(1));
+    let v = crate::evaluation::features::visible_times(&seconds, [&shadow, &caustic]);
+    (v[2] != crate::evaluation::features::Visible::Absent).then_some(v)
 }
 
 fn check_output_errors(world: &mut World) -> Result<()> {

@@ -14,27 +14,7 @@ pub mod bundled;
 pub mod info;
 pub mod load;
 
-/// The thesis's surface kinds (Table 3.1), plus what a path vertex can be in Heckbert notation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum SurfaceKind {
-    /// Lambertian.
-    Diffuse,
-    /// GGX conductor with alpha > 0.
-    Glossy,
-    /// Perfect mirror or smooth dielectric.
-    Specular,
-}
-
-impl SurfaceKind {
-    /// The Heckbert letter: `D`, `G` or `S`.
-    pub fn letter(self) -> char {
-        match self {
-            SurfaceKind::Diffuse => 'D',
-            SurfaceKind::Glossy => 'G',
-            SurfaceKind::Specular => 'S',
-        }
-    }
-}
+pub use crate::render::bsdf::SurfaceKind;
 
 /// A glTF material mapped onto the contract.
 #[derive(Clone, Debug)]

@@ -184,7 +184,7 @@ pub struct TimingReport {
 
 /// Rank of a stage in the pipeline (unknown stages last).
 fn stage_rank(stage: &str) -> usize {
-    crate::pipeline::PipelineSystems::ALL
+    crate::model::stages::PipelineSystems::ALL
         .iter()
         .position(|s| format!("{s:?}") == stage)
         .unwrap_or(usize::MAX)

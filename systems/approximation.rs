@@ -7,6 +7,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
+    analysis::estimate::LptEstimate,
     analysis::photon::PhotonMap,
     method::approx::{
         ApproxKind, RadiusSource, lean_r_max, photon_approximation, radii, reference_bytes,
@@ -14,8 +15,8 @@ use crate::{
     },
     method::component::uniform_approximation,
     method::incremental::Composite,
-    model::{Film, LptEstimate, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData},
-    pipeline::PipelineSystems,
+    model::stages::PipelineSystems,
+    model::{Film, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData},
     systems::components::{
         ComponentCells, CompositeImage, EstimateLayers, IncrementalSettings, LightComponent,
         component_defs, incremental,

@@ -11,8 +11,8 @@ use crate::{
     method::incremental::{
         Blend, CapHits, ComponentRender, ComponentStatus, ConvergenceParams, render_component,
     },
+    model::stages::PipelineSystems,
     model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData, StopReason},
-    pipeline::PipelineSystems,
     render::integrator::{PathParams, RenderContext},
     render::lighttrace::{LightBank, LightTracer, Paths},
     systems::components::{
@@ -164,7 +164,7 @@ fn from_photon_map(
 /// sum of its components' independent errors.
 fn component_threshold(inputs: &RenderInputs, composite: &CompositeImage) -> Vec<f32> {
     let (image, _) = composite.0.image();
-    let lum: Vec<f32> = image.iter().map(|&c| crate::model::luminance(c)).collect();
+    let lum: Vec<f32> = image.iter().map(|&c| crate::image::luminance(c)).collect();
     let film = &inputs.film;
     crate::method::perception::threshold_map(
         &lum,

@@ -13,28 +13,32 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
+    analysis::estimate::LptEstimate,
+    image::luminance,
     method::approx::ApproxKind,
     method::component::{
         ComponentDef, CostModel, cell_components, geometric_components, object_labels,
     },
     method::incremental::{BlurMode, CapHits, ComponentStatus, Composite, ConvergenceParams},
     method::perception::ThresholdParams,
+    model::stages::PipelineSystems,
     model::{
-        Film, LptEstimate, LptSegment, LptTypes, Pixel, PresetKind, PrimaryObject, RenderSettings,
-        SceneData, Segment, luminance,
+        Film, LptSegment, LptTypes, Pixel, PresetKind, PrimaryObject, RenderSettings, SceneData,
+        Segment,
     },
-    pipeline::PipelineSystems,
     segment::{Image, PyramidParams, pyramid_segment},
 };
 
-pub use super::component_render::render_next_component;
-pub use super::priorities::{
-    PriorityKind, prioritise_dd05, prioritise_luminance, prioritise_per_second,
-};
-pub use super::step_output::{
-    SHEET_COLUMNS, SHEET_STEPS, SHEET_STEPS_SMALL, Thumbnails, composite_image,
-    write_contact_sheets, write_step, write_step_pictures,
-};
+/// How priorities are computed (`--priority`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PriorityKind {
+    /// DD05 (§3.6.2): variance of the component's mean against a finer segmentation.
+    Dd05,
+    /// Mean luminance of the approximation (§6.4.1).
+    Luminance,
+    /// Energy per predicted second, the cost learned from the components rendered (§8.2.3).
+    PerSecond,
+}
 
 /// The settings of an incremental render.
 #[derive(Resource, Clone, Debug)]
@@ -339,8 +343,6 @@ pub fn form_components(
         "approximation of {} components",
         defs.len()
     ))));
-    commands.insert_resource(Thumbnails::default());
-    commands.insert_resource(super::component_render::SharedLightTracing::default());
     commands.spawn_batch(
         defs.into_iter()
             .enumerate()

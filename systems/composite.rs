@@ -13,8 +13,9 @@ use glam::Vec3;
 
 use crate::{
     method::incremental::{BlurMode, SeamStep},
-    model::{Film, LptOutput, LptStats, LptTypes, Pixel, SampleStats},
-    pipeline::PipelineSystems,
+    model::stages::PipelineSystems,
+    model::{Film, LptOutput, LptStats, LptTypes, Pixel},
+    render::integrator::SampleStats,
     systems::{components::CompositeImage, light_tracing::LightTraced, pixels::gather},
 };
 

@@ -5,10 +5,11 @@ use rayon::prelude::*;
 
 use crate::{
     analysis::adaptive::adaptive_estimate,
+    analysis::estimate::LptEstimate,
     analysis::estimate::{EstimateContext, PixelEstimate, rgb_to_luv},
     analysis::photon::PhotonMap,
-    model::{EstimateMethod, Film, LptEstimate, LptTypes, PhotonSettings, Pixel, SceneData},
-    pipeline::PipelineSystems,
+    model::stages::PipelineSystems,
+    model::{EstimateMethod, Film, LptTypes, PhotonSettings, Pixel, SceneData},
 };
 
 pub fn add_systems(schedule: &mut Schedule) {

@@ -7,8 +7,8 @@ use bevy_ecs::prelude::*;
 
 use crate::{
     analysis::lpt::LptSet,
+    model::stages::PipelineSystems,
     model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData},
-    pipeline::PipelineSystems,
     render::lighttrace::{LightImage, LightTracer, Paths},
 };
 

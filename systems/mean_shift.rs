@@ -12,7 +12,7 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::{
-    pipeline::PipelineSystems,
+    model::stages::PipelineSystems,
     segment::{Image, Labels, MeanShiftStages},
 };
 

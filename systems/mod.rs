@@ -1,5 +1,5 @@
 //! The pipeline's systems, one file per family, in the order of the
-//! [`PipelineSystems`](crate::pipeline::PipelineSystems) stages they run in. Each file exposes
+//! [`PipelineSystems`](crate::model::stages::PipelineSystems) stages they run in. Each file exposes
 //! its systems and an `add_systems(schedule)` that places them in their set.
 //!
 //! | stage | file |

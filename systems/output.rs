@@ -8,12 +8,13 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    evaluation::measure::{ImageError, ReferenceImage, ReferenceRun},
+    evaluation::measure::{ReferenceImage, ReferenceRun},
+    evaluation::metrics::ImageError,
     image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
-    model::{
-        Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings, SampleStats,
-    },
-    pipeline::{OutputErrors, PipelineSystems},
+    model::stages::OutputErrors,
+    model::stages::PipelineSystems,
+    model::{Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings},
+    render::integrator::SampleStats,
     render::lighttrace::LightImage,
     systems::{light_tracing::LightTraced, pixels::gather},
 };
@@ -214,7 +215,7 @@ pub fn write_final(
     let light = light.as_ref().and_then(|l| l.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
     let (mut img, rgb) = match composite {
-        Some(c) => crate::systems::components::composite_image(
+        Some(c) => composite_image(
             &film,
             &settings,
             progress.elapsed().as_secs_f64(),
@@ -289,4 +290,31 @@ pub fn write_final(
     if let Err(e) = write_atomically(&log_path, |tmp| Ok(std::fs::write(tmp, &csv)?)) {
         errors.0.push(format!("{e:#}"));
     }
+}
+
+/// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.
+pub fn composite_image(
+    film: &crate::model::Film,
+    run: &crate::model::RenderSettings,
+    seconds: f64,
+    step: u32,
+    composite: &crate::method::incremental::Composite,
+) -> (crate::image::ChannelImage, Vec<glam::Vec3>) {
+    use crate::image::{Attribute, ChannelImage};
+    let (rgb, variance) = composite.image();
+    let mut img = ChannelImage::new(film.width as usize, film.height as usize);
+    img.push_rgb("", &rgb);
+    img.push_channel("variance", variance);
+    img.attributes = vec![
+        ("renderTimeSeconds".into(), Attribute::F32(seconds as f32)),
+        ("step".into(), Attribute::I32(step as i32)),
+        ("seed".into(), Attribute::Text(run.seed.to_string())),
+        ("method".into(), Attribute::Text(run.method.name())),
+        ("maxDepth".into(), Attribute::I32(run.path.max_depth)),
+        (
+            "renderedFraction".into(),
+            Attribute::F32(composite.rendered_fraction() as f32),
+        ),
+    ];
+    (img, rgb)
 }

@@ -4,12 +4,13 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
 use crate::{
+    model::stages::PipelineSystems,
     model::{
         Film, Interrupt, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderCounters,
-        RenderSettings, SampleStats, SceneData, StopReason,
+        RenderSettings, SceneData, StopReason,
     },
-    pipeline::PipelineSystems,
     render::integrator::RenderContext,
+    render::integrator::SampleStats,
 };
 
 /// Aim for about this many samples per pass: small images get several spp per pass so the

@@ -3,9 +3,9 @@
 use bevy_ecs::prelude::*;
 
 use crate::{
-    analysis::photon::{PhotonContext, PhotonParams},
+    analysis::photon::PhotonParams,
+    model::stages::PipelineSystems,
     model::{LptTypes, PhotonSettings, SceneData},
-    pipeline::PipelineSystems,
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
@@ -24,7 +24,7 @@ pub fn shoot_photons(
     lpt: Res<LptTypes>,
     settings: Res<PhotonSettings>,
 ) {
-    let ctx = PhotonContext::new(&data, &lpt.0);
+    let ctx = data.photon_context(&lpt.0);
     let map = ctx.shoot(&PhotonParams::new(settings.photons, settings.seed));
     if !map.complete {
         tracing::warn!(

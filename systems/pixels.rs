@@ -2,8 +2,10 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::model::{
-    Film, LptEstimate, LptOutput, LptStats, LptTypes, PhotonSettings, Pixel, SampleStats,
+use crate::{
+    analysis::estimate::LptEstimate,
+    model::{Film, LptOutput, LptStats, LptTypes, PhotonSettings, Pixel},
+    render::integrator::SampleStats,
 };
 
 /// Spawns one entity per pixel with empty sample statistics (and empty per-type statistics

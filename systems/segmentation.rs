@@ -8,11 +8,13 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::{
+    analysis::estimate::LptEstimate,
+    image::luminance,
+    model::stages::PipelineSystems,
     model::{
-        Film, LptEstimate, LptSegment, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData,
-        Segment, SegmentSettings, luminance,
+        Film, LptSegment, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData, Segment,
+        SegmentSettings,
     },
-    pipeline::PipelineSystems,
     segment::{Image, Labels, MeanShiftStages, Segmenter, relabel_contiguous},
     systems::mean_shift::{PhotonSegmentation, SegmentationRecord, TypeSegmentation},
 };

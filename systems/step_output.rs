@@ -3,15 +3,16 @@
 //! highlight, threshold map, thumbnails) and, at the end, the contact sheets.
 
 use bevy_ecs::prelude::*;
-use glam::Vec3;
 
 use crate::{
-    method::incremental::Composite,
-    model::{Film, LogRow, LptTypes, OutputPlan, Progress, RenderSettings, luminance},
-    pipeline::{OutputErrors, PipelineSystems},
+    image::luminance,
+    model::stages::OutputErrors,
+    model::stages::PipelineSystems,
+    model::{Film, LogRow, LptTypes, OutputPlan, Progress, RenderSettings},
     systems::components::{
         CompositeImage, IncrementalSettings, LastStep, LightComponent, Rendered, incremental,
     },
+    systems::output::composite_image,
 };
 
 /// `write_step` in the output stage (startup: step 0, the approximation; passes: each step),
@@ -82,33 +83,6 @@ pub fn write_step(
         error,
     };
     plan.log.push(row);
-}
-
-/// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.
-pub fn composite_image(
-    film: &Film,
-    run: &RenderSettings,
-    seconds: f64,
-    step: u32,
-    composite: &Composite,
-) -> (crate::image::ChannelImage, Vec<Vec3>) {
-    use crate::image::{Attribute, ChannelImage};
-    let (rgb, variance) = composite.image();
-    let mut img = ChannelImage::new(film.width as usize, film.height as usize);
-    img.push_rgb("", &rgb);
-    img.push_channel("variance", variance);
-    img.attributes = vec![
-        ("renderTimeSeconds".into(), Attribute::F32(seconds as f32)),
-        ("step".into(), Attribute::I32(step as i32)),
-        ("seed".into(), Attribute::Text(run.seed.to_string())),
-        ("method".into(), Attribute::Text(run.method.name())),
-        ("maxDepth".into(), Attribute::I32(run.path.max_depth)),
-        (
-            "renderedFraction".into(),
-            Attribute::F32(composite.rendered_fraction() as f32),
-        ),
-    ];
-    (img, rgb)
 }
 
 /// Intermediates kept for the contact sheets: the first [`SHEET_STEPS`] steps' thumbnails and

@@ -13,9 +13,12 @@ use glimpse::{
 
 // README:begin
 use bevy_ecs::prelude::*;
-use glimpse::pipeline::{Pipeline, PipelineSystems, RenderJob, RenderOutcome};
 use glimpse::systems::components::{LightComponent, Priority};
 use glimpse::systems::priorities::prioritise_luminance;
+use glimpse::{
+    model::stages::PipelineSystems,
+    pipeline::{Pipeline, RenderJob, RenderOutcome},
+};
 
 /// Largest components first: a component's priority is its pixel count.
 fn prioritise_by_area(mut components: Query<(&LightComponent, &mut Priority)>) {

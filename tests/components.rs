@@ -104,7 +104,7 @@ fn rendering_every_component_reproduces_the_path_tracer() {
             let r = render_component(&ctx, &lpt, &c, &zero, &params, 77, &|| false);
             assert!(r.caps.samples && !r.converged);
             for (i, s) in r.sums.iter().enumerate() {
-                mean[i] += f64::from(glimpse::model::luminance(s.mean()));
+                mean[i] += f64::from(glimpse::image::luminance(s.mean()));
                 var[i] += s.variance_of_mean();
             }
         }
@@ -113,11 +113,11 @@ fn rendering_every_component_reproduces_the_path_tracer() {
     let mut z = Vec::new();
     for i in 0..n {
         let (x, y) = (i as u32 % w, i as u32 / w);
-        let mut s = glimpse::model::SampleStats::default();
+        let mut s = glimpse::render::integrator::SampleStats::default();
         for k in 0..spp {
             s.add(ctx.sample_pixel(x, y, k, 1234));
         }
-        let pt = f64::from(glimpse::model::luminance(s.mean()));
+        let pt = f64::from(glimpse::image::luminance(s.mean()));
         let v = var[i] + f64::from(s.variance_of_mean());
         if v > 0.0 {
             z.push((mean[i] - pt) / v.sqrt());

@@ -74,10 +74,11 @@ use std::{path::Path, sync::Arc};
 use glam::Vec3;
 use glimpse::{
     analysis::lpt::LptSet,
+    image::luminance,
     image::read_exr,
     method::component::{ComponentDef, cell_components},
     method::perception::{ThresholdParams, threshold_map},
-    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings, luminance},
+    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, analyse, render},
     scene::{Scene, load::load_scene},
     systems::{

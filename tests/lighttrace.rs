@@ -9,7 +9,8 @@ use std::sync::Arc;
 use glam::{Vec2, Vec3};
 use glimpse::{
     analysis::lpt::LptSet,
-    model::{Method, RenderSettings, luminance},
+    image::luminance,
+    model::{Method, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
     render::accel::Accel,
     render::bsdf::Bsdf,

@@ -49,7 +49,7 @@ pub const ESTIMATE_SALT: u64 = 0x6573_7469_6d61_7465; // "estimate"
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PixelEstimate {
     /// Radiance per light path type (index = type of the set).
-    pub rgb: crate::model::PerType,
+    pub rgb: crate::analysis::estimate::PerType,
     /// The first D/G hit the photons were gathered at, if any.
     pub hit: Option<GatherPoint>,
 }
@@ -310,95 +310,22 @@ pub fn false_colour(t: f32) -> [u8; 3] {
     [c(0), c(1), c(2)]
 }
 
-/// Writes what `glimpse estimate` shows into `dir`: `estimate.exr` (layers
-/// `estimate.<type>.R/G/B` and an `object` channel, −1 for background), per type a false-colour
-/// picture of its luminance (`estimate.<type>.png`: log scale over four decades below the
-/// brightest pixel of any type, black where zero) and of its share of the pixel's luminance
-/// (`relative.<type>.png`, Y_type / ΣY, 0 blue … 1 red), `segments.png` (one colour per
-/// object of the primary hit), per type its photon segmentation (`segments.<type>.png`, one
-/// colour per region, black when the type has no energy) and `grid.png` (white: pixels
-/// estimated from the photon map).
-/// Returns the number of files written.
-pub fn write_estimate_images(
-    dir: &std::path::Path,
-    a: &crate::pipeline::Analysis,
-) -> anyhow::Result<usize> {
-    use crate::{
-        image::{ChannelImage, write_exr, write_png_rgb8},
-        model::luminance,
-    };
-    let (w, h) = (a.width as usize, a.height as usize);
-    let mut img = ChannelImage::new(w, h);
-    for (t, ty) in a.lpt.types().iter().enumerate() {
-        let layer: Vec<Vec3> = a
-            .estimate
-            .iter()
-            .map(|e| e.rgb.get(t).copied().unwrap_or_default())
-            .collect();
-        img.push_rgb(&format!("estimate.{}.", ty.name), &layer);
-    }
-    img.push_channel(
-        "object",
-        a.objects
-            .iter()
-            .map(|o| o.map_or(-1.0, |o| o as f32))
-            .collect(),
-    );
-    write_exr(&dir.join("estimate.exr"), &img)?;
-    let mut files = 1;
-    let lum = |e: &crate::model::LptEstimate, t: usize| e.rgb.get(t).map_or(0.0, |&c| luminance(c));
-    let max = a
-        .estimate
-        .iter()
-        .flat_map(|e| (0..a.lpt.len()).map(move |t| lum(e, t)))
-        .fold(0.0f32, f32::max);
-    for (t, ty) in a.lpt.types().iter().enumerate() {
-        let mut abs = Vec::with_capacity(w * h * 3);
-        let mut rel = Vec::with_capacity(w * h * 3);
-        for e in &a.estimate {
-            let y = lum(e, t);
-            let total: f32 = (0..a.lpt.len()).map(|u| lum(e, u)).sum();
-            abs.extend(if y > 0.0 && max > 0.0 {
-                false_colour(1.0 + (y / max).log10() / 4.0)
-            } else {
-                [0, 0, 0]
-            });
-            rel.extend(if total > 0.0 {
-                false_colour(y / total)
-            } else {
-                [0, 0, 0]
-            });
-        }
-        write_png_rgb8(&dir.join(format!("estimate.{}.png", ty.name)), w, h, &abs)?;
-        write_png_rgb8(&dir.join(format!("relative.{}.png", ty.name)), w, h, &rel)?;
-        files += 2;
-    }
-    let mut seg = Vec::with_capacity(w * h * 3);
-    for o in &a.objects {
-        seg.extend(o.map_or([0, 0, 0], crate::segment::region_colour));
-    }
-    write_png_rgb8(&dir.join("segments.png"), w, h, &seg)?;
-    // The photon segmentation of each type: one colour per region, black where the type has
-    // no segments (no energy anywhere).
-    for (t, ty) in a.lpt.types().iter().enumerate() {
-        let mut bytes = vec![0u8; w * h * 3];
-        for (k, s) in a.lpt_segments.iter().filter(|s| s.lpt == t).enumerate() {
-            let colour = crate::segment::region_colour(k as u32);
-            for &p in &s.pixels {
-                bytes[p as usize * 3..p as usize * 3 + 3].copy_from_slice(&colour);
-            }
-        }
-        write_png_rgb8(&dir.join(format!("segments.{}.png", ty.name)), w, h, &bytes)?;
-        files += 1;
-    }
-    // The pixels estimated from the photon map (white; the adaptive grid's samples).
-    let grid: Vec<u8> = a
-        .estimate
-        .iter()
-        .flat_map(|e| if e.estimated { [255u8; 3] } else { [0u8; 3] })
-        .collect();
-    write_png_rgb8(&dir.join("grid.png"), w, h, &grid)?;
-    Ok(files + 2)
+/// One value per light path type, stored inline for up to 8 types (the default set has 6), so
+/// computing a per-pixel estimate costs no heap allocation.
+pub type PerType = smallvec::SmallVec<[Vec3; 8]>;
+
+/// The per-pixel light path type estimate (SPEC §4), on the pixel entities.
+#[derive(bevy_ecs::component::Component, Clone, Debug, Default, PartialEq)]
+pub struct LptEstimate {
+    /// Radiance per type (index = type of [`LptTypes`]).
+    pub rgb: Vec<Vec3>,
+    /// The same as CIE L*u*v* (D65 white, Y_n = 1; see [`crate::analysis::estimate::rgb_to_luv`]).
+    pub luv: Vec<Vec3>,
+    /// Where the photons were gathered (none when the eye ray found no D/G surface, or the
+    /// pixel was interpolated).
+    pub hit: Option<GatherPoint>,
+    /// Estimated from the photon map (false: interpolated by the adaptive grid).
+    pub estimated: bool,
 }
 
 #[cfg(test)]

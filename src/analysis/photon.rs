@@ -473,18 +473,6 @@ pub struct PhotonContext<'a> {
     pub lpt: &'a LptSet,
 }
 
-impl<'a> PhotonContext<'a> {
-    /// What photon shooting reads: the prepared scene and the light path types.
-    pub fn new(data: &'a crate::model::SceneData, lpt: &'a LptSet) -> Self {
-        Self {
-            scene: &data.scene,
-            accel: &data.accel,
-            lights: &data.lights,
-            lpt,
-        }
-    }
-}
-
 impl PhotonContext<'_> {
     /// Traces photon path `index`.
     fn trace_path(&self, index: u64, seed: u64) -> PathPhotons {

@@ -11,7 +11,7 @@ use super::common::{
 use crate::{
     analysis::adaptive::GridParams,
     analysis::lpt::LptSet,
-    analysis::photon::{PhotonContext, PhotonParams},
+    analysis::photon::PhotonParams,
     cli::{BenchCommand, EstimateKind, PhotonArgs, SceneArgs},
     evaluation::bench::{self, TypeAccuracy},
     image::{ChannelImage, write_exr},
@@ -315,7 +315,8 @@ fn photons(
     pool.install(|| {
         for _ in 0..repeats.max(1) {
             let t0 = Instant::now();
-            let map = PhotonContext::new(&data, &lpt.0)
+            let map = data
+                .photon_context(&lpt.0)
                 .shoot(&PhotonParams::new(settings.photons, settings.seed));
             shoot.push(t0.elapsed().as_secs_f64());
             counts = (map.paths, map.len(), map.searchable.len());

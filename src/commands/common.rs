@@ -126,7 +126,7 @@ pub fn analysis_job(
 
 /// The fraction of `estimate`'s pixels estimated from the photon map (the rest interpolated
 /// by the adaptive grid); 0 for an empty image.
-pub fn estimated_fraction(estimate: &[crate::model::LptEstimate]) -> f64 {
+pub fn estimated_fraction(estimate: &[crate::analysis::estimate::LptEstimate]) -> f64 {
     estimate.iter().filter(|e| e.estimated).count() as f64 / estimate.len().max(1) as f64
 }
 
@@ -194,7 +194,7 @@ mod tests {
 
     #[test]
     fn estimated_fraction_counts_estimated_pixels() {
-        let e = |estimated| crate::model::LptEstimate {
+        let e = |estimated| crate::analysis::estimate::LptEstimate {
             estimated,
             ..Default::default()
         };

@@ -1,6 +1,8 @@
 //! `glimpse estimate`: the analysis alone (photons, the per-pixel light path type estimate,
 //! the geometric and photon segmentations) and its pictures.
 
+use crate::analysis::estimate::false_colour;
+use glam::Vec3;
 use std::{path::PathBuf, sync::Arc, time::Instant};
 
 use anyhow::{Context, Result};
@@ -46,7 +48,7 @@ pub fn run(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()> {
     let segmenter = job.segmenter.name();
     let analysis = pool.install(|| crate::pipeline::analyse(job))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let files = crate::analysis::estimate::write_estimate_images(&dir, &analysis)?;
+    let files = write_estimate_images(&dir, &analysis)?;
     if !quiet {
         eprintln!(
             "{}: {}; wrote {files} files to {}",
@@ -113,6 +115,99 @@ fn segments_per_type(analysis: &Analysis) -> String {
         })
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// Writes what `glimpse estimate` shows into `dir`: `estimate.exr` (layers
+/// `estimate.<type>.R/G/B` and an `object` channel, −1 for background), per type a false-colour
+/// picture of its luminance (`estimate.<type>.png`: log scale over four decades below the
+/// brightest pixel of any type, black where zero) and of its share of the pixel's luminance
+/// (`relative.<type>.png`, Y_type / ΣY, 0 blue … 1 red), `segments.png` (one colour per
+/// object of the primary hit), per type its photon segmentation (`segments.<type>.png`, one
+/// colour per region, black when the type has no energy) and `grid.png` (white: pixels
+/// estimated from the photon map).
+/// Returns the number of files written.
+pub fn write_estimate_images(
+    dir: &std::path::Path,
+    a: &crate::pipeline::Analysis,
+) -> anyhow::Result<usize> {
+    use crate::{
+        image::luminance,
+        image::{ChannelImage, write_exr, write_png_rgb8},
+    };
+    let (w, h) = (a.width as usize, a.height as usize);
+    let mut img = ChannelImage::new(w, h);
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let layer: Vec<Vec3> = a
+            .estimate
+            .iter()
+            .map(|e| e.rgb.get(t).copied().unwrap_or_default())
+            .collect();
+        img.push_rgb(&format!("estimate.{}.", ty.name), &layer);
+    }
+    img.push_channel(
+        "object",
+        a.objects
+            .iter()
+            .map(|o| o.map_or(-1.0, |o| o as f32))
+            .collect(),
+    );
+    write_exr(&dir.join("estimate.exr"), &img)?;
+    let mut files = 1;
+    let lum = |e: &crate::analysis::estimate::LptEstimate, t: usize| {
+        e.rgb.get(t).map_or(0.0, |&c| luminance(c))
+    };
+    let max = a
+        .estimate
+        .iter()
+        .flat_map(|e| (0..a.lpt.len()).map(move |t| lum(e, t)))
+        .fold(0.0f32, f32::max);
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let mut abs = Vec::with_capacity(w * h * 3);
+        let mut rel = Vec::with_capacity(w * h * 3);
+        for e in &a.estimate {
+            let y = lum(e, t);
+            let total: f32 = (0..a.lpt.len()).map(|u| lum(e, u)).sum();
+            abs.extend(if y > 0.0 && max > 0.0 {
+                false_colour(1.0 + (y / max).log10() / 4.0)
+            } else {
+                [0, 0, 0]
+            });
+            rel.extend(if total > 0.0 {
+                false_colour(y / total)
+            } else {
+                [0, 0, 0]
+            });
+        }
+        write_png_rgb8(&dir.join(format!("estimate.{}.png", ty.name)), w, h, &abs)?;
+        write_png_rgb8(&dir.join(format!("relative.{}.png", ty.name)), w, h, &rel)?;
+        files += 2;
+    }
+    let mut seg = Vec::with_capacity(w * h * 3);
+    for o in &a.objects {
+        seg.extend(o.map_or([0, 0, 0], crate::segment::region_colour));
+    }
+    write_png_rgb8(&dir.join("segments.png"), w, h, &seg)?;
+    // The photon segmentation of each type: one colour per region, black where the type has
+    // no segments (no energy anywhere).
+    for (t, ty) in a.lpt.types().iter().enumerate() {
+        let mut bytes = vec![0u8; w * h * 3];
+        for (k, s) in a.lpt_segments.iter().filter(|s| s.lpt == t).enumerate() {
+            let colour = crate::segment::region_colour(k as u32);
+            for &p in &s.pixels {
+                bytes[p as usize * 3..p as usize * 3 + 3].copy_from_slice(&colour);
+            }
+        }
+        write_png_rgb8(&dir.join(format!("segments.{}.png", ty.name)), w, h, &bytes)?;
+        files += 1;
+    }
+    // The pixels estimated from the photon map (white; the adaptive grid's samples).
+    let grid: Vec<u8> = a
+        .estimate
+        .iter()
+        .flat_map(|e| if e.estimated { [255u8; 3] } else { [0u8; 3] })
+        .collect();
+    write_png_rgb8(&dir.join("grid.png"), w, h, &grid)?;
+    Ok(files + 2)
 }
 
 #[cfg(test)]

@@ -1,9 +1,8 @@
 //! The work of each `glimpse` command, one module per command; `src/main.rs` only parses the
 //! command line, installs logging and calls these.
-//!
-//! `glimpse chart` is [`crate::evaluation::chart::run`] itself.
 
 pub mod bench;
+pub mod chart;
 pub mod common;
 pub mod compare;
 pub mod estimate;

@@ -109,8 +109,8 @@ impl TypeAccuracy {
 }
 
 /// Image-mean luminance of type `t` over the estimates.
-pub fn estimate_mean(estimate: &[crate::model::LptEstimate], t: usize) -> f64 {
-    use crate::model::luminance;
+pub fn estimate_mean(estimate: &[crate::analysis::estimate::LptEstimate], t: usize) -> f64 {
+    use crate::image::luminance;
     let sum: f64 = estimate
         .iter()
         .map(|e| e.rgb.get(t).map_or(0.0, |&c| f64::from(luminance(c))))
@@ -122,10 +122,10 @@ pub fn estimate_mean(estimate: &[crate::model::LptEstimate], t: usize) -> f64 {
 /// layers of `reference`; a type the reference lacks is an error naming it.
 pub fn type_accuracy(
     names: &[String],
-    estimate: &[crate::model::LptEstimate],
+    estimate: &[crate::analysis::estimate::LptEstimate],
     reference: &crate::image::ChannelImage,
 ) -> anyhow::Result<Vec<TypeAccuracy>> {
-    use crate::model::luminance;
+    use crate::image::luminance;
     let mut means = Vec::with_capacity(names.len());
     for name in names {
         let layer = reference.rgb(&format!("lpt.{name}.")).ok_or_else(|| {
@@ -154,12 +154,12 @@ pub fn type_accuracy(
 /// Relative L1 difference of `approx` against `full` over all pixels, per type and (last)
 /// for the sum of all types: Σ|Y_a − Y_f| / Σ Y_f (luminance).
 pub fn relative_l1(
-    approx: &[crate::model::LptEstimate],
-    full: &[crate::model::LptEstimate],
+    approx: &[crate::analysis::estimate::LptEstimate],
+    full: &[crate::analysis::estimate::LptEstimate],
     types: usize,
 ) -> Vec<f64> {
-    use crate::model::luminance;
-    let y = |e: &crate::model::LptEstimate, t: usize| {
+    use crate::image::luminance;
+    let y = |e: &crate::analysis::estimate::LptEstimate, t: usize| {
         e.rgb.get(t).map_or(0.0, |&c| f64::from(luminance(c)))
     };
     let mut out = Vec::with_capacity(types + 1);
@@ -187,10 +187,10 @@ pub fn relative_l1(
 /// Includes the reference's own noise, which is the same for every estimate it judges.
 pub fn reference_l1(
     names: &[String],
-    estimate: &[crate::model::LptEstimate],
+    estimate: &[crate::analysis::estimate::LptEstimate],
     reference: &crate::image::ChannelImage,
 ) -> anyhow::Result<f64> {
-    use crate::model::luminance;
+    use crate::image::luminance;
     let mut sum_ref = vec![0.0f64; reference.width * reference.height];
     for name in names {
         let layer = reference.rgb(&format!("lpt.{name}.")).ok_or_else(|| {

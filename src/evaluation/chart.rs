@@ -12,7 +12,6 @@ use plotters::{
 };
 
 use crate::{
-    cli::{ChartCommand, ChartOutput},
     image::{write_atomically, write_png_rgb8},
     timing::TimingReport,
 };
@@ -38,83 +37,16 @@ fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
 
-/// Runs a `glimpse chart` command.
-pub fn run(cmd: &ChartCommand, quiet: bool) -> Result<()> {
-    let (out, chart): (&ChartOutput, Box<dyn Chart>) = match cmd {
-        ChartCommand::Error { runs, out } => {
-            let logs = runs
-                .iter()
-                .map(|p| {
-                    let csv = Csv::read(p)?;
-                    let name = match csv.header.iter().position(|h| h == "method") {
-                        Some(m) => csv
-                            .rows
-                            .first()
-                            .map(|r| r.1[m].clone())
-                            .unwrap_or_else(|| csv.stem()),
-                        None => csv.stem(),
-                    };
-                    Ok((name, csv))
-                })
-                .collect::<Result<Vec<_>>>()?;
-            (out, Box::new(error_chart(&logs, out.title.clone())?))
-        }
-        ChartCommand::Timing {
-            stats,
-            min_fraction,
-            out,
-        } => {
-            if !(*min_fraction >= 0.0 && *min_fraction < 1.0) {
-                bail!("--min-fraction must be in [0, 1) (got {min_fraction})");
-            }
-            (out, Box::new(timing_chart(stats, *min_fraction, out)?))
-        }
-        ChartCommand::Sweep {
-            csv,
-            x,
-            y,
-            series,
-            label,
-            log_x,
-            log_y,
-            x_title,
-            y_title,
-            out,
-        } => {
-            if y_title.len() > y.len() {
-                bail!(
-                    "{} --y-title for {} --y column(s) ({})",
-                    y_title.len(),
-                    y.len(),
-                    y.join(",")
-                );
-            }
-            let csvs = csv
-                .iter()
-                .map(|p| Csv::read(p))
-                .collect::<Result<Vec<_>>>()?;
-            let panels = sweep_panels(
-                &csvs,
-                &SweepSpec {
-                    x,
-                    ys: y,
-                    series: series.as_deref(),
-                    label: label.as_deref(),
-                    log_x: *log_x,
-                    log_y: *log_y,
-                    x_title: x_title.as_deref(),
-                    y_titles: y_title,
-                    title: out.title.clone(),
-                },
-            )?;
-            (out, Box::new(panels))
-        }
-    };
-    let (svg, png) = write_chart(out, chart.as_ref())?;
-    if !quiet {
-        eprintln!("wrote {} and {}", svg.display(), png.display());
-    }
-    Ok(())
+/// Where a chart goes and how it looks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChartOutput {
+    /// Output path without extension: writes OUT.svg and OUT.png (a given .svg/.png extension
+    /// is dropped).
+    pub output: PathBuf,
+    /// Size in pixels.
+    pub size: (u32, u32),
+    /// Title above the chart.
+    pub title: Option<String>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -293,7 +225,7 @@ pub(crate) fn render_chart((w, h): (u32, u32), chart: &dyn Chart) -> Result<(Str
 }
 
 /// Draws `chart` to `OUT.svg` and `OUT.png` (each atomically); returns both paths.
-fn write_chart(out: &ChartOutput, chart: &dyn Chart) -> Result<(PathBuf, PathBuf)> {
+pub(crate) fn write_chart(out: &ChartOutput, chart: &dyn Chart) -> Result<(PathBuf, PathBuf)> {
     let (w, h) = out.size;
     let stem = output_stem(&out.output);
     let name = stem
@@ -738,7 +670,11 @@ pub fn read_timing_report(path: &Path) -> Result<TimingReport> {
     })
 }
 
-fn timing_chart(files: &[PathBuf], min_fraction: f64, out: &ChartOutput) -> Result<TimingBars> {
+pub(crate) fn timing_chart(
+    files: &[PathBuf],
+    min_fraction: f64,
+    out: &ChartOutput,
+) -> Result<TimingBars> {
     let reports = files
         .iter()
         .map(|p| read_timing_report(p))
@@ -776,7 +712,7 @@ pub(crate) fn timing_bars(
     }
     // Pipeline order: by stage, then as first seen (longest first within a report).
     let rank = |c: &String| {
-        crate::pipeline::PipelineSystems::ALL
+        crate::model::stages::PipelineSystems::ALL
             .iter()
             .position(|s| c.starts_with(&format!("{s:?} · ")))
             .unwrap_or(usize::MAX)

@@ -33,7 +33,7 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::{
-    model::luminance,
+    image::luminance,
     render::accel::{Accel, offset_ray_origin},
     render::camera::RasterCamera,
     render::geometry::SurfacePoint,

@@ -11,8 +11,9 @@ use glam::Vec3;
 use crate::{
     evaluation::features::{self, Feature},
     evaluation::metrics,
+    evaluation::metrics::ImageError,
     image::Attribute,
-    model::luminance,
+    image::luminance,
 };
 
 /// The floor of the luminance in [`relative_std_error`]: pixels darker than this are judged
@@ -138,30 +139,6 @@ impl ReferenceImage {
         self.masks
             .each_ref()
             .map(|m| m.as_ref().and_then(|m| features::masked_mean(&map, m)))
-    }
-}
-
-/// The error of one image against the reference (the CSV log's
-/// `relmse,flip,shadow_error,caustic_error`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ImageError {
-    pub relmse: Option<f64>,
-    pub flip: Option<f64>,
-    /// The feature error over each mask of the reference ([`Feature::ALL`] order).
-    pub features: [Option<f64>; 2],
-}
-
-impl ImageError {
-    /// `relmse,flip,shadow_error,caustic_error` for the CSV log (empty fields without a value).
-    pub fn csv(&self) -> String {
-        let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
-        format!(
-            "{},{},{},{}",
-            f(self.relmse),
-            f(self.flip),
-            f(self.features[0]),
-            f(self.features[1])
-        )
     }
 }
 

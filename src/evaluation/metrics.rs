@@ -919,6 +919,30 @@ pub fn hdr_flip(
     }
 }
 
+/// The error of one image against the reference (the CSV log's
+/// `relmse,flip,shadow_error,caustic_error`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ImageError {
+    pub relmse: Option<f64>,
+    pub flip: Option<f64>,
+    /// The feature error over each mask of the reference ([`Feature::ALL`](crate::evaluation::features::Feature::ALL) order).
+    pub features: [Option<f64>; 2],
+}
+
+impl ImageError {
+    /// `relmse,flip,shadow_error,caustic_error` for the CSV log (empty fields without a value).
+    pub fn csv(&self) -> String {
+        let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
+        format!(
+            "{},{},{},{}",
+            f(self.relmse),
+            f(self.flip),
+            f(self.features[0]),
+            f(self.features[1])
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,8 +11,8 @@
 use glam::Vec3;
 
 use crate::{
+    image::luminance,
     image::{linear_to_srgb, to_srgb8},
-    model::luminance,
 };
 
 /// Luminance factor of the pixels outside the highlighted region.

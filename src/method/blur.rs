@@ -42,7 +42,7 @@ const PIXELS_PER_TASK: usize = 4096;
 /// Neighbour-flag word with all nine bits set: the complete 3×3 neighbourhood.
 const FULL: u16 = 0x1FF;
 
-pub use crate::model::luminance;
+pub use crate::image::luminance;
 
 /// Bit t = 3(dy+1) + (dx+1) set when the neighbour (x+dx, y+dy) exists and, with a partition, is in
 /// the same cell.

@@ -18,7 +18,7 @@
 
 use glam::Vec3;
 
-use crate::model::luminance;
+use crate::image::luminance;
 
 /// One component: its light path type, the object its samples' primary hits must lie on (for
 /// geometric components), and its pixels (row-major indices, ascending).

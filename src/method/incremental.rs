@@ -24,8 +24,9 @@ use rayon::prelude::*;
 
 use crate::{
     analysis::lpt::LptSet,
+    image::luminance,
     method::component::ComponentDef,
-    model::{SampleStats, luminance},
+    render::integrator::SampleStats,
     render::integrator::{Only, RenderContext},
     render::sampling::hash4,
 };

@@ -9,6 +9,8 @@ use std::{
     time::{Duration, Instant},
 };
 
+pub mod stages;
+
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 
@@ -25,77 +27,27 @@ pub struct Pixel {
     pub y: u32,
 }
 
-/// Running per-pixel sample statistics (Welford-free: sums are exact enough in f64).
-#[derive(Component, Clone, Copy, Debug, Default)]
-pub struct SampleStats {
-    pub sum: [f64; 3],
-    pub sum_sq: [f64; 3],
-    /// Sum and sum of squares of per-sample luminance, for the variance channel.
-    pub sum_y: f64,
-    pub sum_y_sq: f64,
-    /// Valid samples accumulated.
-    pub count: u32,
-    /// Samples dropped because they were NaN or infinite.
-    pub invalid: u32,
-}
-
-/// Rec. 709 luminance.
-#[inline]
-pub fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
-}
-
-impl SampleStats {
-    /// Adds one sample; non-finite samples are counted and dropped.
-    #[inline]
-    pub fn add(&mut self, v: Vec3) {
-        if !v.is_finite() {
-            self.invalid += 1;
-            return;
-        }
-        for c in 0..3 {
-            let x = v[c] as f64;
-            self.sum[c] += x;
-            self.sum_sq[c] += x * x;
-        }
-        let y = luminance(v) as f64;
-        self.sum_y += y;
-        self.sum_y_sq += y * y;
-        self.count += 1;
-    }
-
-    /// Sample mean (zero before any sample).
-    pub fn mean(&self) -> Vec3 {
-        if self.count == 0 {
-            return Vec3::ZERO;
-        }
-        let n = self.count as f64;
-        Vec3::new(
-            (self.sum[0] / n) as f32,
-            (self.sum[1] / n) as f32,
-            (self.sum[2] / n) as f32,
-        )
-    }
-
-    /// Variance of the pixel's mean luminance (sample variance / n): the squared standard
-    /// error the convergence tests compare with thresholds. Infinite below two samples.
-    pub fn variance_of_mean(&self) -> f32 {
-        if self.count < 2 {
-            return f32::INFINITY;
-        }
-        let n = self.count as f64;
-        let mean = self.sum_y / n;
-        let var = ((self.sum_y_sq - n * mean * mean) / (n - 1.0)).max(0.0);
-        (var / n) as f32
-    }
-}
-
 /// The scene being rendered and what is derived from it once.
 #[derive(Resource, Clone)]
 pub struct SceneData {
     pub scene: Arc<Scene>,
     pub accel: Arc<Accel>,
     pub lights: Arc<Lights>,
+}
+
+impl SceneData {
+    /// What photon shooting reads: the prepared scene and the light path types.
+    pub fn photon_context<'a>(
+        &'a self,
+        lpt: &'a crate::analysis::lpt::LptSet,
+    ) -> crate::analysis::photon::PhotonContext<'a> {
+        crate::analysis::photon::PhotonContext {
+            scene: &self.scene,
+            accel: &self.accel,
+            lights: &self.lights,
+            lpt,
+        }
+    }
 }
 
 /// The image being produced.
@@ -315,7 +267,7 @@ pub struct OutputPlan {
     /// Write intermediates at all.
     pub intermediates: bool,
     /// The final image's logged time and error against the reference (the log's `final` row).
-    pub final_row: (f64, crate::evaluation::measure::ImageError),
+    pub final_row: (f64, crate::evaluation::metrics::ImageError),
 }
 
 /// One row of the CSV log.
@@ -329,7 +281,7 @@ pub struct LogRow {
     /// Incremental rendering: the component this step rendered (empty for `pt`).
     pub component: String,
     /// Error against the reference (`--reference`; empty fields without one).
-    pub error: crate::evaluation::measure::ImageError,
+    pub error: crate::evaluation::metrics::ImageError,
 }
 
 impl OutputPlan {
@@ -343,23 +295,6 @@ impl OutputPlan {
             intermediates,
             final_row: Default::default(),
         }
-    }
-
-    /// When the shadow and the caustic become visible for good ([`crate::evaluation::features`]), from the
-    /// logged images and the final one; `None` when the reference marks neither.
-    pub fn visible(&self) -> Option<[crate::evaluation::features::Visible; 3]> {
-        let mut seconds: Vec<f64> = self.log.iter().map(|r| r.seconds).collect();
-        seconds.push(self.final_row.0);
-        let column = |f: usize| -> Vec<Option<f64>> {
-            self.log
-                .iter()
-                .map(|r| r.error.features[f])
-                .chain([self.final_row.1.features[f]])
-                .collect()
-        };
-        let (shadow, caustic) = (column(0), column(1));
-        let v = crate::evaluation::features::visible_times(&seconds, [&shadow, &caustic]);
-        (v[2] != crate::evaluation::features::Visible::Absent).then_some(v)
     }
 
     /// `<dir>/<stem>.<ext>` beside the final image.
@@ -468,24 +403,6 @@ impl LptStats {
         let s = self.sums[t];
         Vec3::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32)
     }
-}
-
-/// One value per light path type, stored inline for up to 8 types (the default set has 6), so
-/// computing a per-pixel estimate costs no heap allocation.
-pub type PerType = smallvec::SmallVec<[Vec3; 8]>;
-
-/// The per-pixel light path type estimate (SPEC §4), on the pixel entities.
-#[derive(Component, Clone, Debug, Default, PartialEq)]
-pub struct LptEstimate {
-    /// Radiance per type (index = type of [`LptTypes`]).
-    pub rgb: Vec<Vec3>,
-    /// The same as CIE L*u*v* (D65 white, Y_n = 1; see [`crate::analysis::estimate::rgb_to_luv`]).
-    pub luv: Vec<Vec3>,
-    /// Where the photons were gathered (none when the eye ray found no D/G surface, or the
-    /// pixel was interpolated).
-    pub hit: Option<crate::analysis::estimate::GatherPoint>,
-    /// Estimated from the photon map (false: interpolated by the adaptive grid).
-    pub estimated: bool,
 }
 
 /// How the per-pixel estimate is computed (`--estimate`).

@@ -20,7 +20,28 @@ use std::f32::consts::{FRAC_1_PI, PI};
 use glam::{Vec2, Vec3};
 
 use crate::render::sampling::square_to_cosine_hemisphere;
-use crate::scene::SurfaceKind;
+
+/// The thesis's surface kinds (Table 3.1), plus what a path vertex can be in Heckbert notation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum SurfaceKind {
+    /// Lambertian.
+    Diffuse,
+    /// GGX conductor with alpha > 0.
+    Glossy,
+    /// Perfect mirror or smooth dielectric.
+    Specular,
+}
+
+impl SurfaceKind {
+    /// The Heckbert letter: `D`, `G` or `S`.
+    pub fn letter(self) -> char {
+        match self {
+            SurfaceKind::Diffuse => 'D',
+            SurfaceKind::Glossy => 'G',
+            SurfaceKind::Specular => 'S',
+        }
+    }
+}
 
 /// Which quantity a path carries through the BSDF (matters only for refraction's 1/η² scaling).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -380,3 +380,62 @@ impl RenderContext<'_> {
         radiance
     }
 }
+
+/// Running per-pixel sample statistics (Welford-free: sums are exact enough in f64).
+#[derive(bevy_ecs::component::Component, Clone, Copy, Debug, Default)]
+pub struct SampleStats {
+    pub sum: [f64; 3],
+    pub sum_sq: [f64; 3],
+    /// Sum and sum of squares of per-sample luminance, for the variance channel.
+    pub sum_y: f64,
+    pub sum_y_sq: f64,
+    /// Valid samples accumulated.
+    pub count: u32,
+    /// Samples dropped because they were NaN or infinite.
+    pub invalid: u32,
+}
+
+impl SampleStats {
+    /// Adds one sample; non-finite samples are counted and dropped.
+    #[inline]
+    pub fn add(&mut self, v: Vec3) {
+        if !v.is_finite() {
+            self.invalid += 1;
+            return;
+        }
+        for c in 0..3 {
+            let x = v[c] as f64;
+            self.sum[c] += x;
+            self.sum_sq[c] += x * x;
+        }
+        let y = crate::image::luminance(v) as f64;
+        self.sum_y += y;
+        self.sum_y_sq += y * y;
+        self.count += 1;
+    }
+
+    /// Sample mean (zero before any sample).
+    pub fn mean(&self) -> Vec3 {
+        if self.count == 0 {
+            return Vec3::ZERO;
+        }
+        let n = self.count as f64;
+        Vec3::new(
+            (self.sum[0] / n) as f32,
+            (self.sum[1] / n) as f32,
+            (self.sum[2] / n) as f32,
+        )
+    }
+
+    /// Variance of the pixel's mean luminance (sample variance / n): the squared standard
+    /// error the convergence tests compare with thresholds. Infinite below two samples.
+    pub fn variance_of_mean(&self) -> f32 {
+        if self.count < 2 {
+            return f32::INFINITY;
+        }
+        let n = self.count as f64;
+        let mean = self.sum_y / n;
+        let var = ((self.sum_y_sq - n * mean * mean) / (n - 1.0)).max(0.0);
+        (var / n) as f32
+    }
+}

@@ -3,6 +3,7 @@
 //! non-edge pixels. Kept as the alternative the thesis abandoned: a gap in the edges lets the
 //! fill leak from one region into the next.
 
+use super::image::box_blur;
 use super::image::{Connectivity, Image, Labels};
 use super::regions::{FREE, connected_components, grow, relabel_contiguous};
 
@@ -35,29 +36,6 @@ pub struct EdgeSegmentation {
     pub edges: Vec<bool>,
     /// The Laplacian of the blurred image (first channel).
     pub laplacian: Vec<f32>,
-}
-
-/// Box blur of half-width `r` with clamped borders (each output the plain mean of its
-/// (2r+1)² window, summed in a fixed order).
-pub fn box_blur(plane: &[f32], width: usize, height: usize, r: usize) -> Vec<f32> {
-    let r = r as isize;
-    let (w, h) = (width as isize, height as isize);
-    let clamp = |v: isize, hi: isize| v.clamp(0, hi - 1) as usize;
-    let mut rows = vec![0.0f32; plane.len()];
-    for y in 0..height {
-        for x in 0..w {
-            let s: f32 = (-r..=r).map(|d| plane[y * width + clamp(x + d, w)]).sum();
-            rows[y * width + x as usize] = s / (2 * r + 1) as f32;
-        }
-    }
-    let mut out = vec![0.0f32; plane.len()];
-    for y in 0..h {
-        for x in 0..width {
-            let s: f32 = (-r..=r).map(|d| rows[clamp(y + d, h) * width + x]).sum();
-            out[y as usize * width + x] = s / (2 * r + 1) as f32;
-        }
-    }
-    out
 }
 
 /// The 8-neighbour Laplacian `8v − Σ neighbours` with clamped borders.

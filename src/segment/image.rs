@@ -287,3 +287,26 @@ impl Rect {
         x >= self.x && x < self.x + self.width && y >= self.y && y < self.y + self.height
     }
 }
+
+/// Box blur of half-width `r` with clamped borders (each output the plain mean of its
+/// (2r+1)² window, summed in a fixed order).
+pub fn box_blur(plane: &[f32], width: usize, height: usize, r: usize) -> Vec<f32> {
+    let r = r as isize;
+    let (w, h) = (width as isize, height as isize);
+    let clamp = |v: isize, hi: isize| v.clamp(0, hi - 1) as usize;
+    let mut rows = vec![0.0f32; plane.len()];
+    for y in 0..height {
+        for x in 0..w {
+            let s: f32 = (-r..=r).map(|d| plane[y * width + clamp(x + d, w)]).sum();
+            rows[y * width + x as usize] = s / (2 * r + 1) as f32;
+        }
+    }
+    let mut out = vec![0.0f32; plane.len()];
+    for y in 0..h {
+        for x in 0..width {
+            let s: f32 = (-r..=r).map(|d| rows[clamp(y + d, h) * width + x]).sum();
+            out[y as usize * width + x] = s / (2 * r + 1) as f32;
+        }
+    }
+    out
+}

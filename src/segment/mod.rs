@@ -39,12 +39,12 @@ pub mod synthetic;
 
 pub use ari::adjusted_rand_index;
 pub use boundary::{refine_boundaries, split_disconnected, split_unexplained};
-pub use edges::{EdgeParams, EdgeSegmentation, box_blur, edge_segment, laplacian, zero_crossings};
+pub use edges::{EdgeParams, EdgeSegmentation, edge_segment, laplacian, zero_crossings};
 pub use filter::{
     FilterStats, Filtered, TILE, mean_shift_filter, pilot_density, resolve_bandwidth, silverman_hr,
     variable_scale,
 };
-pub use image::{Connectivity, Image, Labels, Rect};
+pub use image::{Connectivity, Image, Labels, Rect, box_blur};
 pub use mean_shift::{
     MeanShiftSegmentation, MeanShiftStages, MeanShiftTimings, segment_mean_shift,
 };

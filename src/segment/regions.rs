@@ -313,7 +313,7 @@ impl BoxMeans {
     pub(crate) fn new(image: &Image, radius: usize) -> Self {
         let (w, h, c) = (image.width, image.height, image.channels);
         let planes: Vec<Vec<f32>> = (0..c)
-            .map(|k| super::edges::box_blur(&image.channel(k), w, h, radius))
+            .map(|k| super::image::box_blur(&image.channel(k), w, h, radius))
             .collect();
         Self {
             channels: c,

@@ -3,7 +3,7 @@
 //! thesis-like relative-contribution images. All randomness is a splitmix64 hash of
 //! (seed, index), so every image is reproducible on any machine and thread count.
 
-use super::edges::box_blur;
+use super::image::box_blur;
 use super::image::{Connectivity, Image, Labels};
 use super::regions::{FREE, connected_components, grow, relabel_contiguous};
 

@@ -13,25 +13,14 @@ mod per_second;
 use bevy_ecs::{prelude::*, schedule::ScheduleConfigs, system::ScheduleSystem};
 
 use crate::{
-    pipeline::PipelineSystems,
+    model::stages::PipelineSystems,
     systems::components::{IncrementalSettings, incremental},
 };
 
-pub use super::components::Priority;
+pub use super::components::{Priority, PriorityKind};
 pub use dd05::prioritise_dd05;
 pub use luminance::prioritise_luminance;
 pub use per_second::prioritise_per_second;
-
-/// How priorities are computed (`--priority`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum PriorityKind {
-    /// DD05 (§3.6.2): variance of the component's mean against a finer segmentation.
-    Dd05,
-    /// Mean luminance of the approximation (§6.4.1).
-    Luminance,
-    /// Energy per predicted second, the cost learned from the components rendered (§8.2.3).
-    PerSecond,
-}
 
 /// When a heuristic runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
