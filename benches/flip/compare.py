@@ -4,7 +4,7 @@ on them and write the expected values to flip_reference.txt (glimpse keeps it in
 tests/fixtures/flip/; run `python3 benches/flip/compare.py tests/fixtures/flip` from the
 repository root; needs `pip install flip-evaluator numpy`; never runs in CI).
 
-The Rust test module in src/metrics.rs regenerates exactly the same images
+The Rust test module in src/evaluation/metrics.rs regenerates exactly the same images
 (same integer hash, same f64 arithmetic, rounded once to f32) and compares.
 
 Fixture format (whitespace separated, '#' starts a comment line):
