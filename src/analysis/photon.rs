@@ -223,6 +223,16 @@ impl PhotonMap {
         }
     }
 
+    /// The map of shot photons: their arrays, the search tree, the counts.
+    pub fn index(shot: &ShotPhotons) -> Self {
+        let mut map = PhotonMap::from_photons(&shot.photons);
+        map.paths = shot.paths;
+        map.escaped_paths = shot.escaped_paths;
+        map.escaped_power = shot.escaped_power;
+        map.complete = shot.complete;
+        map
+    }
+
     /// Builds the map from photons in path order (`parent` indices refer to this order).
     pub fn from_photons(photons: &[Photon]) -> Self {
         let mut map = PhotonMap {
@@ -531,13 +541,23 @@ impl PhotonContext<'_> {
 
     /// Shoots photons until `params.target` D/G photons are stored (see the module docs).
     pub fn shoot(&self, params: &PhotonParams) -> PhotonMap {
+        PhotonMap::index(&self.shoot_photons(params))
+    }
+
+    /// Shoots the photons of `params`: every stored hit in path order, with the shooting's
+    /// counts ([`PhotonMap::index`] builds the map from them).
+    pub fn shoot_photons(&self, params: &PhotonParams) -> ShotPhotons {
         let mut paths: Vec<PathPhotons> = Vec::new();
         let mut searchable = 0usize;
         let mut complete = params.target == 0;
         if self.lights.is_empty() {
-            let mut map = PhotonMap::from_photons(&[]);
-            map.complete = complete;
-            return map;
+            return ShotPhotons {
+                photons: Vec::new(),
+                paths: 0,
+                escaped_paths: 0,
+                escaped_power: Vec3::ZERO,
+                complete,
+            };
         }
         let mut batch = (params.target as u64).clamp(1024, 1 << 16);
         while !complete && (paths.len() as u64) < params.max_paths {
@@ -603,11 +623,26 @@ impl PhotonContext<'_> {
                 ..*p
             }));
         }
-        let mut map = PhotonMap::from_photons(&photons);
-        map.paths = paths.len() as u64;
-        map.escaped_paths = escaped_paths;
-        map.escaped_power = Vec3::new(escaped[0] as f32, escaped[1] as f32, escaped[2] as f32);
-        map.complete = complete;
-        map
+        ShotPhotons {
+            photons,
+            paths: paths.len() as u64,
+            escaped_paths,
+            escaped_power: Vec3::new(escaped[0] as f32, escaped[1] as f32, escaped[2] as f32),
+            complete,
+        }
     }
+}
+
+/// What photon shooting produced: the stored hits in path order (`parent` indices refer to
+/// it) and the counts that normalise them.
+#[derive(Clone, Debug, Default)]
+pub struct ShotPhotons {
+    pub photons: Vec<Photon>,
+    /// Photon paths shot.
+    pub paths: u64,
+    /// Paths that left the scene without any hit, and their (normalised) power.
+    pub escaped_paths: u64,
+    pub escaped_power: Vec3,
+    /// Whether the target was reached.
+    pub complete: bool,
 }
