@@ -1,7 +1,8 @@
 //! The Render stage of the incremental methods (SPEC §6–§7): every pass renders the unrendered
 //! component of highest priority ([`render_next_component`]) to its convergence test or a cap
 //! — path traced, light traced where the path tracer cannot reach its paths, or both — and
-//! adds it to the composite (which the Blur stage then recomposes).
+//! gives its entity what it adds to the image ([`ComponentSamples`]), which the Blur stage
+//! sums into the composite.
 
 use bevy_ecs::prelude::*;
 use glam::Vec3;
@@ -9,7 +10,8 @@ use glam::Vec3;
 use crate::{
     method::component::ComponentDef,
     method::incremental::{
-        Blend, CapHits, ComponentRender, ComponentStatus, ConvergenceParams, render_component,
+        Blend, CapHits, ComponentRender, ComponentSamples, ComponentStatus, ConvergenceParams,
+        render_component,
     },
     model::stages::PipelineSystems,
     model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData, StopReason},
@@ -78,8 +80,8 @@ pub fn render_next_component(
     progress.pass += 1;
     let settings = &inputs.settings;
     let photon_only = inputs.photon_only.0[c.def.lpt];
-    let rendered = if photon_only && settings.caustics == CausticsKind::Photon {
-        from_photon_map(&inputs, c, progress.pass, &mut composite, &mut last)
+    let (rendered, samples) = if photon_only && settings.caustics == CausticsKind::Photon {
+        from_photon_map(&inputs, c, progress.pass, &composite, &mut last)
     } else {
         let renderer = if photon_only {
             Renderer::LightTracing
@@ -98,7 +100,7 @@ pub fn render_next_component(
             threshold: &threshold,
             pooled_variance: caps.params.pooled_variance,
         });
-        composite.0.add(&c.def, &r, blend);
+        let samples = composite.0.samples(&c.def, &r, blend);
         costs.0.observe(c.def.lpt, r.seconds, r.pixel_samples());
         progress.spp_done = progress.spp_done.max(r.spp);
         let rendered = Rendered {
@@ -113,9 +115,11 @@ pub fn render_next_component(
             blended: blend.is_some(),
         };
         last.0 = Some(describe(&inputs, c, &r, &rendered, &caps));
-        rendered
+        (rendered, samples)
     };
-    commands.entity(entity).insert(rendered);
+    // The component carries what it adds; the Blur stage sums its type's components anew.
+    composite.0.mark_changed(c.def.lpt);
+    commands.entity(entity).insert((rendered, samples));
     if inputs.interrupt.is_set() {
         progress.stop = Some(StopReason::Interrupted);
     } else if inputs
@@ -133,12 +137,12 @@ fn from_photon_map(
     inputs: &RenderInputs,
     c: &LightComponent,
     step: u32,
-    composite: &mut CompositeImage,
+    composite: &CompositeImage,
     last: &mut LastStep,
-) -> Rendered {
+) -> (Rendered, ComponentSamples) {
     let layer = &inputs.estimate.0[c.def.lpt];
     let values: Vec<Vec3> = c.def.pixels.iter().map(|&i| layer[i as usize]).collect();
-    composite.0.add_values(&c.def, &values);
+    let samples = composite.0.photon_samples(&c.def, &values);
     last.0 = Some(format!(
         "{} {} {} px {}",
         c.id,
@@ -146,7 +150,7 @@ fn from_photon_map(
         c.def.pixels.len(),
         ComponentStatus::PhotonMap
     ));
-    Rendered {
+    let rendered = Rendered {
         step,
         spp: 0,
         seconds: 0.0,
@@ -156,7 +160,8 @@ fn from_photon_map(
         status: ComponentStatus::PhotonMap,
         renderer: Renderer::PhotonMap,
         blended: false,
-    }
+    };
+    (rendered, samples)
 }
 
 /// The perceptual threshold of every pixel for this component: the threshold map of the

@@ -12,11 +12,15 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
-    method::incremental::{BlurMode, SeamStep},
+    method::incremental::{BlurMode, ComponentSamples, SeamStep},
     model::stages::PipelineSystems,
     model::{Film, LptOutput, LptStats, LptTypes, Pixel},
     render::integrator::SampleStats,
-    systems::{components::CompositeImage, light_tracing::LightTraced, pixels::gather},
+    systems::{
+        components::{CompositeImage, LightComponent, Rendered},
+        light_tracing::LightTraced,
+        pixels::gather,
+    },
 };
 
 /// Composes the incremental composite before the outputs of `schedule` (startup: step 0;
@@ -40,9 +44,23 @@ pub fn add_finish_systems(finish: &mut Schedule) {
     );
 }
 
-/// Blurs the approximated pixels of every layer that changed.
-pub fn compose_composite(mut composite: ResMut<CompositeImage>) {
-    composite.0.compose();
+/// Sums every changed type's rendered components ([`ComponentSamples`] on their entities, in
+/// render order) into the composite, then blurs the approximated pixels of every layer that
+/// changed.
+pub fn compose_composite(
+    mut composite: ResMut<CompositeImage>,
+    rendered: Query<(&LightComponent, &Rendered, &ComponentSamples)>,
+) {
+    let composite = &mut composite.0;
+    for t in 0..composite.approx.len() {
+        if !composite.is_stale(t) {
+            continue;
+        }
+        let mut of_type: Vec<_> = rendered.iter().filter(|(c, _, _)| c.def.lpt == t).collect();
+        of_type.sort_by_key(|(_, r, _)| r.step);
+        composite.rebuild(t, of_type.iter().map(|(c, _, s)| (&c.def, *s)));
+    }
+    composite.compose();
 }
 
 /// The seam between rendered and approximated parts of the final composite

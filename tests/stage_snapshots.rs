@@ -117,6 +117,19 @@ fn what_every_stage_produced() {
         "\n## vc+ab composite after the last blur (id: mean RGB, mean variance)"
     )
     .unwrap();
+    // Every rendered component's entity carries what it added, one value per pixel.
+    {
+        let mut q = vc.world.query::<(
+            &LightComponent,
+            &glimpse::method::incremental::ComponentSamples,
+        )>();
+        let with_samples: Vec<_> = q.iter(&vc.world).collect();
+        assert_eq!(with_samples.len(), defs.len());
+        for (c, s) in with_samples {
+            assert_eq!(s.values.len(), c.def.pixels.len());
+            assert_eq!(s.variance.len(), c.def.pixels.len());
+        }
+    }
     {
         let composite = &vc.world.resource::<CompositeImage>().0;
         assert!(composite.is_composed());

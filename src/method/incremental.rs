@@ -563,7 +563,18 @@ pub enum BlurMode {
     SeamFree,
 }
 
-/// The image being built: per type the approximation, the rendered sums and coverage.
+/// What one rendered component adds to its type's layer, per pixel of the component (in the
+/// order of its pixels): the value (its share at border pixels shared with other components)
+/// and the variance of that value. It lives on the component's entity; the Blur stage sums
+/// the rendered components of a changed type into the [`Composite`].
+#[derive(bevy_ecs::component::Component, Clone, Debug, Default, PartialEq)]
+pub struct ComponentSamples {
+    pub values: Vec<Vec3>,
+    pub variance: Vec<f32>,
+}
+
+/// The image being built: per type the approximation and, summed from the rendered
+/// components' [`ComponentSamples`], the rendered values, their variance and coverage.
 #[derive(Clone, Debug)]
 pub struct Composite {
     pub width: usize,
@@ -580,6 +591,8 @@ pub struct Composite {
     variance: Vec<Vec<f32>>,
     /// Per type: the composed (blurred) layer, recomputed when the type changed.
     layers: Vec<Option<Vec<Vec3>>>,
+    /// Per type: whether the sums wait for a rebuild from the rendered components.
+    stale: Vec<bool>,
     pub blur: BlurMode,
     pub blur_passes: usize,
 }
@@ -614,19 +627,27 @@ impl Composite {
             rendered: vec![vec![Vec3::ZERO; n]; types],
             variance: vec![vec![0.0; n]; types],
             layers: vec![None; types],
+            stale: vec![false; types],
             blur,
             blur_passes,
         }
     }
 
-    /// Adds a rendered component. With `blend` (a time-constrained component out of time),
-    /// each pixel mixes the render R and the approximation A by R's variance:
-    /// `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7), σ²_R the variance the
-    /// convergence test judges the pixel by ([`ComponentRender::judged_variances`]): a pixel
-    /// that has seen only zeros of a component lit by rare paths is not trusted on them.
-    pub fn add(&mut self, c: &ComponentDef, render: &ComponentRender, blend: Option<Blend<'_>>) {
+    /// What a rendered component adds to its type's layer. With `blend` (a time-constrained
+    /// component out of time), each pixel mixes the render R and the approximation A by R's
+    /// variance: `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7), σ²_R the
+    /// variance the convergence test judges the pixel by
+    /// ([`ComponentRender::judged_variances`]): a pixel that has seen only zeros of a component
+    /// lit by rare paths is not trusted on them.
+    pub fn samples(
+        &self,
+        c: &ComponentDef,
+        render: &ComponentRender,
+        blend: Option<Blend<'_>>,
+    ) -> ComponentSamples {
         let t = c.lpt;
         let judged = blend.map(|b| render.judged_variances(c, b.pooled_variance));
+        let mut out = ComponentSamples::default();
         for (k, ((mean, raw), &i)) in render.pixel_values().into_iter().zip(&c.pixels).enumerate() {
             let i = i as usize;
             let mut v = mean;
@@ -637,23 +658,64 @@ impl Composite {
                 v = v * w as f32 + self.approx[t][i] * (1.0 - w as f32) * own_share;
                 var *= w * w;
             }
+            out.values.push(v);
+            out.variance.push(var as f32);
+        }
+        out
+    }
+
+    /// What a component whose values are known without noise (rendered from the photon map)
+    /// adds: at shared border pixels, each component brings its share of the pixel's value.
+    pub fn photon_samples(&self, c: &ComponentDef, values: &[Vec3]) -> ComponentSamples {
+        let needed = &self.needed[c.lpt];
+        ComponentSamples {
+            values: values
+                .iter()
+                .zip(&c.pixels)
+                .map(|(&v, &i)| v / f32::from(needed[i as usize].max(1)))
+                .collect(),
+            variance: vec![0.0; values.len()],
+        }
+    }
+
+    /// Adds a rendered component's samples to its type's sums (the layer is recomposed).
+    pub fn add(&mut self, c: &ComponentDef, samples: &ComponentSamples) {
+        let t = c.lpt;
+        for ((&v, &var), &i) in samples.values.iter().zip(&samples.variance).zip(&c.pixels) {
+            let i = i as usize;
             self.rendered[t][i] += v;
-            self.variance[t][i] += var as f32;
+            self.variance[t][i] += var;
             self.covered[t][i] = self.covered[t][i].saturating_add(1);
         }
         self.layers[t] = None;
     }
 
-    /// Adds a component whose values are known without noise (rendered from the photon map).
-    pub fn add_values(&mut self, c: &ComponentDef, values: &[Vec3]) {
-        let t = c.lpt;
-        for (&v, &i) in values.iter().zip(&c.pixels) {
-            let i = i as usize;
-            // Shared border pixels: each component brings its share of the pixel's value.
-            self.rendered[t][i] += v / f32::from(self.needed[t][i].max(1));
-            self.covered[t][i] = self.covered[t][i].saturating_add(1);
-        }
+    /// Type `t`'s rendered components changed: its sums are stale until [`rebuild`](Self::rebuild).
+    pub fn mark_changed(&mut self, t: usize) {
+        self.stale[t] = true;
         self.layers[t] = None;
+    }
+
+    /// Whether type `t`'s sums wait for [`rebuild`](Self::rebuild).
+    pub fn is_stale(&self, t: usize) -> bool {
+        self.stale[t]
+    }
+
+    /// Type `t`'s sums anew from its rendered components, in the order given (render order:
+    /// the sums are then bit for bit what adding them one by one gave).
+    pub fn rebuild<'a>(
+        &mut self,
+        t: usize,
+        components: impl IntoIterator<Item = (&'a ComponentDef, &'a ComponentSamples)>,
+    ) {
+        self.rendered[t].fill(Vec3::ZERO);
+        self.variance[t].fill(0.0);
+        self.covered[t].fill(0);
+        for (c, s) in components {
+            debug_assert_eq!(c.lpt, t);
+            self.add(c, s);
+        }
+        self.stale[t] = false;
     }
 
     /// Type `t`'s per-pixel variance of the rendered parts (0 where nothing is rendered).
@@ -711,6 +773,10 @@ impl Composite {
     /// Blurs the approximated pixels of every layer that changed since it was last composed
     /// (the pipeline's Blur stage; every reader of the image runs after it).
     pub fn compose(&mut self) {
+        assert!(
+            !self.stale.iter().any(|&s| s),
+            "a type's sums are rebuilt from its components before it is composed"
+        );
         for t in 0..self.approx.len() {
             if self.layers[t].is_none() {
                 self.layers[t] = Some(self.layer(t));
@@ -894,7 +960,8 @@ mod tests {
             threshold: std::slice::from_ref(t),
             pooled_variance: true,
         });
-        comp.add(&def, &render, blend);
+        let samples = comp.samples(&def, &render, blend);
+        comp.add(&def, &samples);
         comp.compose();
         let (img, var) = comp.image();
         (img[0].x, var[0])
@@ -985,7 +1052,8 @@ mod tests {
                 threshold: &tau,
                 pooled_variance,
             };
-            comp.add(&def, &render, Some(blend));
+            let samples = comp.samples(&def, &render, Some(blend));
+            comp.add(&def, &samples);
             comp.compose();
             comp.image().0[1].x
         };
@@ -1067,7 +1135,8 @@ mod tests {
             0,
         );
         assert_eq!(comp.seam_step(), None, "nothing rendered");
-        comp.add_values(&defs[0], &[Vec3::splat(3.0); 2]);
+        let s0 = comp.photon_samples(&defs[0], &[Vec3::splat(3.0); 2]);
+        comp.add(&defs[0], &s0);
         comp.compose();
         let s = comp.seam_step().unwrap();
         // One pair (1, 2): |3 − 1|.
@@ -1075,7 +1144,8 @@ mod tests {
             (s.mean, s.offset, s.pairs, s.blur),
             (2.0, 2.0, 1, BlurMode::None)
         );
-        comp.add_values(&defs[1], &[Vec3::splat(3.0); 2]);
+        let s1 = comp.photon_samples(&defs[1], &[Vec3::splat(3.0); 2]);
+        comp.add(&defs[1], &s1);
         comp.compose();
         assert_eq!(
             comp.seam_step(),
