@@ -3,13 +3,11 @@
 //! `README:begin` and `README:end` lines is the README's example, character for character
 //! (checked below).
 
-use std::{path::Path, sync::Arc};
+mod common;
 
-use glimpse::{
-    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
-    scene::load::load_scene,
-    systems::components::IncrementalSettings,
-};
+use std::path::Path;
+
+use glimpse::model::PresetKind;
 
 // README:begin
 use bevy_ecs::prelude::*;
@@ -41,22 +39,7 @@ fn render_largest_first(job: RenderJob) -> anyhow::Result<RenderOutcome> {
 
 #[test]
 fn a_priority_of_ones_own_orders_the_run() {
-    let scene =
-        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
-            .unwrap();
-    let mut photons = PhotonSettings::for_scene(&scene, 0);
-    photons.photons = 4000;
-    photons.k = 40;
-    let method = Method::Incremental(Preset {
-        kind: PresetKind::Vc,
-        adaptive: true,
-    });
-    let mut job = RenderJob::new(Arc::new(scene), 24, 24, RenderSettings::new(method, 1, 3));
-    job.photons = Some(photons);
-    let mut s = IncrementalSettings::for_preset(PresetKind::Vc);
-    s.convergence.max_spp = 16;
-    s.convergence.max_seconds = 1e9;
-    job.incremental = Some(s);
+    let job = common::tiny_incremental_job(PresetKind::Vc, true);
     let outcome = render_largest_first(job).unwrap();
     // Components by render step: pixel counts never grow; ties in id order.
     let mut by_step: Vec<(u32, u32, usize)> = outcome

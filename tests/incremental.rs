@@ -3,6 +3,8 @@
 
 use std::{path::Path, sync::Arc};
 
+mod common;
+
 use glimpse::{
     model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
     pipeline::{RenderJob, RenderOutcome, render},
@@ -19,30 +21,7 @@ fn run_with(
     threads: usize,
     adjust: impl FnOnce(&mut RenderJob),
 ) -> RenderOutcome {
-    let scene =
-        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
-            .unwrap();
-    let mut photons = PhotonSettings::for_scene(&scene, 0);
-    photons.photons = 4000;
-    photons.k = 40;
-    let mut job = RenderJob::new(
-        Arc::new(scene),
-        24,
-        24,
-        RenderSettings::new(
-            Method::Incremental(Preset {
-                kind,
-                adaptive: false,
-            }),
-            1,
-            3,
-        ),
-    );
-    job.photons = Some(photons);
-    let mut s = IncrementalSettings::for_preset(kind);
-    s.convergence.max_spp = 16;
-    s.convergence.max_seconds = 1e9;
-    job.incremental = Some(s);
+    let mut job = common::tiny_incremental_job(kind, false);
     adjust(&mut job);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

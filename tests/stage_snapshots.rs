@@ -6,36 +6,21 @@
 //! last blur. The run is stepped schedule by schedule ([`Pipeline`]) so the world can be read
 //! between them.
 
-use std::{fmt::Write, path::Path, sync::Arc};
+mod common;
+
+use std::fmt::Write;
 
 use glimpse::{
-    model::{Method, PhotonSettings, Preset, PresetKind, RenderSettings},
-    pipeline::{Pipeline, RenderJob},
-    scene::load::load_scene,
+    model::PresetKind,
+    pipeline::Pipeline,
     systems::{
-        components::{CompositeImage, IncrementalSettings, LightComponent, Priority},
+        components::{CompositeImage, LightComponent, Priority},
         mean_shift::SegmentationRecord,
     },
 };
 
 fn pipeline(kind: PresetKind) -> Pipeline {
-    let scene =
-        load_scene(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf"))
-            .unwrap();
-    let mut photons = PhotonSettings::for_scene(&scene, 0);
-    photons.photons = 4000;
-    photons.k = 40;
-    let method = Method::Incremental(Preset {
-        kind,
-        adaptive: kind == PresetKind::Vc,
-    });
-    let mut job = RenderJob::new(Arc::new(scene), 24, 24, RenderSettings::new(method, 1, 3));
-    job.photons = Some(photons);
-    let mut s = IncrementalSettings::for_preset(kind);
-    s.convergence.max_spp = 16;
-    s.convergence.max_seconds = 1e9;
-    job.incremental = Some(s);
-    Pipeline::new(job).unwrap()
+    Pipeline::new(common::tiny_incremental_job(kind, kind == PresetKind::Vc)).unwrap()
 }
 
 /// `(id, type, pixels, priority)` of every component, highest priority first (ties: lower id,

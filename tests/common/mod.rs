@@ -202,3 +202,23 @@ pub fn look_at(eye: Vec3, target: Vec3) -> Mat4 {
         eye.extend(1.0),
     )
 }
+
+/// A tiny incremental job on a bundled scene: cornell-bunny at 24×24, 4000 photons (k 40),
+/// sample seed 3, every component rendered to a 16-spp cap with no time cap (nothing depends
+/// on the clock).
+pub fn tiny_incremental_job(kind: glimpse::model::PresetKind, adaptive: bool) -> RenderJob {
+    use glimpse::model::{Method, PhotonSettings, Preset, RenderSettings};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-bunny.gltf");
+    let scene = glimpse::scene::load::load_scene(&path).unwrap();
+    let mut photons = PhotonSettings::for_scene(&scene, 0);
+    photons.photons = 4000;
+    photons.k = 40;
+    let method = Method::Incremental(Preset { kind, adaptive });
+    let mut job = RenderJob::new(Arc::new(scene), 24, 24, RenderSettings::new(method, 1, 3));
+    job.photons = Some(photons);
+    let mut s = glimpse::systems::components::IncrementalSettings::for_preset(kind);
+    s.convergence.max_spp = 16;
+    s.convergence.max_seconds = 1e9;
+    job.incremental = Some(s);
+    job
+}
