@@ -48,7 +48,7 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
     systems::photon_shooting::add_systems(&mut startup);
     systems::estimation::add_systems(&mut startup);
     systems::segmentation::add_systems(&mut startup);
-    systems::mean_shift::add_systems(&mut startup);
+    systems::segmenters::add_systems(&mut startup);
     systems::components::add_systems(&mut startup);
     systems::approximation::add_systems(&mut startup);
     systems::priorities::add_systems(&mut startup, &mut pass);

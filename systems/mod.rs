@@ -8,7 +8,7 @@
 //! | ShootPhotons | [`photon_shooting`] |
 //! | Estimate | [`estimation`] |
 //! | Segment | [`segmentation`] (and DD05's finer pyramid in [`components`]) |
-//! | MeanShift, Connect, Merge, Boundaries, Round, Refine | [`mean_shift`] |
+//! | MeanShift, Connect, Merge, Boundaries, Round, Refine | [`mean_shift`] (the other segmenters in [`segmenters`], in Segment) |
 //! | Components | [`components`] |
 //! | Approximate | [`approximation`] |
 //! | Prioritise | [`priorities`] |
@@ -29,4 +29,5 @@ pub mod photon_shooting;
 pub mod pixels;
 pub mod priorities;
 pub mod segmentation;
+pub mod segmenters;
 pub mod step_output;

@@ -26,9 +26,7 @@ pub fn add_systems(schedule: &mut Schedule) {
     schedule.add_systems(
         (
             segment_by_object,
-            (prepare_photon_segmentation, segment_without_mean_shift)
-                .chain()
-                .run_if(photon_segments_wanted),
+            prepare_photon_segmentation.run_if(photon_segments_wanted),
         )
             .chain()
             .run_if(resource_exists::<PhotonSettings>)
@@ -53,8 +51,7 @@ fn photon_segments_wanted(
 /// Starts the photon segmentation of every light path type (SPEC §5): per type with energy
 /// somewhere, its relative contribution Y_type / ΣY as an image, with the geometric
 /// segmentation ([`PrimaryObject`]) for rounding and refinement, handed to the
-/// [`SegmentSettings`] segmenter — mean shift's stages run as the systems of
-/// [`crate::systems::mean_shift`].
+/// [`SegmentSettings`] segmenter, whose systems ([`crate::systems::segmenters`]) run next.
 pub fn prepare_photon_segmentation(
     mut commands: Commands,
     film: Res<Film>,
@@ -100,20 +97,6 @@ pub fn prepare_photon_segmentation(
     commands.insert_resource(SegmentationRecord::default());
 }
 
-/// The segmenters other than mean shift (DD05's pyramid, edges), whole, on every waiting type.
-pub fn segment_without_mean_shift(
-    settings: Option<Res<SegmentSettings>>,
-    mut work: ResMut<PhotonSegmentation>,
-) {
-    let segmenter = settings.map(|s| s.0).unwrap_or_default();
-    let geometry = work.geometry.clone();
-    work.per_type.par_iter_mut().for_each(|s| {
-        if let TypeSegmentation::Waiting(image) = s {
-            *s = TypeSegmentation::Done(segmenter.segment(image, Some(&geometry)).labels);
-        }
-    });
-}
-
 /// Spawns one [`LptSegment`] per final region, in type order, then region id order, and drops
 /// the work.
 pub fn spawn_photon_segments(
@@ -124,9 +107,16 @@ pub fn spawn_photon_segments(
     let types = work.per_type.len();
     let mut segments = Vec::new();
     for (t, s) in work.per_type.iter().enumerate() {
-        if let TypeSegmentation::Done(labels) = s {
-            record.note_final(t, labels);
-            segments.extend(segments_of(labels, |i| work.rgb[i * types + t], t));
+        match s {
+            TypeSegmentation::Done(labels) => {
+                record.note_final(t, labels);
+                segments.extend(segments_of(labels, |i| work.rgb[i * types + t], t));
+            }
+            TypeSegmentation::Unlit => {}
+            TypeSegmentation::Waiting(_) | TypeSegmentation::MeanShift(_) => panic!(
+                "light path type {t} was left unsegmented: the run's segmenter has no systems \
+                 (add a line for it in systems::segmenters::segmenters)"
+            ),
         }
     }
     tracing::debug!("{} photon segments over {types} types", segments.len());
@@ -454,7 +444,12 @@ mod tests {
             }
             // The photon segmentation's systems in their schedule order.
             world.run_system_once(prepare_photon_segmentation).unwrap();
-            world.run_system_once(segment_without_mean_shift).unwrap();
+            world
+                .run_system_once(crate::systems::segmenters::pyramid::segment_pyramid)
+                .unwrap();
+            world
+                .run_system_once(crate::systems::segmenters::edges::segment_edges)
+                .unwrap();
             {
                 use crate::systems::mean_shift::*;
                 world.run_system_once(mean_shift_filter).unwrap();
