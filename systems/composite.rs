@@ -17,6 +17,7 @@ use crate::{
     model::{Film, LptOutput, LptStats, LptTypes, Pixel},
     render::integrator::SampleStats,
     systems::{
+        blurs::blur_fn,
         components::{CompositeImage, LightComponent, Rendered},
         light_tracing::LightTraced,
         pixels::gather,
@@ -60,7 +61,7 @@ pub fn compose_composite(
         of_type.sort_by_key(|(_, r, _)| r.step);
         composite.rebuild(t, of_type.iter().map(|(c, _, s)| (&c.def, *s)));
     }
-    composite.compose();
+    composite.compose(blur_fn(composite.blur));
 }
 
 /// The seam between rendered and approximated parts of the final composite
@@ -77,7 +78,7 @@ pub fn measure_seams(mut commands: Commands, composite: Res<CompositeImage>) {
         for other in others.into_iter().filter(|&b| b != s.blur) {
             let mut alt = composite.0.clone();
             alt.set_blur(other);
-            alt.compose();
+            alt.compose(blur_fn(other));
             seams.extend(alt.seam_step());
         }
     }

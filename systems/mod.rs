@@ -13,10 +13,11 @@
 //! | Approximate | [`approximation`] |
 //! | Prioritise | [`priorities`] |
 //! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
-//! | Blur | [`composite`] |
+//! | Blur | [`composite`] (with a kernel of [`blurs`]) |
 //! | Output | [`output`], [`step_output`] |
 
 pub mod approximation;
+pub mod blurs;
 pub mod component_render;
 pub mod components;
 pub mod composite;

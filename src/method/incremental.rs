@@ -552,6 +552,21 @@ impl BlurMode {
     }
 }
 
+/// What a blur reads: one type's layer before blurring — rendered values where `mask` is set,
+/// the approximation elsewhere — with the cells that partition it.
+pub struct BlurInput<'a> {
+    pub raw: &'a [Vec3],
+    pub cells: &'a [u32],
+    /// Pixels that show rendered values.
+    pub mask: &'a [bool],
+    pub width: usize,
+    pub height: usize,
+    pub passes: usize,
+}
+
+/// A blur kernel: the composed layer of its input.
+pub type BlurFn = fn(&BlurInput) -> Vec<Vec3>;
+
 /// How approximated pixels are blurred in the composite.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum BlurMode {
@@ -733,7 +748,7 @@ impl Composite {
         self.needed[t][i] > 0 && self.covered[t][i] >= self.needed[t][i]
     }
 
-    fn layer(&self, t: usize) -> Vec<Vec3> {
+    fn layer(&self, t: usize, blur: BlurFn) -> Vec<Vec3> {
         let n = self.width * self.height;
         let mask: Vec<bool> = (0..n).map(|i| self.is_rendered(t, i)).collect();
         let raw: Vec<Vec3> = (0..n)
@@ -745,41 +760,28 @@ impl Composite {
                 }
             })
             .collect();
-        let (w, h, passes) = (self.width, self.height, self.blur_passes);
-        match self.blur {
-            BlurMode::None => raw,
-            BlurMode::Masked => crate::method::blur::masked_partitioned_blur(
-                &raw,
-                &self.cells[t],
-                &mask,
-                w,
-                h,
-                passes,
-            ),
-            BlurMode::SeamFree => crate::method::blur::seam_free_blur(
-                &raw,
-                &self.cells[t],
-                &mask,
-                w,
-                h,
-                &crate::method::blur::SeamFreeParams {
-                    passes,
-                    ..Default::default()
-                },
-            ),
-        }
+        blur(&BlurInput {
+            raw: &raw,
+            cells: &self.cells[t],
+            mask: &mask,
+            width: self.width,
+            height: self.height,
+            passes: self.blur_passes,
+        })
     }
 
     /// Blurs the approximated pixels of every layer that changed since it was last composed
     /// (the pipeline's Blur stage; every reader of the image runs after it).
-    pub fn compose(&mut self) {
+    /// `blur` is the kernel of [`Composite::blur`] (the pipeline looks it up in
+    /// `systems::blurs`).
+    pub fn compose(&mut self, blur: BlurFn) {
         assert!(
             !self.stale.iter().any(|&s| s),
             "a type's sums are rebuilt from its components before it is composed"
         );
         for t in 0..self.approx.len() {
             if self.layers[t].is_none() {
-                self.layers[t] = Some(self.layer(t));
+                self.layers[t] = Some(self.layer(t, blur));
             }
         }
     }
@@ -962,7 +964,7 @@ mod tests {
         });
         let samples = comp.samples(&def, &render, blend);
         comp.add(&def, &samples);
-        comp.compose();
+        comp.compose(|b| b.raw.to_vec());
         let (img, var) = comp.image();
         (img[0].x, var[0])
     }
@@ -1054,7 +1056,7 @@ mod tests {
             };
             let samples = comp.samples(&def, &render, Some(blend));
             comp.add(&def, &samples);
-            comp.compose();
+            comp.compose(|b| b.raw.to_vec());
             comp.image().0[1].x
         };
         // Pooled: 2 (the mean of 4 and 0) / 16 samples → w = 0.0025 / 0.1275.
@@ -1137,7 +1139,7 @@ mod tests {
         assert_eq!(comp.seam_step(), None, "nothing rendered");
         let s0 = comp.photon_samples(&defs[0], &[Vec3::splat(3.0); 2]);
         comp.add(&defs[0], &s0);
-        comp.compose();
+        comp.compose(|b| b.raw.to_vec());
         let s = comp.seam_step().unwrap();
         // One pair (1, 2): |3 − 1|.
         assert_eq!(
@@ -1146,7 +1148,7 @@ mod tests {
         );
         let s1 = comp.photon_samples(&defs[1], &[Vec3::splat(3.0); 2]);
         comp.add(&defs[1], &s1);
-        comp.compose();
+        comp.compose(|b| b.raw.to_vec());
         assert_eq!(
             comp.seam_step(),
             None,
