@@ -318,7 +318,7 @@ impl RenderArgs {
     }
 }
 
-/// The light path types of a run (SPEC §2).
+/// The light path types of a run (thesis §3.4, Table 3.3).
 #[derive(Args, Debug, Clone, Default)]
 pub struct LptArgs {
     /// A light path type NAME=EXPR in Heckbert notation (e.g. caustic=LS+DE); repeat for more.
@@ -625,7 +625,7 @@ pub enum BenchCommand {
     },
 }
 
-/// Photon map parameters (SPEC §3).
+/// Photon map parameters (thesis §2.5.3, §5.1).
 #[derive(Args, Debug, Clone)]
 pub struct PhotonArgs {
     /// Stored D/G photons.
@@ -704,7 +704,7 @@ pub enum SegmentKind {
 pub enum MeanShiftPreset {
     /// Every refinement, EDISON's merge radii, order-independent rounding.
     Glimpse,
-    /// The thesis as SPEC §5 states it (merge within hr, sequential rounding).
+    /// The thesis's photon segmentation, §5.6–§5.7 (merge within hr, sequential rounding).
     Thesis,
     /// Comaniciu & Meer's pipeline as EDISON runs it: no refinements, pruning below 20 pixels.
     Edison,
@@ -731,7 +731,7 @@ pub enum BandwidthKind {
     Variable,
 }
 
-/// The segmenter and its parameters (SPEC §5), shared by `render`, `estimate` and `segment`.
+/// The segmenter and its parameters (thesis §5), shared by `render`, `estimate` and `segment`.
 #[derive(Args, Debug, Clone)]
 pub struct SegmentArgs {
     /// Segmentation method.
