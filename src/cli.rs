@@ -167,6 +167,17 @@ pub struct RenderArgs {
     /// Write a Chrome/Perfetto trace of every system run to FILE.
     #[arg(long, value_name = "FILE")]
     pub trace_chrome: Option<PathBuf>,
+    /// Stream every intermediate image to the tev HDR viewer listening at HOST:PORT (the
+    /// composite after every step with the region just rendered, or pt's mean image up to 10
+    /// times a second); without a value 127.0.0.1:14158, tev's default. Put it after the scene
+    /// or write --tev=HOST:PORT.
+    #[arg(
+        long,
+        value_name = "HOST:PORT",
+        num_args = 0..=1,
+        default_missing_value = crate::systems::live_view::DEFAULT_ADDRESS
+    )]
+    pub tev: Option<String>,
     /// Measure every written image (intermediates and final) against this reference EXR (same
     /// resolution, e.g. from `glimpse reference`): relMSE and HDR-FLIP in the CSV log's
     /// `relmse,flip` columns. Measuring time is left out of the logged times.

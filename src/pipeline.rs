@@ -33,8 +33,9 @@ pub struct Schedules {
     pub finish: Schedule,
 }
 
-/// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests).
-pub fn build_schedules(write_outputs: bool) -> Schedules {
+/// Assembles the pipeline; `write_outputs` false leaves out the writing systems (tests),
+/// `live_view` adds the systems that stream the images to tev (`--tev`).
+pub fn build_schedules(write_outputs: bool, live_view: bool) -> Schedules {
     let mut startup = Schedule::new(Startup);
     let mut pass = Schedule::new(Pass);
     let mut finish = Schedule::new(Finish);
@@ -69,6 +70,11 @@ pub fn build_schedules(write_outputs: bool) -> Schedules {
         systems::step_output::add_step_systems(&mut pass);
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
         systems::step_output::add_finish_systems(&mut finish);
+    }
+    if live_view {
+        systems::live_view::add_startup_systems(&mut startup);
+        systems::live_view::add_pass_systems(&mut pass);
+        systems::live_view::add_finish_systems(&mut finish);
     }
     Schedules {
         startup,
@@ -133,6 +139,9 @@ pub struct RenderJob {
     /// after the path tracer's last pass and add them; the path tracer leaves those of area
     /// lights to it (`glimpse reference`; with `--method pt` only).
     pub light_trace: Option<crate::systems::light_tracing::LightTraceSettings>,
+    /// Stream every intermediate image to the tev viewer at this `HOST:PORT` (`--tev`); the
+    /// images written are the same without it.
+    pub tev: Option<String>,
 }
 
 impl RenderJob {
@@ -155,6 +164,7 @@ impl RenderJob {
             reference: None,
             reference_run: false,
             light_trace: None,
+            tev: None,
         }
     }
 
@@ -301,6 +311,14 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(lt);
         world.insert_resource(systems::light_tracing::LightTraced::default());
     }
+    if let Some(address) = &job.tev {
+        world.insert_resource(systems::live_view::LiveView::new(
+            address,
+            &job.scene.name,
+            &job.settings.method.name(),
+            job.settings.method.is_incremental(),
+        ));
+    }
     let write = job.output.is_some();
     world.insert_resource(OutputPlan::new(
         job.output.clone().unwrap_or_default(),
@@ -348,7 +366,7 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     let mut world = build_world(&job);
     // The types classify the estimate; no path tracing follows, so no per-type sample sums.
     world.remove_resource::<LptOutput>();
-    let mut schedules = build_schedules(false);
+    let mut schedules = build_schedules(false, false);
     schedules.startup.run(&mut world);
     let film = world.resource::<Film>().clone();
     let lpt = world.resource::<LptTypes>().0.clone();
@@ -402,7 +420,7 @@ impl Pipeline {
     pub fn new(mut job: RenderJob) -> Result<Self> {
         check_job(&job)?;
         let world = build_world(&job);
-        let schedules = build_schedules(job.output.is_some());
+        let schedules = build_schedules(job.output.is_some(), job.tev.is_some());
         Ok(Self {
             world,
             schedules,

@@ -14,7 +14,7 @@
 //! | Prioritise | [`priorities`] |
 //! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
 //! | Blur | [`composite`] |
-//! | Output | [`output`], [`step_output`] |
+//! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`) |
 
 pub mod approximation;
 pub mod component_render;
@@ -22,6 +22,7 @@ pub mod components;
 pub mod composite;
 pub mod estimation;
 pub mod light_tracing;
+pub mod live_view;
 pub mod mean_shift;
 pub mod output;
 pub mod path_tracing;

@@ -112,6 +112,13 @@ pub fn validate(args: &RenderArgs) -> Result<()> {
             args.max_depth
         );
     }
+    if let Some(address) = &args.tev
+        && !address.contains(':')
+    {
+        bail!(
+            "--tev takes HOST:PORT (got `{address}`); put --tev after the scene or write --tev=HOST:PORT"
+        );
+    }
     Ok(())
 }
 
@@ -176,6 +183,7 @@ fn base_job(
     let bar = bar.clone();
     RenderJob {
         intermediates: !args.no_intermediates,
+        tev: args.tev.clone(),
         interrupt,
         on_pass: Some(Box::new(move |spp, _, elapsed| {
             bar.set_position(spp as u64);
@@ -425,6 +433,20 @@ mod tests {
 
     fn validation_error(flags: &[&str]) -> String {
         validate(&args(flags)).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn tev_takes_an_optional_address() {
+        assert_eq!(args(&[]).tev, None);
+        let bare = args(&["--tev"]);
+        assert_eq!(bare.tev.as_deref(), Some("127.0.0.1:14158"));
+        assert!(validate(&bare).is_ok());
+        let given = args(&["--tev=localhost:1234"]);
+        assert_eq!(given.tev.as_deref(), Some("localhost:1234"));
+        assert!(validate(&given).is_ok());
+        // A scene after a bare --tev would be taken for the address: said so.
+        let e = validation_error(&["--tev", "cornell-box"]);
+        assert!(e.contains("--tev takes HOST:PORT"), "{e}");
     }
 
     #[test]

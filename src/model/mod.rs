@@ -213,8 +213,9 @@ pub struct Progress {
     /// Samples per pixel the pass being run adds.
     pub pass_spp: u32,
     pub stop: Option<StopReason>,
-    /// Time spent measuring images against a reference (`--reference`), left out of
-    /// [`Progress::elapsed`] so measuring changes neither the logged times nor `--time`.
+    /// Time spent measuring images against a reference (`--reference`) and streaming them to
+    /// the live view (`--tev`), left out of [`Progress::elapsed`] so neither changes the
+    /// logged times or `--time`.
     pub excluded: Duration,
 }
 
