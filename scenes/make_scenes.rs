@@ -9,7 +9,7 @@
 //! * The Stanford bunny is read from `--bunny` (default `<crate>/scenes/data/bunny.obj`).
 //! * `--check` writes nothing: it regenerates every scene in memory, compares it byte for byte with
 //!   the file on disk (reporting stale files), parses each file back with serde_json and validates it
-//!   (accessor counts and bounds, index ranges, the material contract of SPEC §1, the camera, the
+//!   (accessor counts and bounds, index ranges, the material contract of docs/scenes.md, the camera, the
 //!   orientation of emitters). Exit status 1 on any problem.
 //!
 //! Every file is self-contained: one buffer as a base64 `data:` URI, positions (f32), normals where
@@ -19,7 +19,7 @@
 //! Winding is counter-clockwise seen from the front; front = (v1−v0)×(v2−v0). Walls, floors and
 //! ceilings face into their room; emitters face down into the room (they are one-sided).
 //!
-//! Material contract (SPEC §1), exactly these rows and nothing else:
+//! Material contract (docs/scenes.md), exactly these rows and nothing else:
 //! * diffuse       — pbrMetallicRoughness {baseColorFactor ρ, metallicFactor 0, roughnessFactor 1}
 //! * mirror        — metallicFactor 1, roughnessFactor 0
 //! * glossy metal  — metallicFactor 1, roughnessFactor r > 0

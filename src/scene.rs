@@ -1,5 +1,5 @@
 //! The scene model: what a glTF file becomes once it has been mapped onto the material contract
-//! of SPEC §1. Everything downstream (BVH, lights, integrators, photon shooting) reads this.
+//! of docs/scenes.md. Everything downstream (BVH, lights, integrators, photon shooting) reads this.
 //!
 //! Triangles are stored flat: triangle `i` has vertices `positions[3i..3i+3]` and shading normals
 //! `normals[3i..3i+3]` (the geometric normal replicated when the glTF mesh has no normals).

@@ -1,4 +1,4 @@
-//! The Approximate stage (SPEC §6, thesis §3.5 and §6.3.3): every type's approximation over
+//! The Approximate stage (docs/method.md, Components, thesis §3.5 and §6.3.3): every type's approximation over
 //! its component cells — uniform (each cell's mean estimate) or the photon approximation with
 //! per-pixel radii — and the [`Composite`] image that starts from it (step 0).
 

@@ -1,4 +1,4 @@
-//! The Render stage of the incremental methods (SPEC §6–§7): every pass renders the unrendered
+//! The Render stage of the incremental methods (docs/method.md, Components–§7): every pass renders the unrendered
 //! component of highest priority ([`render_next_component`]) to its convergence test or a cap
 //! — path traced, light traced where the path tracer cannot reach its paths, or both — and
 //! gives its entity what it adds to the image ([`ComponentSamples`]), which the Blur stage

@@ -1,4 +1,4 @@
-//! Incremental rendering's data model and the Components stage (SPEC §6): the settings of an
+//! Incremental rendering's data model and the Components stage (docs/method.md, Components): the settings of an
 //! incremental run, component entities and what is known of them, which light path types the
 //! path tracer can reach, and [`form_components`], which spawns one [`LightComponent`] per
 //! (region, light path type) with energy.
@@ -49,7 +49,7 @@ pub struct IncrementalSettings {
     pub threshold: ThresholdParams,
     pub blur: BlurMode,
     pub blur_passes: usize,
-    /// Time-constrained strategy: total seconds for all components (SPEC §7).
+    /// Time-constrained strategy: total seconds for all components (docs/method.md, Render).
     pub budget: Option<f64>,
     /// The approximation the run starts from (§3.5, §6.3.3).
     pub approximation: ApproxKind,
@@ -92,7 +92,7 @@ impl Renderer {
 }
 
 impl IncrementalSettings {
-    /// The preset's defaults (SPEC §6 table).
+    /// The preset's defaults (docs/method.md, Components table).
     pub fn for_preset(kind: PresetKind) -> Self {
         Self {
             kind,
@@ -299,7 +299,7 @@ pub fn finer_pyramid(
     commands.insert_resource(FinerLabels(finer));
 }
 
-/// Forms the components of the preset (SPEC §6) from the estimate and the segmentations and
+/// Forms the components of the preset (docs/method.md, Components) from the estimate and the segmentations and
 /// spawns them: OM and VB one per (geometric segment, type), VC one per photon segment.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn form_components(

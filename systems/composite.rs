@@ -1,4 +1,4 @@
-//! The Blur stage: composing the image (SPEC §6.4.2, §8.2.1).
+//! The Blur stage: composing the image (docs/method.md, Components, §8.2.1).
 //!
 //! After every change to the incremental composite, [`compose_composite`] blurs the
 //! approximated pixels of each changed layer (masked partitioned or seam-free), so every reader

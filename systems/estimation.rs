@@ -1,4 +1,4 @@
-//! The per-pixel light path type estimate (SPEC §4) from the photon map.
+//! The per-pixel light path type estimate (docs/method.md, Estimate) from the photon map.
 
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
@@ -47,7 +47,7 @@ pub(crate) fn context<'a>(
     }
 }
 
-/// The adaptive grid (SPEC §4 AB): estimates the grid's corners from the photon map and
+/// The adaptive grid (docs/method.md, Estimate AB): estimates the grid's corners from the photon map and
 /// interpolates the rest; [`LptEstimate::estimated`] tells which is which.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn estimate_adaptive(

@@ -1,4 +1,4 @@
-//! The photon segmentation's mean-shift stages as systems (SPEC §5.5–§5.7): one system per
+//! The photon segmentation's mean-shift stages as systems (docs/method.md, Mean shift–§5.7): one system per
 //! stage — filter, connect, merge (fuse, prune), boundaries, round, refine — each over every
 //! light path type at once (rayon over the types, each type's work deterministic), so the
 //! timing table and the trace show every stage as its own row.

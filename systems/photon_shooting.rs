@@ -1,4 +1,4 @@
-//! Photon shooting (SPEC §3): once, before rendering, when the run has [`PhotonSettings`].
+//! Photon shooting (docs/method.md, ShootPhotons): once, before rendering, when the run has [`PhotonSettings`].
 
 use bevy_ecs::prelude::*;
 

@@ -1,4 +1,4 @@
-//! Segmentations of the image (SPEC §5): the geometric one (thesis §3.3.2), then per light
+//! Segmentations of the image (docs/method.md, Segment): the geometric one (thesis §3.3.2), then per light
 //! path type the photon segmentation of its relative contribution (§5.3–§5.7, §6.1).
 
 use std::collections::BTreeMap;
@@ -48,7 +48,7 @@ fn photon_segments_wanted(
     settings.is_none_or(|s| s.kind != crate::model::PresetKind::Om)
 }
 
-/// Starts the photon segmentation of every light path type (SPEC §5): per type with energy
+/// Starts the photon segmentation of every light path type (docs/method.md, Segment): per type with energy
 /// somewhere, its relative contribution Y_type / ΣY as an image, with the geometric
 /// segmentation ([`PrimaryObject`]) for rounding and refinement, handed to the
 /// [`SegmentSettings`] segmenter, whose systems ([`crate::systems::segmenters`]) run next.

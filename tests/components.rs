@@ -1,4 +1,4 @@
-//! Components (SPEC §6–§7): their samples add up to the path tracer's, rendering every
+//! Components (docs/method.md, Components–§7): their samples add up to the path tracer's, rendering every
 //! component reproduces the image within its noise, and the convergence test is bounded.
 
 use std::path::Path;

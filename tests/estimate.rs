@@ -1,4 +1,4 @@
-//! The per-pixel light path type estimate (SPEC §4) against the analytic radiance of lit-quad.
+//! The per-pixel light path type estimate (docs/method.md, Estimate) against the analytic radiance of lit-quad.
 
 use std::{path::Path, sync::Arc};
 

@@ -1,4 +1,4 @@
-//! A whole incremental run (SPEC §7): deterministic whatever the thread count, every component
+//! A whole incremental run (docs/method.md, Render): deterministic whatever the thread count, every component
 //! rendered in priority order, and its component counts and order snapshotted.
 
 use std::{path::Path, sync::Arc};
@@ -252,7 +252,7 @@ fn partial(
     })
 }
 
-/// The seam of a partial composite (SPEC §6), on the same rendered parts: the masked
+/// The seam of a partial composite (docs/method.md, Components), on the same rendered parts: the masked
 /// partitioned blur cuts the luminance step across rendered/yet-to-render neighbours of a cell
 /// to under 0.6× of no blur (the thesis: "halves the seam") and its systematic part (the
 /// per-cell offset, noise averaged out) much more; the seam-free blur is no worse on either.

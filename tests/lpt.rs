@@ -1,5 +1,5 @@
 //! Light path types: the compiled automaton against independent oracles — a backtracking regex
-//! matcher written here, and SPEC §2's verbal description of the thesis set — over every path of
+//! matcher written here, and docs/method.md, light path types's verbal description of the thesis set — over every path of
 //! the universe `L[SDG]*E` up to a length bound.
 
 use std::collections::{HashMap, HashSet};
@@ -139,7 +139,7 @@ fn oracle(res: &[Re], p: &[Symbol]) -> Vec<usize> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Oracle 2: SPEC §2's description of the thesis set.
+// Oracle 2: docs/method.md, light path types's description of the thesis set.
 
 fn spec_classify(p: &[Symbol]) -> &'static str {
     let interior = &p[1..p.len() - 1];

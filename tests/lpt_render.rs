@@ -1,4 +1,4 @@
-//! The path tracer's per-light-path-type output (SPEC §2, issue 3): layers that add up to the
+//! The path tracer's per-light-path-type output (docs/method.md, light path types, issue 3): layers that add up to the
 //! beauty image, and known per-type answers in the emissive furnace.
 
 use std::{path::Path, sync::Arc};

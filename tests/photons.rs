@@ -1,4 +1,4 @@
-//! Photon shooting and the photon map (SPEC §3) against oracles: brute-force neighbour search,
+//! Photon shooting and the photon map (docs/method.md, ShootPhotons) against oracles: brute-force neighbour search,
 //! the lights' emitted power, the analytic irradiance under a point light.
 
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! The glTF loader against small documents built here: the material contract of SPEC §1 row by
+//! The glTF loader against small documents built here: the material contract of docs/scenes.md row by
 //! row, transforms and winding, degenerate triangles, and every kind of broken input, each
 //! expected to fail with its own error variant naming the file and the element.
 
@@ -377,7 +377,7 @@ fn default_resolution_also_comes_from_asset_extras() {
     ));
 }
 
-// --- SPEC §1, row by row ---------------------------------------------------------------------
+// --- docs/scenes.md, row by row ---------------------------------------------------------------------
 
 fn mapped(material: Value) -> Scene {
     Doc::with_material(material).load().unwrap()

@@ -1,4 +1,4 @@
-//! The stability suite (issue "Speed against accuracy", SPEC §8–§9): each case is where the
+//! The stability suite (issue "Speed against accuracy", BENCHMARKS.md–§9): each case is where the
 //! thesis's methods failed, and shows how glimpse bounds it. Cases 1–6 live beside the code
 //! they test; this file holds case 7, the degenerate inputs.
 //!

@@ -2,7 +2,7 @@
 """Convert a glimpse glTF 2.0 scene into a Mitsuba 3 scene (dict or XML).
 
 Benchmark peer only (never run in CI). The mapping follows the material contract of
-SPEC §1 exactly:
+docs/scenes.md exactly:
 
   glTF material                              -> Mitsuba 3
   metallic 0, no transmission                -> twosided(diffuse, reflectance = baseColor)
@@ -256,7 +256,7 @@ _SUPPORTED_MATERIAL_EXTENSIONS = {"KHR_materials_transmission", "KHR_materials_i
 
 def map_material(mat: dict | None, index: int | None, src: str, warnings: list[str],
                  strict: bool = False) -> MaterialSpec:
-    """Map one glTF material onto the contract (SPEC §1), with glimpse's loader's decisions
+    """Map one glTF material onto the contract (docs/scenes.md), with glimpse's loader's decisions
     (src/scene/load.rs): factors clamped to [0, 1] (an emissiveFactor above 1 is kept);
     metallic and transmission strictly between 0 and 1 go to the nearer end (1/2 counts as 1);
     a metal ignores transmission; rough transmission and an ior below 1 are errors; a primitive

@@ -1,4 +1,4 @@
-//! The adaptive grid of the estimate (SPEC §4 "AB", thesis §5.2.2).
+//! The adaptive grid of the estimate (docs/method.md, Estimate "AB", thesis §5.2.2).
 //!
 //! Start with the image's four corner pixels. For a rectangle, compare each pair of diagonal
 //! corners: with `d` the distance between their gather points and `r` the mean of their

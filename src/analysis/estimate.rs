@@ -1,4 +1,4 @@
-//! The per-pixel light path type estimate (SPEC §4, thesis §5.1).
+//! The per-pixel light path type estimate (docs/method.md, Estimate, thesis §5.1).
 //!
 //! Per pixel one eye ray through the pixel centre follows specular (S) bounces, at most
 //! [`MAX_SPECULAR_BOUNCES`], to the first D/G hit; the eye path read so far (`E`, then the S
@@ -314,7 +314,7 @@ pub fn false_colour(t: f32) -> [u8; 3] {
 /// computing a per-pixel estimate costs no heap allocation.
 pub type PerType = smallvec::SmallVec<[Vec3; 8]>;
 
-/// The per-pixel light path type estimate (SPEC §4), on the pixel entities.
+/// The per-pixel light path type estimate (docs/method.md, Estimate), on the pixel entities.
 #[derive(bevy_ecs::component::Component, Clone, Debug, Default, PartialEq)]
 pub struct LptEstimate {
     /// Radiance per type (index = type of [`LptTypes`]).

@@ -1,4 +1,4 @@
-//! Light path types (SPEC §2): Heckbert-notation regular expressions over path vertices, a set
+//! Light path types (docs/method.md, light path types): Heckbert-notation regular expressions over path vertices, a set
 //! of them checked to partition path space, and one automaton that classifies a path while it is
 //! being built, one interaction at a time.
 //!
@@ -25,7 +25,7 @@
 //! class (a binary search over the few named ids) and reads one table entry — no allocation.
 //! The same NFA reversed gives the automaton for paths read eye first (`*_rev`, for eye paths
 //! built from the camera), and [`LptSet::join`] classifies a light prefix and an eye suffix from
-//! their two states by one table lookup (a photon's state against a pixel's eye path, SPEC §4).
+//! their two states by one table lookup (a photon's state against a pixel's eye path, docs/method.md, Estimate).
 //!
 //! The automaton is hand-written (no dependency) rather than built with `regex-automata`: the
 //! alphabet is a handful of symbol classes, not bytes, and the partition check, `can_match`, the
@@ -214,7 +214,7 @@ pub struct LptSet {
     report: String,
 }
 
-/// The thesis's default set (SPEC §2, Table 3.3).
+/// The thesis's default set (docs/method.md, light path types, Table 3.3).
 const THESIS: [(&str, &str); 6] = [
     ("emitter", "LS*E"),
     ("direct", "L[DG]S*E"),
@@ -246,7 +246,7 @@ fn check_name(name: &str) -> Result<(), LptError> {
 }
 
 impl LptSet {
-    /// The six types of SPEC §2 (thesis Table 3.3); a partition of the universe without gaps.
+    /// The six types of docs/method.md, light path types (thesis Table 3.3); a partition of the universe without gaps.
     pub fn thesis_default() -> LptSet {
         let types = THESIS.iter().map(|(n, e)| Lpt::new(*n, *e)).collect();
         LptSet::new(types).expect("the thesis set is a partition")

@@ -1,4 +1,4 @@
-//! The analysis before rendering (SPEC §2–§4): light path types as one automaton, the photon
+//! The analysis before rendering (docs/method.md, light path types–§4): light path types as one automaton, the photon
 //! map with path bookkeeping, the k-nearest-neighbour search, the per-pixel per-type estimate
 //! and its adaptive grid.
 

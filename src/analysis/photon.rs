@@ -1,4 +1,4 @@
-//! Photon shooting and the photon map with light path bookkeeping (SPEC §3, thesis §2.5.3, §3.4).
+//! Photon shooting and the photon map with light path bookkeeping (docs/method.md, ShootPhotons, thesis §2.5.3, §3.4).
 //!
 //! **Shooting.** Photon path `i` draws all its numbers from `SampleRng::new(i, 0, seed ^
 //! PHOTON_SALT)`: a light picked by emitted power ([`Lights::pick`]), a point on it (area lights:

@@ -1,4 +1,4 @@
-//! The thesis's blurs (§6.3.1, §6.4.2, Figs. 6.6–6.7; SPEC §6) and a seam-free refinement of the
+//! The thesis's blurs (§6.3.1, §6.4.2, Figs. 6.6–6.7; docs/method.md, Components) and a seam-free refinement of the
 //! masked one (§8.2.1).
 //!
 //! * [`gaussian_blur`]: the 3×3 kernel [1 2 1; 2 4 2; 1 2 1]/16 ([`KERNEL`]) applied `passes` times
@@ -30,7 +30,7 @@ use rayon::prelude::*;
 /// The 3×3 Gaussian kernel's integer weights (divide by their sum, 16).
 pub const KERNEL: [[u32; 3]; 3] = [[1, 2, 1], [2, 4, 2], [1, 2, 1]];
 
-/// Blur passes used for approximations (SPEC §6: radius 20).
+/// Blur passes used for approximations (docs/method.md, Components: radius 20).
 pub const DEFAULT_PASSES: usize = 20;
 
 /// Rows per rayon task.

@@ -1,5 +1,5 @@
 //! Components — (image region, light path type) pairs — their approximations and priorities
-//! (SPEC §6, thesis §3.3, §3.5, §3.6, §6). Pure functions over per-pixel arrays; the ECS
+//! (docs/method.md, Components, thesis §3.3, §3.5, §3.6, §6). Pure functions over per-pixel arrays; the ECS
 //! systems in `systems/components.rs` build on them.
 //!
 //! **Forms.** DD05's product ([`geometric_components`]): every geometric segment (an object's

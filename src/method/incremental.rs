@@ -1,5 +1,5 @@
 //! Rendering one component to perceptual convergence, and composing the image from rendered
-//! components and approximations (SPEC §6–§7, thesis §3.7, §6.3, §6.4).
+//! components and approximations (docs/method.md, Components–§7, thesis §3.7, §6.3, §6.4).
 //!
 //! **Convergence (§3.7.1), made stable.** A component renders in rounds (4 samples per pixel,
 //! then doubling). After each round from `min_spp` on, a pixel counts as converged when the
@@ -194,7 +194,7 @@ impl std::fmt::Display for ComponentStatus {
     }
 }
 
-/// The time-constrained blend's weight on the render R (SPEC §7): `w = τ² / (τ² + σ²_R)`, τ the
+/// The time-constrained blend's weight on the render R (docs/method.md, Render): `w = τ² / (τ² + σ²_R)`, τ the
 /// pixel's threshold and σ²_R the variance of R's mean. 1 when both are 0 (nothing to blend);
 /// 0 for an infinite or NaN variance (fewer than two samples: nothing known about R).
 pub fn blend_weight(tau: f64, variance: f64) -> f64 {
@@ -650,7 +650,7 @@ impl Composite {
 
     /// What a rendered component adds to its type's layer. With `blend` (a time-constrained
     /// component out of time), each pixel mixes the render R and the approximation A by R's
-    /// variance: `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (SPEC §7), σ²_R the
+    /// variance: `w = τ² / (τ² + σ²_R)` on R, τ the pixel's threshold (docs/method.md, Render), σ²_R the
     /// variance the convergence test judges the pixel by
     /// ([`ComponentRender::judged_variances`]): a pixel that has seen only zeros of a component
     /// lit by rare paths is not trusted on them.
@@ -825,7 +825,7 @@ impl Composite {
         }
     }
 
-    /// The seam between the rendered and the approximated parts (SPEC §6): per type, the
+    /// The seam between the rendered and the approximated parts (docs/method.md, Components): per type, the
     /// luminance step of its composed layer across 4-neighbour pairs of one approximation cell
     /// where one pixel shows rendered values and the other the approximation
     /// ([`crate::method::blur::seam_sums`]), pooled over the types: the mean absolute step, and the

@@ -1,6 +1,6 @@
 //! Perceptual threshold map after Ramasubramanian, Pattanaik & Greenberg (1999), "A Perceptually
 //! Based Physical Error Metric for Realistic Image Synthesis" — the per-pixel luminance change the
-//! eye cannot see, used by the incremental strategy (thesis §3.7.1, Fig. 3.9; SPEC §7) to decide
+//! eye cannot see, used by the incremental strategy (thesis §3.7.1, Fig. 3.9; docs/method.md, Render) to decide
 //! when a pixel has converged (standard error ≤ threshold).
 //!
 //! The model has a luminance-dependent and a spatially-dependent part:

@@ -70,11 +70,11 @@ impl Film {
 pub enum Method {
     /// Progressive unidirectional path tracing (the reference).
     Pt,
-    /// Component-by-component incremental rendering (SPEC §6 table).
+    /// Component-by-component incremental rendering (docs/method.md, Components table).
     Incremental(Preset),
 }
 
-/// The incremental presets of SPEC §6 (thesis Table 6.1).
+/// The incremental presets of docs/method.md, Components (thesis Table 6.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Preset {
     pub kind: PresetKind,
@@ -316,7 +316,7 @@ pub struct RenderCounters {
     pub invalid_samples: u64,
 }
 
-/// The light path types of the run (SPEC §2): photons carry states of its automaton, the
+/// The light path types of the run (docs/method.md, light path types): photons carry states of its automaton, the
 /// estimate and the per-type path-tracer output are indexed by its types.
 #[derive(Resource, Clone)]
 pub struct LptTypes(pub Arc<crate::analysis::lpt::LptSet>);
@@ -412,11 +412,11 @@ pub enum EstimateMethod {
     /// Every pixel from the photon map.
     #[default]
     Full,
-    /// The adaptive grid (SPEC §4 AB): corners estimated, smooth rectangles interpolated.
+    /// The adaptive grid (docs/method.md, Estimate AB): corners estimated, smooth rectangles interpolated.
     Adaptive(crate::analysis::adaptive::GridParams),
 }
 
-/// A geometric segment (SPEC §5, thesis §3.3.2): the pixels whose primary hit is on `object`
+/// A geometric segment (docs/method.md, Segment, thesis §3.3.2): the pixels whose primary hit is on `object`
 /// (`None`: the pixels that see nothing), grown by one pixel (4-neighbours), so pixels on a
 /// border belong to the segments on both sides.
 #[derive(Component, Clone, Debug, PartialEq, Eq)]
@@ -436,7 +436,7 @@ pub struct PrimaryObject(pub Option<u32>);
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Default)]
 pub struct SegmentSettings(pub crate::segment::Segmenter);
 
-/// A photon segment (SPEC §5, thesis §5.3–§5.7, §6.1): one region of the segmentation of light
+/// A photon segment (docs/method.md, Segment, thesis §5.3–§5.7, §6.1): one region of the segmentation of light
 /// path type `lpt`'s relative contribution Y_lpt / ΣY. The segments of one type partition the
 /// image; a type whose estimate is zero at every pixel has no segments.
 #[derive(Component, Clone, Debug, PartialEq)]

@@ -9,12 +9,12 @@ use bevy_ecs::{prelude::*, schedule::ScheduleLabel};
 pub enum PipelineSystems {
     /// Creates the per-pixel entities.
     Prepare,
-    /// Shoots photons: photon entities and the photon map (SPEC §3).
+    /// Shoots photons: photon entities and the photon map (docs/method.md, ShootPhotons).
     ShootPhotons,
-    /// The per-pixel, per-light-path-type estimate from the photon map (SPEC §4).
+    /// The per-pixel, per-light-path-type estimate from the photon map (docs/method.md, Estimate).
     Estimate,
     /// The geometric segmentation, the per-type images the photon segmentation works on, the
-    /// segmenters other than mean shift, DD05's finer pyramid (SPEC §5).
+    /// segmenters other than mean shift, DD05's finer pyramid (docs/method.md, Segment).
     Segment,
     /// Mean-shift filtering of every type's relative contribution (§5.5).
     MeanShift,
@@ -28,7 +28,7 @@ pub enum PipelineSystems {
     Round,
     /// Refinement by the geometric segmentation; the photon segments are spawned.
     Refine,
-    /// Forms the components (SPEC §6).
+    /// Forms the components (docs/method.md, Components).
     Components,
     /// The components' approximations and the composite image they start (§3.5, §6.3).
     Approximate,

@@ -1,4 +1,4 @@
-//! BSDFs of the material contract (SPEC §1).
+//! BSDFs of the material contract (docs/scenes.md).
 //!
 //! All directions are in the local shading frame (z = shading normal) and point away from the
 //! surface: `wo` towards where the path came from (the camera side for eye paths), `wi` the other
@@ -52,7 +52,7 @@ pub enum TransportMode {
     Importance,
 }
 
-/// A surface's scattering model, one variant per row of SPEC §1's material table.
+/// A surface's scattering model, one variant per row of docs/scenes.md's material table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Bsdf {
     /// Lambertian, two-sided.

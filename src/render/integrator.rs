@@ -156,7 +156,7 @@ impl RenderContext<'_> {
     }
 
     /// Like [`sample_pixel`](Self::sample_pixel), and also adds every contribution to
-    /// `per_type[t]`, `t` the light path type of its full path (SPEC §2; `per_type` has one
+    /// `per_type[t]`, `t` the light path type of its full path (docs/method.md, light path types; `per_type` has one
     /// entry per type of `lpt`). The returned radiance is bit-identical to `sample_pixel`'s.
     #[inline]
     pub fn sample_pixel_lpt(
@@ -179,7 +179,7 @@ impl RenderContext<'_> {
         )
     }
 
-    /// One sample of a component (SPEC §7): only the contributions whose full path matches
+    /// One sample of a component (docs/method.md, Render): only the contributions whose full path matches
     /// light path type `ty`, and nothing unless the primary hit lies on `object` (when given),
     /// so the components sharing a pixel add up to it. A path stops as soon as its eye part
     /// can no longer complete to `ty`. Sample streams are those of

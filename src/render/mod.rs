@@ -1,4 +1,4 @@
-//! Ray tracing and light transport (SPEC §1–§2): the BVH and its queries, hit reconstruction,
+//! Ray tracing and light transport (docs/scenes.md–§2): the BVH and its queries, hit reconstruction,
 //! the camera, BSDFs with their sampling, light sampling, the reference path tracer and the
 //! light tracer.
 

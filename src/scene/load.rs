@@ -1,5 +1,5 @@
 //! glTF 2.0 → [`Scene`]: geometry flattened into world space, materials mapped onto the material
-//! contract of SPEC §1, every problem reported with the file and the element it is in.
+//! contract of docs/scenes.md, every problem reported with the file and the element it is in.
 //!
 //! # What is read, and how
 //!
@@ -30,7 +30,7 @@
 //! * **Buffers.** base64 `data:` URIs, files relative to the glTF file (or `file:` URIs), and the
 //!   BIN chunk of a `.glb`. An embedded scene (no base directory) can only use `data:` URIs.
 //!
-//! # Material mapping (SPEC §1)
+//! # Material mapping (docs/scenes.md)
 //!
 //! Factors are read; textures are ignored with a warning (the factor is used). In order:
 //!
@@ -1328,7 +1328,7 @@ impl<'a> Loader<'a> {
         }))
     }
 
-    /// SPEC §1: one glTF material → one BSDF (+ emission). See the module docs for the table.
+    /// docs/scenes.md: one glTF material → one BSDF (+ emission). See the module docs for the table.
     fn map_material(&mut self, material: &gltf::Material) -> Result<Material> {
         let material_label = material_label(material);
         let name = match material.index() {

@@ -1,4 +1,4 @@
-//! The mean-shift segmentation pipeline (thesis §5.5–§5.7, SPEC §5): filter → connected regions
+//! The mean-shift segmentation pipeline (thesis §5.5–§5.7, docs/method.md, Segment): filter → connected regions
 //! of close modes → soft-edge strips dissolved → fusion (transitive, or by region means) →
 //! pruning → unexplained blobs split off → boundary refinement → rejoin → necks split →
 //! rounding → refinement by the geometry.

@@ -1,4 +1,4 @@
-//! Image segmentation kernels (SPEC §5, thesis §3.6.1 and §5.3–§5.8): pure image processing on
+//! Image segmentation kernels (docs/method.md, Segment, thesis §3.6.1 and §5.3–§5.8): pure image processing on
 //! an [`Image`] of range vectors (per-pixel relative light-path-type contributions), producing
 //! [`Labels`]. The ECS systems and the `segment` command build on these.
 //!

@@ -47,7 +47,7 @@ impl Kernel {
 }
 
 /// How the spatial bandwidth `hs` (pixels) and the range bandwidth `hr` (range units) are
-/// chosen (thesis §5.6.1, SPEC §5).
+/// chosen (thesis §5.6.1, docs/method.md, Segment).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Bandwidth {
     /// The same `hr` for every channel and pixel; the thesis's empirical `hr = 0.02`.
@@ -105,7 +105,7 @@ pub enum SpeedUp {
     High,
 }
 
-/// The adaptive minimum region size of thesis §5.6.3 (SPEC §5 step 3):
+/// The adaptive minimum region size of thesis §5.6.3 (docs/method.md, Segment step 3):
 /// `M_field = √A / C` and
 /// `M(region) = M_field · (1 + (α − 1)·(e^{β(1 − L/Lmax)} − 1)/(e^β − 1))`, α = √A,
 /// so the most important region (L = Lmax) needs `M_field` pixels and a zero one `α·M_field = A/C`.
@@ -595,7 +595,7 @@ pub struct MeanShiftParams {
     pub boundaries: Option<BoundaryRefinement>,
     /// Border rounding (§5.7), geometric borders held fixed.
     pub rounding: Option<Rounding>,
-    /// Split regions at the borders of the geometric segmentation (SPEC §5 step 5).
+    /// Split regions at the borders of the geometric segmentation (docs/method.md, Segment step 5).
     pub refine_with_geometry: bool,
 }
 
@@ -632,7 +632,7 @@ impl MeanShiftParams {
         }
     }
 
-    /// The thesis's photon segmentation as SPEC §5 states it: hs = 5, hr = 0.02, pixels and
+    /// The thesis's photon segmentation as docs/method.md, Segment states it: hs = 5, hr = 0.02, pixels and
     /// regions merged within hr, near-zero protection, adaptive minimum size, sequential
     /// rounding of radius 10, refinement by the geometric segmentation. (Merging within a full
     /// hr chains across soft edges: see [`glimpse`](Self::glimpse).)

@@ -1,4 +1,4 @@
-//! DD05's rectangular pyramid (thesis §3.6.1, SPEC §5): a quadtree from the whole image down to
+//! DD05's rectangular pyramid (thesis §3.6.1, docs/method.md, Segment): a quadtree from the whole image down to
 //! single pixels; a rectangle is accepted when the estimated error of its mean is below a
 //! threshold, otherwise split into four.
 

@@ -1,4 +1,4 @@
-//! The Prioritise stage (SPEC §6.4, thesis §3.6.2, §6.4.1, §8.2.3): every component gets a
+//! The Prioritise stage (docs/method.md, Components, thesis §3.6.2, §6.4.1, §8.2.3): every component gets a
 //! [`Priority`]; the render stage takes the unrendered one of highest priority.
 //!
 //! One heuristic is one file here plus one line in [`heuristics`]: its `--priority` value, its

@@ -1,4 +1,4 @@
-//! The photon segmentation's segmenters (SPEC §5, the `--segment` choice), each as systems of
+//! The photon segmentation's segmenters (docs/method.md, Segment, the `--segment` choice), each as systems of
 //! its own: mean shift stage by stage ([`crate::systems::mean_shift`]: filter, connect, merge,
 //! boundaries, round, refine), DD05's rectangular pyramid ([`pyramid`]) and edge detection
 //! ([`edges`]). They advance the per-type work of
