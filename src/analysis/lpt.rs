@@ -275,7 +275,7 @@ impl LptSet {
         let universe: Ast = Parser::new(UNIVERSE, 0)
             .parse_all()
             .expect("the universe parses");
-        let (check, compiled) = automaton::compile(&asts, &universe);
+        let (check, compiled) = automaton::compile(&asts, &universe)?;
         let shown = |path: &[Symbol]| format_symbols(path, |k| check.names_ids[k as usize]);
         if let Some((a, b, path)) = &check.overlap {
             return Err(LptError::Overlap {
@@ -297,7 +297,7 @@ impl LptSet {
                 ),
             });
         }
-        let tables = compiled.finish(check.gap.is_some());
+        let tables = compiled.finish(check.gap.is_some())?;
         let report = write_report(&types, &check, &tables);
         let mut types = types;
         let rest = check.gap.is_some().then(|| {
@@ -531,6 +531,17 @@ impl LptSet {
     }
 }
 
+/// `s` padded with spaces to `width` characters, as `{s:width$}` would, for any width
+/// (`format!` panics on widths above `u16::MAX`, and expressions can be that long).
+fn padded(s: &str, width: usize) -> String {
+    let mut out = s.to_owned();
+    out.extend(std::iter::repeat_n(
+        ' ',
+        width.saturating_sub(s.chars().count()),
+    ));
+    out
+}
+
 /// The text of [`LptSet::report`]; `types` are the user's.
 fn write_report(types: &[Lpt], check: &Check, tables: &Tables) -> String {
     let shown = |path: &[Symbol]| format_symbols(path, |k| tables.alphabet.names_ids(k));
@@ -549,12 +560,14 @@ fn write_report(types: &[Lpt], check: &Check, tables: &Tables) -> String {
             Some(p) => format!("e.g. {}", shown(p)),
             None => format!("matches no path of {UNIVERSE}"),
         };
-        report += &format!("  {:width$}  {:ewidth$}  {example}\n", ty.name, ty.expr);
+        let (name, expr) = (padded(&ty.name, width), padded(&ty.expr, ewidth));
+        report += &format!("  {name}  {expr}  {example}\n");
     }
     match &check.gap {
         Some(gap) => {
             let gap = shown(gap);
-            report += &format!("  {REST:width$}  {added:ewidth$}  e.g. {gap}\n");
+            let (name, expr) = (padded(REST, width), padded(added, ewidth));
+            report += &format!("  {name}  {expr}  e.g. {gap}\n");
             report += &format!(
                 "no overlaps; gaps, filled by '{REST}' (a shortest unmatched path: {gap})\n"
             );

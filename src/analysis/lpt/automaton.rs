@@ -11,7 +11,21 @@
 use std::collections::HashMap;
 
 use super::parse::{Ast, Item};
-use super::{Symbol, VertexKind};
+use super::{LptError, Symbol, VertexKind};
+
+/// The most symbol classes (named ids plus one per letter and `E`): classes are `u16`, and the
+/// subset construction's work grows with their number.
+const MAX_CLASSES: usize = 4096;
+
+/// The most states a subset construction may build: beyond, [`LptError::TooComplex`] (a
+/// pattern like `[SDG]*D[SDG][SDG]…` has exponentially many).
+const MAX_STATES: usize = 4096;
+
+/// Bound on `states · classes · (states + NFA states)`: the work of the subset construction
+/// (per state and class, a closure over up to every NFA state) and of the Moore minimisation
+/// (in the worst case one round per state) together. Keeps every set that is accepted fast to
+/// build; the sets people write are far below it.
+const MAX_WORK: usize = 1 << 26;
 
 /// The DFA's input alphabet: per letter L/D/G/S the ids some expression names, each its own
 /// class, plus one class for "any other id"; `E` is one class.
@@ -26,7 +40,7 @@ pub(crate) struct Alphabet {
 }
 
 impl Alphabet {
-    pub fn new(asts: &[&Ast]) -> Alphabet {
+    pub fn new(asts: &[&Ast]) -> Result<Alphabet, LptError> {
         let mut ids: [Vec<u32>; 4] = Default::default();
         for ast in asts {
             ast.for_each_item(&mut |item| {
@@ -43,9 +57,18 @@ impl Alphabet {
             base[k] = next as u16;
             next += list.len() + 1;
         }
+        if next + 1 > MAX_CLASSES {
+            return Err(LptError::TooComplex {
+                reason: format!(
+                    "it names {} distinct ids, at most {} are allowed",
+                    next - 4,
+                    MAX_CLASSES - 5
+                ),
+            });
+        }
         base[4] = next as u16;
-        let len = u16::try_from(next + 1).expect("fewer than 65535 distinct ids in a set");
-        Alphabet { ids, base, len }
+        let len = (next + 1) as u16;
+        Ok(Alphabet { ids, base, len })
     }
 
     pub fn len(&self) -> usize {
@@ -252,8 +275,9 @@ struct SubsetDfa {
     accepts: Vec<Vec<u32>>,
 }
 
-/// Raw state 0 is always the empty subset, so a dead state exists.
-fn determinize(nfa: &Nfa, classes: usize) -> SubsetDfa {
+/// Raw state 0 is always the empty subset, so a dead state exists. Past [`MAX_STATES`] states
+/// or [`MAX_WORK`], [`LptError::TooComplex`].
+fn determinize(nfa: &Nfa, classes: usize) -> Result<SubsetDfa, LptError> {
     let n = nfa.eps.len();
     let mut seen = vec![false; n];
     let mut ids: HashMap<Vec<u32>, u32> = HashMap::new();
@@ -271,16 +295,34 @@ fn determinize(nfa: &Nfa, classes: usize) -> SubsetDfa {
     let start_id = intern(start, &mut subsets);
     debug_assert_eq!(start_id, 1);
     let mut trans = Vec::new();
+    // The targets of the current subset's edges, per class, in the order the edges are met.
+    let mut by_class: Vec<Vec<u32>> = vec![Vec::new(); classes];
     let mut next = 0;
     while next < subsets.len() {
-        let subset = subsets[next].clone();
-        for c in 0..classes as u16 {
+        let n = subsets.len();
+        let work = n
+            .saturating_mul(classes)
+            .saturating_mul(n.saturating_add(nfa.eps.len()));
+        if n > MAX_STATES || work > MAX_WORK {
+            return Err(LptError::TooComplex {
+                reason: format!(
+                    "its automaton grows past {} states over {classes} symbol classes (from {} \
+                     pattern states)",
+                    n - 1,
+                    nfa.eps.len()
+                ),
+            });
+        }
+        for &s in &subsets[next] {
+            for &(c, t) in &nfa.edges[s as usize] {
+                by_class[c as usize].push(t);
+            }
+        }
+        for targets in by_class.iter_mut() {
             let mut to = Vec::new();
-            for &s in &subset {
-                for &(ec, t) in &nfa.edges[s as usize] {
-                    if ec == c && !std::mem::replace(&mut seen[t as usize], true) {
-                        to.push(t);
-                    }
+            for t in targets.drain(..) {
+                if !std::mem::replace(&mut seen[t as usize], true) {
+                    to.push(t);
                 }
             }
             nfa.closure(&mut to, &mut seen);
@@ -296,12 +338,12 @@ fn determinize(nfa: &Nfa, classes: usize) -> SubsetDfa {
                 .collect()
         })
         .collect();
-    SubsetDfa {
+    Ok(SubsetDfa {
         classes,
         trans,
         subsets,
         accepts,
-    }
+    })
 }
 
 /// The minimised automaton the API steps: state 0 is the one dead state, state 1 the start.
@@ -482,16 +524,16 @@ pub(crate) struct Compiled {
 }
 
 /// Compiles the user types plus the universe and runs the partition check.
-pub(crate) fn compile(types: &[Ast], universe: &Ast) -> (Check, Compiled) {
+pub(crate) fn compile(types: &[Ast], universe: &Ast) -> Result<(Check, Compiled), LptError> {
     let all: Vec<&Ast> = types.iter().chain(std::iter::once(universe)).collect();
-    let alphabet = Alphabet::new(&all);
+    let alphabet = Alphabet::new(&all)?;
     let mut nfa = Nfa::new();
     for ast in &all {
         nfa.add(ast, &alphabet);
     }
     let n_user = types.len();
     let u = n_user as u32;
-    let fwd = determinize(&nfa, alphabet.len());
+    let fwd = determinize(&nfa, alphabet.len())?;
 
     // Breadth-first search from the start over the DFA (a product with the universe already,
     // since the universe is one of its patterns): the first state of each kind found is reached
@@ -550,13 +592,15 @@ pub(crate) fn compile(types: &[Ast], universe: &Ast) -> (Check, Compiled) {
         fwd,
         n_user,
     };
-    (check, compiled)
+    Ok((check, compiled))
 }
 
 impl Compiled {
     /// Builds the tables of a set that passed the check (no overlap; `add_rest` iff a gap).
     /// `rest`, if added, is type index `n_user`.
-    pub fn finish(self, add_rest: bool) -> Tables {
+    /// The reverse automaton can exceed the limits the forward one kept:
+    /// [`LptError::TooComplex`].
+    pub fn finish(self, add_rest: bool) -> Result<Tables, LptError> {
         let Compiled {
             alphabet,
             nfa,
@@ -577,7 +621,7 @@ impl Compiled {
         let (forward, f_of) = minimize(&fwd, &out_f, ntypes);
 
         let rnfa = nfa.reversed();
-        let rev = determinize(&rnfa, alphabet.len());
+        let rev = determinize(&rnfa, alphabet.len())?;
         let out_r: Vec<u32> = rev.accepts.iter().map(|a| output(a)).collect();
         let (reverse, r_of) = minimize(&rev, &out_r, ntypes);
 
@@ -614,11 +658,11 @@ impl Compiled {
                 join[f * reverse.len() + r] = output(&owners);
             }
         }
-        Tables {
+        Ok(Tables {
             alphabet,
             forward,
             reverse,
             join,
-        }
+        })
     }
 }

@@ -35,6 +35,8 @@ pub enum LptError {
     },
     /// A types file that could not be read.
     Io { path: PathBuf, message: String },
+    /// A set whose automaton would be too large to build in reasonable time and memory.
+    TooComplex { reason: String },
 }
 
 impl LptError {
@@ -76,6 +78,11 @@ impl fmt::Display for LptError {
                 write!(f, "{}:{line}: {error}", path.display())
             }
             LptError::Io { path, message } => write!(f, "{}: {message}", path.display()),
+            LptError::TooComplex { reason } => write!(
+                f,
+                "the set of types is too complex: {reason}; use fewer or shorter expressions \
+                 (fewer distinct ids, fewer fixed-length runs after a '*')"
+            ),
         }
     }
 }

@@ -60,6 +60,11 @@ pub(crate) struct Parser<'a> {
 
 const VERTEX: &str = "a vertex letter (L, D, G, S, E), '[' or '('";
 
+/// The deepest nesting of groups an expression may have. The parser, the compiler and the
+/// syntax tree's drop recurse once per level, so an unbounded depth (`((((…`) would overflow
+/// the stack; no light path type needs more than a handful.
+pub(crate) const MAX_DEPTH: usize = 64;
+
 impl<'a> Parser<'a> {
     /// A parser for the characters of `text` from char position `start` on; error positions and
     /// the caret refer to the whole `text`.
@@ -163,16 +168,25 @@ impl<'a> Parser<'a> {
         })
     }
 
+    /// An atom and its quantifiers. Stacked quantifiers fold into one (`X++` is `X+`, `X??` is
+    /// `X?`, any other pair is `X*`): the same language, and the tree stays as deep as the
+    /// groups however many quantifiers follow.
     fn repeat(&mut self) -> Result<Ast, LptError> {
         let mut ast = self.atom()?;
         loop {
-            ast = match self.peek() {
-                Some('*') => Ast::Star(Box::new(ast)),
-                Some('+') => Ast::Plus(Box::new(ast)),
-                Some('?') => Ast::Opt(Box::new(ast)),
+            let q = match self.peek() {
+                Some(q @ ('*' | '+' | '?')) => q,
                 _ => return Ok(ast),
             };
             self.pos += 1;
+            ast = match (ast, q) {
+                (Ast::Plus(inner), '+') => Ast::Plus(inner),
+                (Ast::Opt(inner), '?') => Ast::Opt(inner),
+                (Ast::Star(inner) | Ast::Plus(inner) | Ast::Opt(inner), _) => Ast::Star(inner),
+                (ast, '*') => Ast::Star(Box::new(ast)),
+                (ast, '+') => Ast::Plus(Box::new(ast)),
+                (ast, _) => Ast::Opt(Box::new(ast)),
+            };
         }
     }
 
@@ -180,6 +194,15 @@ impl<'a> Parser<'a> {
         let start = self.pos;
         match self.peek() {
             Some('(') => {
+                if self.depth >= MAX_DEPTH {
+                    return Err(self.error(
+                        self.pos,
+                        format!(
+                            "a vertex letter (L, D, G, S, E) or '[': at most {MAX_DEPTH} groups \
+                             can be nested"
+                        ),
+                    ));
+                }
                 self.pos += 1;
                 self.depth += 1;
                 let inner = self.alt(Context::Group(start))?;
