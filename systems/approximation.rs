@@ -16,11 +16,12 @@ use crate::{
     method::component::uniform_approximation,
     method::incremental::Composite,
     model::stages::PipelineSystems,
-    model::{Film, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData},
+    model::{Film, LptTypes, PhotonSettings, Pixel, PixelLayers, PrimaryObject, SceneData},
     systems::components::{
         ComponentCells, CompositeImage, EstimateLayers, IncrementalSettings, LightComponent,
         component_defs, incremental,
     },
+    systems::pixels::PixelEntities,
 };
 
 pub fn add_systems(startup: &mut Schedule) {
@@ -44,6 +45,7 @@ pub fn approximate(
     cells: Res<ComponentCells>,
     pixels: Query<(&Pixel, &LptEstimate, &PrimaryObject)>,
     components: Query<&LightComponent>,
+    entities: Query<(Entity, &Pixel)>,
     analysis: Option<Analysis>,
 ) {
     let approx = approximations(
@@ -64,6 +66,17 @@ pub fn approximate(
         settings.blur_passes,
     );
     commands.insert_resource(CompositeImage(composite));
+    // Every pixel carries its sums over the rendered components, per type (none yet).
+    let index = PixelEntities::of(&film, entities.iter().map(|(e, p)| (e, *p)));
+    let types = lpt.0.len();
+    commands.insert_batch(
+        index
+            .0
+            .iter()
+            .map(|&e| (e, PixelLayers::new(types)))
+            .collect::<Vec<_>>(),
+    );
+    commands.insert_resource(index);
 }
 
 /// The photon map and its settings, when the run has an analysis.

@@ -14,13 +14,13 @@ use glam::Vec3;
 use crate::{
     method::incremental::{BlurMode, ComponentSamples, SeamStep},
     model::stages::PipelineSystems,
-    model::{Film, LptOutput, LptStats, LptTypes, Pixel},
+    model::{Film, LptOutput, LptStats, LptTypes, Pixel, PixelLayers},
     render::integrator::SampleStats,
     systems::{
         blurs::blur_fn,
         components::{CompositeImage, LightComponent, Rendered},
         light_tracing::LightTraced,
-        pixels::gather,
+        pixels::{PixelEntities, gather},
     },
 };
 
@@ -28,7 +28,8 @@ use crate::{
 /// every pass: after the component it rendered).
 pub fn add_systems(schedule: &mut Schedule) {
     schedule.add_systems(
-        compose_composite
+        (sum_rendered_components, compose_composite)
+            .chain()
             .run_if(resource_exists::<CompositeImage>)
             .in_set(PipelineSystems::Blur),
     );
@@ -46,20 +47,51 @@ pub fn add_finish_systems(finish: &mut Schedule) {
 }
 
 /// Sums every changed type's rendered components ([`ComponentSamples`] on their entities, in
-/// render order) into the composite, then blurs the approximated pixels of every layer that
-/// changed.
+/// render order) into the pixels they cover ([`PixelLayers`]).
+pub fn sum_rendered_components(
+    composite: Res<CompositeImage>,
+    index: Res<PixelEntities>,
+    rendered: Query<(&LightComponent, &Rendered, &ComponentSamples)>,
+    mut pixels: Query<&mut PixelLayers>,
+) {
+    for t in (0..composite.0.approx.len()).filter(|&t| composite.0.is_stale(t)) {
+        for mut p in &mut pixels {
+            p.reset(t);
+        }
+        let mut of_type: Vec<_> = rendered.iter().filter(|(c, _, _)| c.def.lpt == t).collect();
+        of_type.sort_by_key(|(_, r, _)| r.step);
+        for (c, _, s) in of_type {
+            for ((&v, &var), &i) in s.values.iter().zip(&s.variance).zip(&c.def.pixels) {
+                let mut p = pixels
+                    .get_mut(index.0[i as usize])
+                    .expect("every pixel entity carries PixelLayers");
+                p.add(t, v, var);
+            }
+        }
+    }
+}
+
+/// Gathers every changed type's per-pixel sums into the composite, then blurs the
+/// approximated pixels of every layer that changed.
 pub fn compose_composite(
     mut composite: ResMut<CompositeImage>,
-    rendered: Query<(&LightComponent, &Rendered, &ComponentSamples)>,
+    index: Res<PixelEntities>,
+    pixels: Query<&PixelLayers>,
 ) {
     let composite = &mut composite.0;
     for t in 0..composite.approx.len() {
         if !composite.is_stale(t) {
             continue;
         }
-        let mut of_type: Vec<_> = rendered.iter().filter(|(c, _, _)| c.def.lpt == t).collect();
-        of_type.sort_by_key(|(_, r, _)| r.step);
-        composite.rebuild(t, of_type.iter().map(|(c, _, s)| (&c.def, *s)));
+        composite.load(
+            t,
+            index.0.iter().map(|&e| {
+                let p = pixels
+                    .get(e)
+                    .expect("every pixel entity carries PixelLayers");
+                (p.rendered[t], p.variance[t], p.covered[t])
+            }),
+        );
     }
     composite.compose(blur_fn(composite.blur));
 }

@@ -48,6 +48,22 @@ pub fn spawn_pixels(
     }
 }
 
+/// The pixel entities in row-major order, for systems that address pixels by index (the
+/// components' pixel lists).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct PixelEntities(pub Vec<Entity>);
+
+impl PixelEntities {
+    /// Indexes the pixel entities of `film`.
+    pub fn of(film: &Film, pixels: impl Iterator<Item = (Entity, Pixel)>) -> Self {
+        let mut out = vec![Entity::PLACEHOLDER; film.pixel_count()];
+        for (e, p) in pixels {
+            out[(p.y * film.width + p.x) as usize] = e;
+        }
+        Self(out)
+    }
+}
+
 /// Gathers per-pixel values into a row-major buffer (entity order is not pixel order).
 pub fn gather<T: Copy + Default>(film: &Film, items: impl Iterator<Item = (Pixel, T)>) -> Vec<T> {
     let mut out = vec![T::default(); film.pixel_count()];

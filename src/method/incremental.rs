@@ -705,31 +705,28 @@ impl Composite {
         self.layers[t] = None;
     }
 
-    /// Type `t`'s rendered components changed: its sums are stale until [`rebuild`](Self::rebuild).
+    /// Type `t`'s rendered components changed: its sums are stale until [`load`](Self::load).
     pub fn mark_changed(&mut self, t: usize) {
         self.stale[t] = true;
         self.layers[t] = None;
     }
 
-    /// Whether type `t`'s sums wait for [`rebuild`](Self::rebuild).
+    /// Whether type `t`'s sums wait for [`load`](Self::load).
     pub fn is_stale(&self, t: usize) -> bool {
         self.stale[t]
     }
 
-    /// Type `t`'s sums anew from its rendered components, in the order given (render order:
-    /// the sums are then bit for bit what adding them one by one gave).
-    pub fn rebuild<'a>(
-        &mut self,
-        t: usize,
-        components: impl IntoIterator<Item = (&'a ComponentDef, &'a ComponentSamples)>,
-    ) {
-        self.rendered[t].fill(Vec3::ZERO);
-        self.variance[t].fill(0.0);
-        self.covered[t].fill(0);
-        for (c, s) in components {
-            debug_assert_eq!(c.lpt, t);
-            self.add(c, s);
-        }
+    /// Type `t`'s sums, gathered per pixel (row-major) from the pixels' own sums over its
+    /// rendered components ([`PixelLayers`](crate::model::PixelLayers)).
+    pub fn load(&mut self, t: usize, pixels: impl IntoIterator<Item = (Vec3, f32, u8)>) {
+        let n = self.width * self.height;
+        let (rendered, (variance, covered)): (Vec<Vec3>, (Vec<f32>, Vec<u8>)) =
+            pixels.into_iter().map(|(v, var, c)| (v, (var, c))).unzip();
+        assert_eq!(rendered.len(), n, "one entry per pixel of the image");
+        self.rendered[t] = rendered;
+        self.variance[t] = variance;
+        self.covered[t] = covered;
+        self.layers[t] = None;
         self.stale[t] = false;
     }
 

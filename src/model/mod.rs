@@ -370,6 +370,43 @@ impl PhotonSettings {
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct LptOutput;
 
+/// The incremental methods' per-pixel sums over the rendered components, per light path type
+/// (index = type of [`LptTypes`]): what the rendered components covering the pixel add (their
+/// samples' value, its variance) and how many of them there are. The Blur stage sums a type
+/// anew from its components' samples whenever one of them was rendered, and composes the
+/// image from these sums.
+#[derive(Component, Clone, Debug, Default)]
+pub struct PixelLayers {
+    pub rendered: Vec<Vec3>,
+    pub variance: Vec<f32>,
+    pub covered: Vec<u8>,
+}
+
+impl PixelLayers {
+    pub fn new(types: usize) -> Self {
+        Self {
+            rendered: vec![Vec3::ZERO; types],
+            variance: vec![0.0; types],
+            covered: vec![0; types],
+        }
+    }
+
+    /// Forgets type `t`'s rendered components.
+    pub fn reset(&mut self, t: usize) {
+        self.rendered[t] = Vec3::ZERO;
+        self.variance[t] = 0.0;
+        self.covered[t] = 0;
+    }
+
+    /// Adds one rendered component's value and variance at this pixel to type `t`.
+    #[inline]
+    pub fn add(&mut self, t: usize, value: Vec3, variance: f32) {
+        self.rendered[t] += value;
+        self.variance[t] += variance;
+        self.covered[t] = self.covered[t].saturating_add(1);
+    }
+}
+
 /// Per-pixel sums of the path tracer's samples split by light path type (index = type of
 /// [`LptTypes`]); divided by [`SampleStats::count`] they are the per-type means, and their sum
 /// over types is the pixel's mean.
