@@ -70,6 +70,7 @@ pub fn build_schedules(write_outputs: bool, live_view: bool) -> Schedules {
         systems::step_output::add_step_systems(&mut pass);
         finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
         systems::step_output::add_finish_systems(&mut finish);
+        systems::writer::add_finish_systems(&mut finish);
     }
     if live_view {
         systems::live_view::add_startup_systems(&mut startup);
@@ -207,6 +208,8 @@ pub struct RenderOutcome {
     /// `(system, stage)` pairs of the schedules, for the timing table.
     pub stages: Vec<(String, String)>,
     pub intermediates: u32,
+    /// What writing the intermediates cost, when they were written.
+    pub writer: Option<systems::writer::WriterReport>,
     /// Per-type mean images `(type name, pixels)` when the job classified by light path type.
     pub lpt_layers: Vec<(String, Vec<Vec3>)>,
     /// The per-pixel estimate (row-major) when the job shot photons.
@@ -325,6 +328,9 @@ fn build_world(job: &RenderJob) -> World {
         job.settings.every,
         write && job.intermediates,
     ));
+    if write && job.intermediates {
+        world.insert_resource(systems::writer::ImageWriter::spawn());
+    }
 
     world
 }
@@ -570,6 +576,9 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
         counters: world.resource::<RenderCounters>().clone(),
         stages,
         intermediates: world.resource::<OutputPlan>().step,
+        writer: world
+            .get_resource::<systems::writer::WriterReport>()
+            .copied(),
         lpt_layers,
         estimate,
         photon_counts,

@@ -14,7 +14,7 @@
 //! | Prioritise | [`priorities`] |
 //! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
 //! | Blur | [`composite`] (with a kernel of [`blurs`]) |
-//! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`) |
+//! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`), [`writer`] (the intermediates' writer thread) |
 
 pub mod approximation;
 pub mod blurs;
@@ -33,3 +33,4 @@ pub mod priorities;
 pub mod segmentation;
 pub mod segmenters;
 pub mod step_output;
+pub mod writer;

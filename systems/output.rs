@@ -1,22 +1,23 @@
 //! Writing images: intermediates during the render (doubling spp or every N seconds), the final
 //! image, and the CSV log — all atomically.
 
-use std::path::Path;
-
-use anyhow::Result;
 use bevy_ecs::prelude::*;
 use glam::Vec3;
 
 use crate::{
     evaluation::measure::{ReferenceImage, ReferenceRun},
     evaluation::metrics::ImageError,
-    image::{Attribute, ChannelImage, write_atomically, write_exr, write_png},
+    image::{Attribute, ChannelImage, write_atomically},
     model::stages::OutputErrors,
     model::stages::PipelineSystems,
     model::{Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings},
     render::integrator::SampleStats,
     render::lighttrace::LightImage,
-    systems::{light_tracing::LightTraced, pixels::gather},
+    systems::{
+        light_tracing::LightTraced,
+        pixels::gather,
+        writer::{ImageWriter, WriteJob, write, write_image_pair},
+    },
 };
 
 pub fn add_systems(schedule: &mut Schedule) {
@@ -106,12 +107,6 @@ pub fn current_image(
     (img, rgb)
 }
 
-/// Writes an EXR and its PNG preview.
-pub fn write_image_pair(exr: &Path, img: &ChannelImage, rgb: &[Vec3]) -> Result<()> {
-    write_exr(exr, img)?;
-    write_png(&exr.with_extension("png"), img.width, img.height, rgb)
-}
-
 /// The error of `rgb` against the reference, if the run has one; the time it takes is left
 /// out of the run's elapsed time.
 pub fn measure(
@@ -140,7 +135,7 @@ pub fn write_intermediate(
     mut progress: ResMut<Progress>,
     mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
-    lpt: Option<Res<LptTypes>>,
+    (lpt, mut writer): (Option<Res<LptTypes>>, Option<ResMut<ImageWriter>>),
     reference: Option<Res<ReferenceImage>>,
     pixels: OutputPixels,
 ) {
@@ -156,21 +151,25 @@ pub fn write_intermediate(
     }
     plan.step += 1;
     let path = plan.step_path(plan.step, "exr");
-    let (img, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
-    if let Err(e) = write_image_pair(&path, &img, &rgb) {
-        errors.0.push(format!("{e:#}"));
-    }
+    let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
     let seconds = progress.elapsed().as_secs_f64();
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let job = WriteJob::ImagePair {
+        exr: path,
+        image,
+        rgb,
+    };
+    write(writer.as_deref_mut(), &mut errors, job);
     let row = LogRow {
         step: plan.step,
         pass: progress.pass,
         spp: progress.spp_done,
         seconds,
-        file: path
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        file,
         component: String::new(),
         error,
     };

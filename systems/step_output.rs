@@ -13,6 +13,7 @@ use crate::{
         CompositeImage, IncrementalSettings, LastStep, LightComponent, Rendered, incremental,
     },
     systems::output::composite_image,
+    systems::writer::{ImageWriter, WriteJob, write},
 };
 
 /// `write_step` in the output stage (startup: step 0, the approximation; passes: each step),
@@ -50,7 +51,7 @@ pub fn write_step(
     mut progress: Option<ResMut<Progress>>,
     mut plan: ResMut<OutputPlan>,
     mut errors: ResMut<OutputErrors>,
-    composite: Res<CompositeImage>,
+    (composite, mut writer): (Res<CompositeImage>, Option<ResMut<ImageWriter>>),
     last: Res<LastStep>,
     reference: Option<Res<crate::evaluation::measure::ReferenceImage>>,
 ) {
@@ -63,22 +64,26 @@ pub fn write_step(
     let step = progress.as_ref().map_or(0, |p| p.pass);
     let seconds = progress.as_ref().map_or(0.0, |p| p.elapsed().as_secs_f64());
     let path = plan.step_path(step, "exr");
-    let (img, rgb) = composite_image(&film, &run, seconds, step, &composite.0);
-    if let Err(e) = crate::systems::output::write_image_pair(&path, &img, &rgb) {
-        errors.0.push(format!("{e:#}"));
-    }
+    let (image, rgb) = composite_image(&film, &run, seconds, step, &composite.0);
     plan.step = plan.step.max(step);
     let error =
         crate::systems::output::measure(reference.as_deref(), progress.as_deref_mut(), &rgb);
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let job = WriteJob::ImagePair {
+        exr: path,
+        image,
+        rgb,
+    };
+    write(writer.as_deref_mut(), &mut errors, job);
     let row = LogRow {
         step,
         pass: step,
         spp: progress.as_ref().map_or(0, |p| p.spp_done),
         seconds,
-        file: path
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        file,
         component: what,
         error,
     };
@@ -110,13 +115,13 @@ pub fn write_step_pictures(
     settings: Res<IncrementalSettings>,
     progress: Option<Res<Progress>>,
     plan: Res<OutputPlan>,
-    mut errors: ResMut<OutputErrors>,
+    (mut errors, mut writer): (ResMut<OutputErrors>, Option<ResMut<ImageWriter>>),
     composite: Res<CompositeImage>,
     mut thumbs: ResMut<Thumbnails>,
     last: Res<LastStep>,
     rendered: Query<(&LightComponent, &Rendered)>,
 ) {
-    use crate::{evaluation::pictures, image::write_png_rgb8};
+    use crate::evaluation::pictures;
     if last.0.is_none() || !plan.intermediates {
         return;
     }
@@ -125,29 +130,36 @@ pub fn write_step_pictures(
     let seconds = progress.as_ref().map_or(0.0, |p| p.elapsed().as_secs_f64());
     let (rgb, _) = composite.0.image();
     let this = rendered.iter().find(|(_, r)| r.step == step && step > 0);
-    let mut write = |path: std::path::PathBuf, pic: &pictures::Picture| {
-        if let Err(e) = write_png_rgb8(&path, pic.width, pic.height, &pic.bytes) {
-            errors.0.push(format!("{e:#}"));
-        }
+    let mut queue = |path: std::path::PathBuf,
+                     draw: Box<dyn FnOnce() -> pictures::Picture + Send>| {
+        write(
+            writer.as_deref_mut(),
+            &mut errors,
+            WriteJob::Picture { path, draw },
+        );
     };
     if step == 0 {
         let lum: Vec<f32> = rgb.iter().map(|&c| luminance(c)).collect();
-        let map = crate::method::perception::threshold_map(&lum, w, h, &settings.threshold);
-        let bytes = crate::method::perception::threshold_picture(
-            &map,
-            None,
-            crate::method::perception::Palette::Grey,
+        let threshold = settings.threshold;
+        queue(
+            plan.sibling("threshold.png"),
+            Box::new(move || {
+                use crate::method::perception::{Palette, threshold_map, threshold_picture};
+                let map = threshold_map(&lum, w, h, &threshold);
+                pictures::Picture {
+                    width: w,
+                    height: h,
+                    bytes: threshold_picture(&map, None, Palette::Grey),
+                }
+            }),
         );
-        let pic = pictures::Picture {
-            width: w,
-            height: h,
-            bytes,
-        };
-        write(plan.sibling("threshold.png"), &pic);
     }
     if let Some((c, _)) = this {
-        let pic = pictures::region_highlight(&rgb, w, h, &c.def.pixels);
-        write(plan.step_path(step, "region.png"), &pic);
+        let (image, region) = (rgb.clone(), c.def.pixels.clone());
+        queue(
+            plan.step_path(step, "region.png"),
+            Box::new(move || pictures::region_highlight(&image, w, h, &region)),
+        );
     }
     if thumbs.0.len() < SHEET_STEPS {
         let mut lines = vec![format!("{step}  {seconds:.1} s")];

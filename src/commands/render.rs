@@ -249,8 +249,21 @@ fn incremental_summary(
         args.incremental.budget.is_some(),
     ));
     lines.push(seam_line(&outcome.seams, blur));
+    lines.extend(writer_line(outcome));
     lines.extend(visible_line(outcome));
     lines
+}
+
+/// What writing the intermediates cost: the writer thread's work, and how long the render
+/// waited for it (a full queue, the end of the run).
+fn writer_line(outcome: &RenderOutcome) -> Option<String> {
+    let w = outcome.writer?;
+    Some(format!(
+        "intermediates: {} files encoded and written in {:.2} s on the writer thread; the render waited {:.2} s for it",
+        w.files,
+        w.busy.as_secs_f64(),
+        w.waited.as_secs_f64()
+    ))
 }
 
 /// The seam step between rendered and approximated parts (`blur` the run's, for the line
@@ -297,7 +310,10 @@ fn report_pt(scene: &str, outcome: &RenderOutcome, output: &std::path::Path, qui
             output.display(),
             outcome.intermediates,
         );
-        if let Some(line) = visible_line(outcome) {
+        for line in writer_line(outcome)
+            .into_iter()
+            .chain(visible_line(outcome))
+        {
             eprintln!("{line}");
         }
     }
