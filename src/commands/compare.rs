@@ -44,6 +44,19 @@ pub struct Comparison {
     pub flip: FlipResult,
     /// Per feature of [`Feature::ALL`], its error when the reference marks it.
     pub features: Vec<(Feature, Option<f64>)>,
+    /// Mean luminance over the image of the test image and of the reference (a bias shows
+    /// here before any per-pixel error does).
+    pub mean: (f64, f64),
+}
+
+/// Mean luminance over the pixels, non-finite pixels left out.
+fn mean_luminance(img: &[Vec3]) -> f64 {
+    let finite = img.iter().filter(|v| v.is_finite());
+    let n = finite.clone().count().max(1) as f64;
+    finite
+        .map(|&v| f64::from(crate::image::luminance(v)))
+        .sum::<f64>()
+        / n
 }
 
 impl Comparison {
@@ -59,6 +72,15 @@ impl Comparison {
             "relMSE {:.6}  HDR-FLIP {:.4}{features}  ({w}×{h}; invalid pixels: {} / {})",
             self.rel_mse.value, self.flip.mean, self.rel_mse.invalid, self.flip.invalid
         )];
+        let (t, r) = self.mean;
+        let off = if r > 0.0 {
+            format!(" ({:+.2} %)", 100.0 * (t / r - 1.0))
+        } else {
+            String::new()
+        };
+        lines.push(format!(
+            "  mean luminance {t:.6} against the reference's {r:.6}{off}"
+        ));
         if let Some(e) = self.flip.exposures {
             let each: Vec<String> = self
                 .flip
@@ -112,6 +134,7 @@ pub fn compare(test: &Path, reference: &Path) -> Result<Comparison> {
         rel_mse: metrics::rel_mse(&t, &r.rgb, metrics::DEFAULT_REL_MSE_EPS),
         flip: metrics::hdr_flip(&t, &r.rgb, w, h, &Default::default()),
         features: Feature::ALL.into_iter().zip(r.feature_errors(&t)).collect(),
+        mean: (mean_luminance(&t), mean_luminance(&r.rgb)),
     })
 }
 
@@ -154,6 +177,10 @@ mod tests {
             c.rel_mse.value
         );
         assert!(c.flip.mean > 0.0);
+        assert_eq!(
+            c.lines()[1],
+            "  mean luminance 2.000000 against the reference's 1.000000 (+100.00 %)"
+        );
         assert!(
             c.lines()[0].starts_with("relMSE 0.990099  HDR-FLIP "),
             "{:?}",
