@@ -965,6 +965,94 @@ fn two_rooms() -> Scene {
 /// faces point inward; the material is diffuse, albedo 0.5, and emits 0.5. In a closed furnace
 /// with uniform emission Le and albedo ρ the radiance is Le/(1−ρ) = 0.5/0.5 = 1.0 exactly,
 /// everywhere and in every direction (whatever the tessellation). 64 × 32 segments.
+/// Test scene — `closed-box.gltf` (64×64). Intent: the thesis presets' defects reported on a
+/// held-out scene (an emitter halo, a dark bias, speckles in a mirror): a *closed* box
+/// x ∈ \[−1,1\], y ∈ \[0,2\], z ∈ \[−1,1.6\] (white walls, red left, green right, a white front
+/// wall behind the camera) lit only by a small ceiling light (0.3 × 0.3, radiance 80, 1 mm under
+/// the ceiling, facing down) that the camera sees, with a glass sphere (r = 0.3) on the floor on
+/// the left and a mirror block turned 25° on the right. Every path stays in the box, so the
+/// interreflections carry a large share of the light, and the caustic under the sphere and
+/// everything seen in the mirror are paths a path tracer finds only through the light's small
+/// area.
+fn closed_box() -> Scene {
+    let mut s = Scene::new(
+        "closed-box.gltf",
+        64,
+        64,
+        Camera {
+            eye: DVec3::new(0.0, 1.0, 1.5),
+            target: DVec3::new(0.0, 0.95, -1.0),
+            up: DVec3::Y,
+            yfov_deg: 62.0,
+        },
+        "Closed Cornell box (front wall behind the camera) lit by a small ceiling light          (0.3x0.3, radiance 80) the camera sees; a glass sphere (r 0.3) and a mirror block.          Test scene for the emitter halo and the dark bias of the thesis presets.",
+    );
+    let white = s.mat("white", Mat::Diffuse(WHITE));
+    let red = s.mat("red", Mat::Diffuse(RED));
+    let green = s.mat("green", Mat::Diffuse(GREEN));
+    let (z0, z1) = (-1.0, 1.6);
+    s.obj("floor", aa_rect(1, 0.0, (-1.0, 1.0), (z0, z1), 1.0), white);
+    s.obj(
+        "ceiling",
+        aa_rect(1, 2.0, (-1.0, 1.0), (z0, z1), -1.0),
+        white,
+    );
+    s.obj(
+        "back wall",
+        aa_rect(2, z0, (-1.0, 1.0), (0.0, 2.0), 1.0),
+        white,
+    );
+    s.obj(
+        "front wall",
+        aa_rect(2, z1, (-1.0, 1.0), (0.0, 2.0), -1.0),
+        white,
+    );
+    s.obj(
+        "left wall",
+        aa_rect(0, -1.0, (0.0, 2.0), (z0, z1), 1.0),
+        red,
+    );
+    s.obj(
+        "right wall",
+        aa_rect(0, 1.0, (0.0, 2.0), (z0, z1), -1.0),
+        green,
+    );
+    let light = s.mat("ceiling light", Mat::Emitter(80.0));
+    s.obj(
+        "ceiling light",
+        rect(
+            DVec3::new(0.0, 1.999, -0.45),
+            DVec3::new(0.15, 0.0, 0.0),
+            DVec3::new(0.0, 0.0, 0.15),
+        ),
+        light,
+    );
+    let glass = s.mat("glass", Mat::Glass);
+    s.obj(
+        "glass sphere",
+        ellipsoid(
+            DVec3::new(-0.4, 0.3 + 1e-4, -0.45),
+            DVec3::splat(0.3),
+            64,
+            32,
+            false,
+        ),
+        glass,
+    );
+    let mirror = s.mat("mirror", Mat::Mirror([0.9, 0.9, 0.9]));
+    s.obj(
+        "mirror block",
+        cuboid(
+            DVec3::new(0.48, 0.4, -0.6),
+            DVec3::new(0.22, 0.4, 0.22),
+            yaw(25.0),
+            false,
+        ),
+        mirror,
+    );
+    s
+}
+
 fn furnace_emissive() -> Scene {
     let mut s = Scene::new(
         "furnace-emissive.gltf",
@@ -1588,7 +1676,13 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let test_scenes = vec![furnace_emissive(), furnace_point(), lit_quad(), quad_area()];
+    let test_scenes = vec![
+        furnace_emissive(),
+        furnace_point(),
+        lit_quad(),
+        quad_area(),
+        closed_box(),
+    ];
     let mut failed = false;
     let mut total = 0;
     for (dir, scenes) in [(&out_dir, &main_scenes), (&tests_dir, &test_scenes)] {

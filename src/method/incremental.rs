@@ -745,6 +745,30 @@ impl Composite {
         self.needed[t][i] > 0 && self.covered[t][i] >= self.needed[t][i]
     }
 
+    /// Type `t`'s blur partition: its cells, with the pixels no component of the type covers
+    /// split off each cell into a cell of their own. Those pixels stay approximated for good;
+    /// blurred together with the rendered pixels of their cell they would take on what the
+    /// components beside them rendered — at an emitter's edge, the emitter's radiance, spread
+    /// over the surface around it as a halo.
+    fn settled_apart(&self, t: usize) -> Vec<u32> {
+        let cells = &self.cells[t];
+        let Some(&top) = cells.iter().max() else {
+            return Vec::new();
+        };
+        let apart = top.saturating_add(1);
+        cells
+            .iter()
+            .zip(&self.needed[t])
+            .map(|(&c, &needed)| {
+                if needed == 0 {
+                    c.saturating_add(apart)
+                } else {
+                    c
+                }
+            })
+            .collect()
+    }
+
     fn layer(&self, t: usize, blur: BlurFn) -> Vec<Vec3> {
         let n = self.width * self.height;
         let mask: Vec<bool> = (0..n).map(|i| self.is_rendered(t, i)).collect();
@@ -759,7 +783,7 @@ impl Composite {
             .collect();
         blur(&BlurInput {
             raw: &raw,
-            cells: &self.cells[t],
+            cells: &self.settled_apart(t),
             mask: &mask,
             width: self.width,
             height: self.height,
@@ -1151,5 +1175,55 @@ mod tests {
             None,
             "everything covered is rendered: (3, 4) is no seam"
         );
+    }
+
+    /// An emitter's edge (the om/vb+ab halo): one cell of 16×16 pixels, one component of
+    /// one type covering its left 3 columns and rendered at radiance 80 there; the rest
+    /// of the cell no component covers, approximated at 0.25 for good. Whatever the blur,
+    /// the uncovered pixels keep their approximation exactly, and nothing of the 80 reaches
+    /// them.
+    #[test]
+    fn pixels_no_component_covers_keep_their_approximation_beside_a_rendered_emitter() {
+        let (w, h) = (16usize, 16usize);
+        let edge: Vec<u32> = (0..h)
+            .flat_map(|y| (0..3).map(move |x| (y * w + x) as u32))
+            .collect();
+        let def = ComponentDef {
+            lpt: 0,
+            object: None,
+            pixels: edge.clone(),
+            mean: Vec3::splat(80.0),
+            energy: 1.0,
+            estimate: Vec::new(),
+        };
+        use crate::method::blur::{SeamFreeParams, masked_partitioned_blur, seam_free_blur};
+        let masked: BlurFn =
+            |b| masked_partitioned_blur(b.raw, b.cells, b.mask, b.width, b.height, b.passes);
+        let seam_free: BlurFn = |b| {
+            let params = SeamFreeParams {
+                passes: b.passes,
+                ..Default::default()
+            };
+            seam_free_blur(b.raw, b.cells, b.mask, b.width, b.height, &params)
+        };
+        for (blur, kernel) in [(BlurMode::Masked, masked), (BlurMode::SeamFree, seam_free)] {
+            let mut comp = Composite::new(
+                w,
+                h,
+                vec![vec![Vec3::splat(0.25); w * h]],
+                vec![vec![0; w * h]],
+                std::slice::from_ref(&def),
+                blur,
+                20,
+            );
+            let samples = comp.photon_samples(&def, &vec![Vec3::splat(80.0); edge.len()]);
+            comp.add(&def, &samples);
+            comp.compose(kernel);
+            let layer = comp.composed(0);
+            for (i, v) in layer.iter().enumerate() {
+                let want = if i % w < 3 { 80.0 } else { 0.25 };
+                assert_eq!(*v, Vec3::splat(want), "{blur:?}: pixel {i}");
+            }
+        }
     }
 }
