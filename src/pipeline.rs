@@ -377,8 +377,7 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     let film = world.resource::<Film>().clone();
     let lpt = world.resource::<LptTypes>().0.clone();
     let mut q = world.query::<(&Pixel, &LptEstimate)>();
-    let estimate =
-        systems::pixels::gather_cloned(&film, q.iter(&world).map(|(p, e)| (*p, e.clone())));
+    let estimate = systems::pixels::gather(&film, q.iter(&world).map(|(p, e)| (*p, e.clone())));
     let mut q = world.query::<(&Pixel, &PrimaryObject)>();
     let objects = systems::pixels::gather(&film, q.iter(&world).map(|(p, o)| (*p, o.0)));
     let mut q = world.query::<&Segment>();
@@ -525,7 +524,7 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
         .contains_resource::<crate::analysis::photon::PhotonMap>()
         .then(|| {
             let mut q = world.query::<(&Pixel, &LptEstimate)>();
-            systems::pixels::gather_cloned(&film, q.iter(world).map(|(p, e)| (*p, e.clone())))
+            systems::pixels::gather(&film, q.iter(world).map(|(p, e)| (*p, e.clone())))
         });
     let photon_counts = world
         .get_resource::<crate::analysis::photon::PhotonMap>()

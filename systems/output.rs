@@ -16,7 +16,7 @@ use crate::{
     systems::{
         light_tracing::LightTraced,
         pixels::gather,
-        writer::{ImageWriter, WriteJob, write, write_image_pair},
+        writer::{ImageWriter, queue_image_pair, write_image_pair},
     },
 };
 
@@ -154,16 +154,7 @@ pub fn write_intermediate(
     let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
     let seconds = progress.elapsed().as_secs_f64();
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
-    let file = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let job = WriteJob::ImagePair {
-        exr: path,
-        image,
-        rgb,
-    };
-    write(writer.as_deref_mut(), &mut errors, job);
+    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
     let row = LogRow {
         step: plan.step,
         pass: progress.pass,

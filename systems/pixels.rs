@@ -56,31 +56,25 @@ pub struct PixelEntities(pub Vec<Entity>);
 impl PixelEntities {
     /// Indexes the pixel entities of `film`.
     pub fn of(film: &Film, pixels: impl Iterator<Item = (Entity, Pixel)>) -> Self {
-        let mut out = vec![Entity::PLACEHOLDER; film.pixel_count()];
-        for (e, p) in pixels {
-            out[(p.y * film.width + p.x) as usize] = e;
-        }
-        Self(out)
+        Self(scatter(
+            film,
+            Entity::PLACEHOLDER,
+            pixels.map(|(e, p)| (p, e)),
+        ))
     }
+}
+
+/// Gathers per-pixel values into a row-major buffer (entity order is not pixel order);
+/// pixels `items` leave out keep `fill`.
+fn scatter<T: Clone>(film: &Film, fill: T, items: impl Iterator<Item = (Pixel, T)>) -> Vec<T> {
+    let mut out = vec![fill; film.pixel_count()];
+    for (p, v) in items {
+        out[(p.y * film.width + p.x) as usize] = v;
+    }
+    out
 }
 
 /// Gathers per-pixel values into a row-major buffer (entity order is not pixel order).
-pub fn gather<T: Copy + Default>(film: &Film, items: impl Iterator<Item = (Pixel, T)>) -> Vec<T> {
-    let mut out = vec![T::default(); film.pixel_count()];
-    for (p, v) in items {
-        out[(p.y * film.width + p.x) as usize] = v;
-    }
-    out
-}
-
-/// [`gather`] for values that are `Clone` but not `Copy`.
-pub fn gather_cloned<T: Clone + Default>(
-    film: &Film,
-    items: impl Iterator<Item = (Pixel, T)>,
-) -> Vec<T> {
-    let mut out = vec![T::default(); film.pixel_count()];
-    for (p, v) in items {
-        out[(p.y * film.width + p.x) as usize] = v;
-    }
-    out
+pub fn gather<T: Clone + Default>(film: &Film, items: impl Iterator<Item = (Pixel, T)>) -> Vec<T> {
+    scatter(film, T::default(), items)
 }

@@ -13,7 +13,7 @@ use crate::{
         CompositeImage, IncrementalSettings, LastStep, LightComponent, Rendered, incremental,
     },
     systems::output::composite_image,
-    systems::writer::{ImageWriter, WriteJob, write},
+    systems::writer::{ImageWriter, WriteJob, queue_image_pair, write},
 };
 
 /// `write_step` in the output stage (startup: step 0, the approximation; passes: each step),
@@ -68,16 +68,7 @@ pub fn write_step(
     plan.step = plan.step.max(step);
     let error =
         crate::systems::output::measure(reference.as_deref(), progress.as_deref_mut(), &rgb);
-    let file = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let job = WriteJob::ImagePair {
-        exr: path,
-        image,
-        rgb,
-    };
-    write(writer.as_deref_mut(), &mut errors, job);
+    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
     let row = LogRow {
         step,
         pass: step,

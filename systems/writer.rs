@@ -171,6 +171,23 @@ pub fn write(writer: Option<&mut ImageWriter>, errors: &mut OutputErrors, job: W
     }
 }
 
+/// Queues `<exr>` and its PNG as one job (see [`write`]) and returns the EXR's file name, for
+/// the log row that names it.
+pub fn queue_image_pair(
+    writer: Option<&mut ImageWriter>,
+    errors: &mut OutputErrors,
+    exr: PathBuf,
+    image: ChannelImage,
+    rgb: Vec<Vec3>,
+) -> String {
+    let file = exr
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    write(writer, errors, WriteJob::ImagePair { exr, image, rgb });
+    file
+}
+
 /// The finish schedule's part: wait for the queued files before anything reports.
 pub fn add_finish_systems(finish: &mut Schedule) {
     finish.add_systems(

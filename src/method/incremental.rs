@@ -588,6 +588,24 @@ pub struct ComponentSamples {
     pub variance: Vec<f32>,
 }
 
+/// A type's blur partition: its `cells`, with the pixels no component of the type covers
+/// (`needed` 0) split off each cell into a cell of their own. Those pixels stay approximated
+/// for good; blurred together with the rendered pixels of their cell they would take on what
+/// the components beside them rendered — at an emitter's edge, the emitter's radiance, spread
+/// over the surface around it as a halo. No seam runs between them and their cell's covered
+/// pixels either.
+fn settled_apart(cells: &[u32], needed: &[u8]) -> Vec<u32> {
+    let Some(&top) = cells.iter().max() else {
+        return Vec::new();
+    };
+    let apart = top.saturating_add(1);
+    cells
+        .iter()
+        .zip(needed)
+        .map(|(&c, &n)| if n == 0 { c.saturating_add(apart) } else { c })
+        .collect()
+}
+
 /// The image being built: per type the approximation and, summed from the rendered
 /// components' [`ComponentSamples`], the rendered values, their variance and coverage.
 #[derive(Clone, Debug)]
@@ -596,7 +614,9 @@ pub struct Composite {
     pub height: usize,
     /// Per type: the approximation per pixel.
     pub approx: Vec<Vec<Vec3>>,
-    /// Per type: the approximation's cells (the blur's partition).
+    /// Per type: the blur's partition — the approximation's cells, with the pixels no
+    /// component of the type covers split off each cell into a cell of their own
+    /// ([`settled_apart`]).
     pub cells: Vec<Vec<u32>>,
     /// Per type: components covering each pixel, and how many of them are rendered.
     needed: Vec<Vec<u8>>,
@@ -636,7 +656,11 @@ impl Composite {
             width,
             height,
             approx,
-            cells,
+            cells: cells
+                .iter()
+                .zip(&needed)
+                .map(|(c, n)| settled_apart(c, n))
+                .collect(),
             needed,
             covered: vec![vec![0; n]; types],
             rendered: vec![vec![Vec3::ZERO; n]; types],
@@ -693,7 +717,10 @@ impl Composite {
         }
     }
 
-    /// Adds a rendered component's samples to its type's sums (the layer is recomposed).
+    /// Adds a rendered component's samples to its type's sums (the layer is recomposed): the
+    /// kernel tests' way to build a composite without the pipeline, which sums the samples on
+    /// the pixel entities and [`load`](Self::load)s them.
+    #[cfg(test)]
     pub fn add(&mut self, c: &ComponentDef, samples: &ComponentSamples) {
         let t = c.lpt;
         for ((&v, &var), &i) in samples.values.iter().zip(&samples.variance).zip(&c.pixels) {
@@ -745,30 +772,6 @@ impl Composite {
         self.needed[t][i] > 0 && self.covered[t][i] >= self.needed[t][i]
     }
 
-    /// Type `t`'s blur partition: its cells, with the pixels no component of the type covers
-    /// split off each cell into a cell of their own. Those pixels stay approximated for good;
-    /// blurred together with the rendered pixels of their cell they would take on what the
-    /// components beside them rendered — at an emitter's edge, the emitter's radiance, spread
-    /// over the surface around it as a halo.
-    fn settled_apart(&self, t: usize) -> Vec<u32> {
-        let cells = &self.cells[t];
-        let Some(&top) = cells.iter().max() else {
-            return Vec::new();
-        };
-        let apart = top.saturating_add(1);
-        cells
-            .iter()
-            .zip(&self.needed[t])
-            .map(|(&c, &needed)| {
-                if needed == 0 {
-                    c.saturating_add(apart)
-                } else {
-                    c
-                }
-            })
-            .collect()
-    }
-
     fn layer(&self, t: usize, blur: BlurFn) -> Vec<Vec3> {
         let n = self.width * self.height;
         let mask: Vec<bool> = (0..n).map(|i| self.is_rendered(t, i)).collect();
@@ -783,7 +786,7 @@ impl Composite {
             .collect();
         blur(&BlurInput {
             raw: &raw,
-            cells: &self.settled_apart(t),
+            cells: &self.cells[t],
             mask: &mask,
             width: self.width,
             height: self.height,
@@ -864,23 +867,15 @@ impl Composite {
                 continue;
             }
             let layer = self.composed(t);
-            // Pixels no component of the type covers stay approximated for good: not a seam
-            // between rendered and yet-to-render parts. A label of their own (beyond every
-            // cell's) keeps them out of every pair.
-            let outside = self.cells[t]
-                .iter()
-                .max()
-                .map_or(0, |&m| m.saturating_add(1));
-            let cells: Vec<u32> = (0..n)
-                .map(|i| {
-                    if self.needed[t][i] == 0 {
-                        outside
-                    } else {
-                        self.cells[t][i]
-                    }
-                })
-                .collect();
-            let s = crate::method::blur::seam_sums(layer, &mask, &cells, self.width, self.height);
+            // Pixels no component covers are a cell of their own (the blur's partition): no
+            // pair between them and rendered pixels counts.
+            let s = crate::method::blur::seam_sums(
+                layer,
+                &mask,
+                &self.cells[t],
+                self.width,
+                self.height,
+            );
             abs += s.abs_sum;
             offset += s.offset() * s.pairs as f64;
             pairs += s.pairs;
