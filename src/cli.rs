@@ -10,6 +10,8 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::model::Method;
 
+pub mod ignored;
+
 /// glimpse — an incremental physically based renderer.
 ///
 /// After a short analysis glimpse shows a complete, noise-free approximation of the image, then
@@ -21,10 +23,10 @@ pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
     /// More log output (repeat for more: -v info, -vv debug, -vvv trace).
-    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, help_heading = "Global")]
     pub verbose: u8,
     /// No progress bar and no summary; warnings and errors only.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, help_heading = "Global")]
     pub quiet: bool,
 }
 
@@ -53,10 +55,11 @@ pub enum Command {
     /// `glimpse render` outputs (<stem>.csv, <stem>.sheet.png, --stats-json *.json; the scene
     /// is the directory's name, the method each log's stem).
     Report(ReportArgs),
-    /// Describe a scene: objects, lights, camera, bounds.
+    /// Describe a scene: objects, lights, camera, bounds; without a scene, list the bundled
+    /// scenes.
     Info {
         /// A glTF file, or the name of a bundled scene (e.g. glass-egg).
-        scene: String,
+        scene: Option<String>,
     },
     /// Run the analysis alone: photons, the per-pixel light path type estimate, the geometric
     /// and the per-type photon segmentations; writes estimate.exr (layers estimate.<type>.R/G/B),
@@ -76,7 +79,8 @@ pub enum Command {
     /// Segment an EXR image (any channels) with mean shift, the rectangular pyramid or edge
     /// detection; prints the region count and timings, writes a false-colour PNG and the labels.
     Segment(SegmentCommandArgs),
-    /// Measure ray-tracing or path-tracing throughput.
+    /// Benchmarks: ray and path-tracing throughput, photon shooting and the estimate, the
+    /// estimate's accuracy, and the segmentation benchmarks' synthetic images.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
@@ -118,54 +122,71 @@ pub struct SceneArgs {
     #[arg(long, value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
     /// Worker threads [default: all cores].
-    #[arg(long)]
+    #[arg(short, long)]
     pub threads: Option<usize>,
 }
 
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
-    #[command(flatten)]
-    pub scene: SceneArgs,
     /// Rendering method: `pt` (progressive path tracing), or incremental `om` (DD05: geometric
     /// components), `vb` (geometric components, photon-segment approximation), `vc` (photon
     /// segment components), each optionally `+ab` (adaptive grid estimate).
-    #[arg(long, default_value_t = Method::DEFAULT, value_name = "METHOD")]
+    #[arg(long, default_value_t = Method::DEFAULT, value_name = "METHOD", help_heading = "Method")]
     pub method: Method,
-    #[command(flatten)]
-    pub incremental: IncrementalArgs,
-    #[command(flatten)]
-    pub photons: PhotonArgs,
-    /// `pt`: stop at this many samples per pixel.
-    #[arg(long, default_value_t = 256)]
-    pub spp: u32,
-    /// Stop after this many seconds (checked after every pass), whichever comes first.
-    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+    /// Stop after this many seconds (checked after every pass, and within a component),
+    /// whichever comes first.
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        allow_hyphen_values = true,
+        help_heading = "Method"
+    )]
     pub time: Option<f64>,
-    /// Write an intermediate image every SECONDS instead of at 1, 2, 4, … spp.
-    #[arg(long, value_name = "SECONDS")]
+    /// Seed of the sample hash; same seed, scene and parameters give bit-identical images.
+    #[arg(long, default_value_t = 0, help_heading = "Method")]
+    pub seed: u64,
+    #[command(flatten, next_help_heading = "Scene")]
+    pub scene: SceneArgs,
+    /// `pt`: stop at this many samples per pixel.
+    #[arg(long, default_value_t = 256, help_heading = "Path tracing")]
+    pub spp: u32,
+    /// Longest path in segments (Mitsuba's max_depth: 1 = emitters only, 2 = direct light); -1 = unbounded.
+    #[arg(
+        long,
+        default_value_t = 64,
+        allow_hyphen_values = true,
+        help_heading = "Path tracing"
+    )]
+    pub max_depth: i32,
+    #[command(flatten, next_help_heading = "Incremental")]
+    pub incremental: IncrementalArgs,
+    #[command(flatten, next_help_heading = "Photons and estimate")]
+    pub photons: PhotonArgs,
+    /// The photon segmentation of the incremental methods (`vc` components, `vb`
+    /// approximation).
+    #[command(flatten, next_help_heading = "Segmentation")]
+    pub segment: SegmentArgs,
+    #[command(flatten, next_help_heading = "Light path types")]
+    pub lpt: LptArgs,
+    /// `pt`: write an intermediate image every SECONDS instead of at 1, 2, 4, … spp.
+    #[arg(long, value_name = "SECONDS", help_heading = "Output")]
     pub every: Option<f64>,
     /// Write no intermediate images (only the final image and the log).
-    #[arg(long)]
+    #[arg(long, help_heading = "Output")]
     pub no_intermediates: bool,
-    /// Longest path in segments (Mitsuba's max_depth: 1 = emitters only, 2 = direct light); -1 = unbounded.
-    #[arg(long, default_value_t = 64, allow_hyphen_values = true)]
-    pub max_depth: i32,
-    /// Seed of the sample hash; same seed, scene and parameters give bit-identical images.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
     /// Final image (EXR; a PNG, the CSV log and the intermediates `<stem>.<step:04>.exr` go beside
     /// it) [default: out/<scene>/<method>.exr].
-    #[arg(short, long)]
+    #[arg(short, long, help_heading = "Output")]
     pub output: Option<PathBuf>,
     /// Print wall time per system and per stage at exit.
-    #[arg(long)]
+    #[arg(long, help_heading = "Output")]
     pub stats: bool,
     /// Write the wall time per system and per stage (what `--stats` prints) as JSON to FILE
     /// (input of `glimpse chart timing`).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", help_heading = "Output")]
     pub stats_json: Option<PathBuf>,
     /// Write a Chrome/Perfetto trace of every system run to FILE.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", help_heading = "Output")]
     pub trace_chrome: Option<PathBuf>,
     /// Stream every intermediate image to the tev HDR viewer listening at HOST:PORT (the
     /// composite after every step with the region just rendered, or pt's mean image up to 10
@@ -175,25 +196,22 @@ pub struct RenderArgs {
         long,
         value_name = "HOST:PORT",
         num_args = 0..=1,
-        default_missing_value = crate::systems::live_view::DEFAULT_ADDRESS
+        default_missing_value = crate::systems::live_view::DEFAULT_ADDRESS,
+        help_heading = "Output"
     )]
     pub tev: Option<String>,
     /// Measure every written image (intermediates and final) against this reference EXR (same
     /// resolution, e.g. from `glimpse reference`): relMSE and HDR-FLIP in the CSV log's
     /// `relmse,flip` columns. Measuring time is left out of the logged times.
-    #[arg(long, value_name = "REF.exr")]
+    #[arg(long, value_name = "REF.exr", help_heading = "Output")]
     pub reference: Option<PathBuf>,
     /// Extra layers in the final EXR: `lpt` = one `lpt.<name>.R/G/B` layer per light path
-    /// type, classified by each contribution's full path; they sum to the beauty image
-    /// (implied by `--lpt` and `--lpt-file`).
-    #[arg(long, value_enum, value_name = "AOV")]
+    /// type, summing to the beauty image (implied by `--lpt` and `--lpt-file`). `pt` classifies
+    /// each contribution by its full path; the incremental methods write each type's layer of
+    /// the composite: its rendered components where they are rendered, its blurred
+    /// approximation elsewhere.
+    #[arg(long, value_enum, value_name = "AOV", help_heading = "Output")]
     pub aov: Vec<Aov>,
-    #[command(flatten)]
-    pub lpt: LptArgs,
-    /// The photon segmentation of the incremental methods (`vc` components, `vb`
-    /// approximation).
-    #[command(flatten)]
-    pub segment: SegmentArgs,
 }
 
 /// Settings of the incremental methods (every choice of a preset can be overridden).
@@ -231,7 +249,12 @@ pub struct IncrementalArgs {
     #[arg(long, value_name = "SECONDS")]
     pub budget: Option<f64>,
     /// `+ab`: the adaptive grid's overlap threshold D.
-    #[arg(long, value_name = "D", default_value_t = 0.75)]
+    #[arg(
+        long,
+        value_name = "D",
+        default_value_t = 0.75,
+        help_heading = "Photons and estimate"
+    )]
     pub overlap: f32,
     /// The approximation the run starts from: each region's mean (uniform), or the photon
     /// approximation of thesis §6.3.3 with per-pixel photon references (photon, memory-hungry)
@@ -1007,7 +1030,7 @@ pub struct SegmentCommandArgs {
     #[arg(short, long, value_name = "OUT.png")]
     pub output: Option<PathBuf>,
     /// Worker threads [default: all cores].
-    #[arg(long)]
+    #[arg(short, long)]
     pub threads: Option<usize>,
 }
 

@@ -4,7 +4,7 @@
 use std::{path::PathBuf, process::ExitCode};
 
 use anyhow::{Context, Result};
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 use glimpse::{
     cli::{Cli, Command},
     commands,
@@ -14,8 +14,10 @@ use tracing_subscriber::{EnvFilter, Layer, layer::SubscriberExt, util::Subscribe
 
 fn main() -> ExitCode {
     restore_sigpipe();
-    let cli = Cli::parse();
-    match run(cli) {
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let ignored = glimpse::cli::ignored::warnings(&cli, &matches);
+    match run(cli, &ignored) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -81,20 +83,24 @@ fn init_tracing(
     Ok(guard)
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// Runs the command; `ignored`: the warnings of flags the run ignores, logged first.
+fn run(cli: Cli, ignored: &[String]) -> Result<()> {
     let timings = Timings::default();
     let chrome = match &cli.command {
         Command::Render(r) => r.trace_chrome.clone(),
         _ => None,
     };
     let guard = init_tracing(cli.verbose, cli.quiet, chrome.as_ref(), &timings)?;
+    for w in ignored {
+        tracing::warn!("{w}");
+    }
     let quiet = cli.quiet;
     let result = match cli.command {
         Command::Render(args) => commands::render::run(args, quiet, &timings),
         Command::Reference(args) => commands::reference::run(args, quiet, &timings),
         Command::Chart { what } => glimpse::commands::chart::run(&what, quiet),
         Command::Report(args) => commands::report::run(args, quiet),
-        Command::Info { scene } => commands::info::run(&scene),
+        Command::Info { scene } => commands::info::run(scene.as_deref()),
         Command::Estimate(args) => commands::estimate::run(args, quiet, &timings),
         Command::Segment(args) => commands::segment::run(args, quiet),
         Command::Bench { what } => commands::bench::run(what),

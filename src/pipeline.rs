@@ -290,8 +290,11 @@ fn build_world(job: &RenderJob) -> World {
             // The render stage's shared light tracing and the contact sheets' thumbnails.
             world.insert_resource(systems::component_render::SharedLightTracing::default());
             world.insert_resource(systems::step_output::Thumbnails::default());
-            // Incremental rendering shows approximations, not the path tracer's per-type sums.
-            world.remove_resource::<LptOutput>();
+            // Incremental rendering shows approximations, not the path tracer's per-type sums:
+            // its per-type layers are the composite's.
+            if world.remove_resource::<LptOutput>().is_some() {
+                world.insert_resource(CompositeLptOutput);
+            }
             (Some(photons), estimate)
         }
     };

@@ -14,7 +14,7 @@ use glam::Vec3;
 use crate::{
     method::incremental::{BlurMode, ComponentSamples, SeamStep},
     model::stages::PipelineSystems,
-    model::{Film, LptOutput, LptStats, LptTypes, Pixel, PixelLayers},
+    model::{CompositeLptOutput, Film, LptOutput, LptStats, LptTypes, Pixel, PixelLayers},
     render::integrator::SampleStats,
     systems::{
         blurs::blur_fn,
@@ -133,11 +133,18 @@ pub fn compose_final(
     mut commands: Commands,
     film: Res<Film>,
     composite: Option<Res<CompositeImage>>,
-    (lpt, lpt_output): (Option<Res<LptTypes>>, Option<Res<LptOutput>>),
+    lpt: Option<Res<LptTypes>>,
+    (lpt_output, composite_lpt): (Option<Res<LptOutput>>, Option<Res<CompositeLptOutput>>),
     light: Option<Res<LightTraced>>,
     pixels: Query<(&Pixel, &SampleStats, Option<&LptStats>)>,
 ) {
     let mut lpt_layers = Vec::new();
+    if let (Some(lpt), Some(c), Some(_)) = (&lpt, &composite, &composite_lpt) {
+        // The layers `Composite::image` sums.
+        for (t, ty) in lpt.0.types().iter().enumerate() {
+            lpt_layers.push((ty.name.clone(), c.0.composed(t).to_vec()));
+        }
+    }
     if let (Some(lpt), Some(_)) = (&lpt, &lpt_output) {
         for (t, ty) in lpt.0.types().iter().enumerate() {
             let layer = gather(

@@ -14,6 +14,7 @@ use crate::{
     render::integrator::SampleStats,
     render::lighttrace::LightImage,
     systems::{
+        composite::FinalImage,
         light_tracing::LightTraced,
         pixels::gather,
         writer::{ImageWriter, queue_image_pair, write_image_pair},
@@ -200,18 +201,25 @@ pub fn write_final(
         Option<Res<ReferenceRun>>,
         Res<crate::model::SceneData>,
     ),
-    light: Option<Res<LightTraced>>,
+    (light, final_image): (Option<Res<LightTraced>>, Option<Res<FinalImage>>),
 ) {
     let light = light.as_ref().and_then(|l| l.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
     let (mut img, rgb) = match composite {
-        Some(c) => composite_image(
-            &film,
-            &settings,
-            progress.elapsed().as_secs_f64(),
-            progress.pass,
-            &c.0,
-        ),
+        Some(c) => {
+            let (mut img, rgb) = composite_image(
+                &film,
+                &settings,
+                progress.elapsed().as_secs_f64(),
+                progress.pass,
+                &c.0,
+            );
+            // `--aov lpt`: the composite's per-type layers (`compose_final`).
+            for (name, layer) in final_image.iter().flat_map(|f| &f.lpt_layers) {
+                img.push_rgb(&format!("lpt.{name}."), layer);
+            }
+            (img, rgb)
+        }
         None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, light),
     };
     if reference_run.is_some() {

@@ -911,3 +911,120 @@ fn render_rejects_bad_segmenter_flags() {
     );
     assert!(!out.exists());
 }
+
+/// A folder named like a bundled scene in the working directory — where a user keeps that
+/// scene's runs — does not hide the bundled scene; `info` alone lists the bundled scenes.
+#[test]
+fn a_folder_named_like_a_bundled_scene_does_not_hide_it() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("glass-egg")).unwrap();
+    let o = glimpse()
+        .current_dir(dir.path())
+        .args(["info", "glass-egg"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with("scene       glass-egg"), "{text}");
+    let list = run_ok(&["info"]);
+    for name in ["glass-egg", "cornell-bunny", "metal-ring", "two-rooms"] {
+        assert!(
+            list.lines().any(|l| l.trim_start().starts_with(name)),
+            "{list}"
+        );
+    }
+}
+
+/// `--aov lpt` on an incremental render writes the composite's per-type layers — rendered
+/// components where rendered, the blurred approximation elsewhere — and they sum to the
+/// beauty image, whether the run ended with every component rendered or was cut short with
+/// most of the image still approximated.
+#[test]
+fn incremental_lpt_layers_sum_to_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("closed-box.gltf");
+    for (method, extra) in [
+        ("vc", &[][..]),
+        ("om", &[][..]),
+        ("vc+ab", &["--time", "0.05"][..]),
+    ] {
+        let out = dir.path().join(format!("{}.exr", method.replace('+', "_")));
+        let o = glimpse()
+            .args(["render", scene.to_str().unwrap(), "--method", method])
+            .args([
+                "--resolution",
+                "24x24",
+                "--photons",
+                "20000",
+                "--no-intermediates",
+            ])
+            .args(["--aov", "lpt", "-q", "-o", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        let img = glimpse::image::read_exr(&out).unwrap();
+        let names = [
+            "emitter",
+            "direct",
+            "caustic",
+            "indirect",
+            "multi-diffuse",
+            "diffuse-caustic",
+        ];
+        let mut lit_types = 0;
+        for c in ["R", "G", "B"] {
+            let beauty = img.channel(c).unwrap();
+            let layers: Vec<&[f32]> = names
+                .iter()
+                .map(|n| {
+                    img.channel(&format!("lpt.{n}.{c}"))
+                        .unwrap_or_else(|| panic!("{method}: no lpt.{n}.{c}"))
+                })
+                .collect();
+            for (i, &b) in beauty.iter().enumerate() {
+                let sum: f32 = layers.iter().map(|l| l[i]).sum();
+                assert!(
+                    (sum - b).abs() <= 1e-5 * b.abs().max(1.0),
+                    "{method} {c} pixel {i}: layers sum to {sum}, the image is {b}"
+                );
+            }
+            lit_types += layers.iter().filter(|l| l.iter().any(|&v| v > 0.0)).count();
+        }
+        // The emitter, its direct light and the light bounced between the walls at least.
+        assert!(
+            lit_types >= 3 * 3,
+            "{method}: {lit_types} lit (type, channel) layers"
+        );
+    }
+}
+
+/// A flag the method ignores is a warning naming it, and the run goes on.
+#[test]
+fn an_ignored_flag_is_a_warning_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a.exr");
+    let scene = test_scene("lit-quad.gltf");
+    let o = run(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--method",
+        "pt",
+        "--spp",
+        "1",
+        "--resolution",
+        "8x8",
+        "--k",
+        "30",
+        "--no-intermediates",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--k has no effect with --method pt"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out.exists());
+}

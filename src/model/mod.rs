@@ -370,6 +370,12 @@ impl PhotonSettings {
 #[derive(Resource, Clone, Copy, Debug, Default)]
 pub struct LptOutput;
 
+/// Marker resource: an incremental render writes its composite's per-type layers (each type's
+/// rendered components where rendered, its blurred approximation elsewhere; they sum to the
+/// image) as `lpt.<name>.R/G/B` in the final EXR.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+pub struct CompositeLptOutput;
+
 /// The incremental methods' per-pixel sums over the rendered components, per light path type
 /// (index = type of [`LptTypes`]): what the rendered components covering the pixel add (their
 /// samples' value, its variance) and how many of them there are. The Blur stage sums a type

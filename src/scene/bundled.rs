@@ -23,10 +23,18 @@ pub fn bundled_dir() -> PathBuf {
 pub fn load(spec: Option<&str>) -> Result<Scene> {
     let spec = spec.unwrap_or(DEFAULT_SCENE);
     let path = Path::new(spec);
-    if path.exists() {
+    // A file is loaded as given; a directory of a bundled scene's name (a user's folder of
+    // runs, say) does not hide the bundled scene.
+    if path.is_file() {
         return Ok(load::load_scene(path)?);
     }
     let name = spec.strip_suffix(".gltf").unwrap_or(spec);
+    if path.is_dir() && !BUNDLED.contains(&name) {
+        bail!(
+            "{spec}: is a directory, not a scene: give a .gltf/.glb file or one of the bundled scenes ({})",
+            BUNDLED.join(", ")
+        );
+    }
     if BUNDLED.contains(&name) {
         for dir in [PathBuf::from("scenes"), bundled_dir()] {
             let p = dir.join(format!("{name}.gltf"));
@@ -66,6 +74,17 @@ mod tests {
                 .unwrap();
         assert_eq!(scene.point_lights.len(), 2);
         assert!(scene.triangle_count() > 1000);
+    }
+
+    /// A folder that is not a bundled scene's name is a clear error, not "Is a directory"
+    /// (`tests/cli.rs` checks that a folder named like a bundled scene does not hide it).
+    #[test]
+    fn a_directory_is_not_a_scene() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = load(Some(dir.path().to_str().unwrap()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("is a directory, not a scene"), "{e}");
     }
 
     #[test]
