@@ -157,6 +157,8 @@ pub struct RenderArgs {
     /// it) [default: out/<scene>/<method>.exr].
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: DisplayArgs,
     /// Print wall time per system and per stage at exit.
     #[arg(long)]
     pub stats: bool,
@@ -329,6 +331,41 @@ impl RenderArgs {
     }
 }
 
+/// How the PNGs show the radiance (`render`, `reference`); the EXRs stay linear.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct DisplayArgs {
+    /// Exposure of every PNG of the image (final, intermediates, region pictures, contact
+    /// sheets, feature overlay) in stops: radiance × 2^EV before the tone map. The EXRs stay
+    /// linear.
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_exposure)]
+    pub exposure: f32,
+    /// How the exposed radiance becomes the PNGs' [0, 1] (then sRGB). `aces` keeps the bright
+    /// wall by the default scene's light, and its caustic, off white; `clamp` is the clipped PNG
+    /// of earlier versions.
+    #[arg(long, value_enum, value_name = "MAP", default_value_t = crate::image::ToneMap::Aces)]
+    pub tone_map: crate::image::ToneMap,
+}
+
+impl DisplayArgs {
+    pub fn display(&self) -> crate::image::Display {
+        crate::image::Display {
+            exposure: self.exposure,
+            tone_map: self.tone_map,
+        }
+    }
+}
+
+/// `--exposure`: a finite number of stops within ±[`crate::image::Display::MAX_EXPOSURE`].
+pub fn parse_exposure(s: &str) -> Result<f32, String> {
+    let ev: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of stops"))?;
+    crate::image::Display::new(ev, crate::image::ToneMap::Clamp)
+        .map(|d| d.exposure)
+        .map_err(|e| e.to_string())
+}
+
 /// The light path types of a run (thesis §3.4, Table 3.3).
 #[derive(Args, Debug, Clone, Default)]
 pub struct LptArgs {
@@ -418,6 +455,8 @@ pub struct ReferenceArgs {
     /// [default: out/<scene>/reference.exr].
     #[arg(short, long, value_name = "REF.exr")]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: DisplayArgs,
     /// Extra layers: `lpt` = one `lpt.<name>.R/G/B` layer per light path type (for
     /// `bench estimate --reference`).
     #[arg(long, value_enum, value_name = "AOV")]

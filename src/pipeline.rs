@@ -143,6 +143,8 @@ pub struct RenderJob {
     /// Stream every intermediate image to the tev viewer at this `HOST:PORT` (`--tev`); the
     /// images written are the same without it.
     pub tev: Option<String>,
+    /// How the PNGs show the radiance (`--exposure`, `--tone-map`); the EXRs stay linear.
+    pub display: crate::image::Display,
 }
 
 impl RenderJob {
@@ -166,6 +168,7 @@ impl RenderJob {
             reference_run: false,
             light_trace: None,
             tev: None,
+            display: Default::default(),
         }
     }
 
@@ -323,11 +326,14 @@ fn build_world(job: &RenderJob) -> World {
         ));
     }
     let write = job.output.is_some();
-    world.insert_resource(OutputPlan::new(
-        job.output.clone().unwrap_or_default(),
-        job.settings.every,
-        write && job.intermediates,
-    ));
+    world.insert_resource(OutputPlan {
+        display: job.display,
+        ..OutputPlan::new(
+            job.output.clone().unwrap_or_default(),
+            job.settings.every,
+            write && job.intermediates,
+        )
+    });
     if write && job.intermediates {
         world.insert_resource(systems::writer::ImageWriter::spawn());
     }

@@ -5,8 +5,8 @@
 //! place. The incremental methods send the composite's `R,G,B` after every step (step 0, the
 //! approximation, then each component) and, beside it, the channel group `region.R/G/B`: the
 //! region just rendered as `<stem>.<step:04>.region.png` pictures it (the image dimmed, the
-//! component at full brightness and outlined; see
-//! [`region_highlight`](crate::evaluation::pictures::region_highlight)), in linear values.
+//! component at full brightness and outlined, through the run's `--exposure` and `--tone-map`;
+//! see [`region_highlight`](crate::evaluation::pictures::region_highlight)), in linear values.
 //! `pt` sends the current mean image after a pass at most every [`PT_INTERVAL`], and the final
 //! image at the end.
 //!
@@ -238,7 +238,7 @@ pub fn stream_step(
     last: Res<LastStep>,
     rendered: Query<(&LightComponent, &Rendered)>,
     mut progress: Option<ResMut<Progress>>,
-    mut live: ResMut<LiveView>,
+    (mut live, plan): (ResMut<LiveView>, Res<crate::model::OutputPlan>),
 ) {
     if last.0.is_none() || (live.tried && !live.connected()) {
         return; // nothing rendered this pass, or no tev
@@ -254,8 +254,13 @@ pub fn stream_step(
             .iter()
             .find(|(_, r)| r.step == step && step > 0)
             .map_or(&[][..], |(c, _)| &c.def.pixels[..]);
-        let pic =
-            crate::evaluation::pictures::region_highlight(&rgb, w as usize, h as usize, region);
+        let pic = crate::evaluation::pictures::region_highlight(
+            &rgb,
+            w as usize,
+            h as usize,
+            region,
+            &plan.display,
+        );
         live.update(w, h, &REGION_CHANNELS, &picture_linear(&pic.bytes));
     }
     exclude(progress.as_deref_mut(), t0);

@@ -154,7 +154,14 @@ pub fn write_intermediate(
     let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
     let seconds = progress.elapsed().as_secs_f64();
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
-    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
+    let file = queue_image_pair(
+        writer.as_deref_mut(),
+        &mut errors,
+        path,
+        image,
+        rgb,
+        plan.display,
+    );
     let row = LogRow {
         step: plan.step,
         pass: progress.pass,
@@ -240,13 +247,18 @@ pub fn write_final(
             &film.camera,
         );
     }
-    if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
+    if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb, &plan.display) {
         errors.0.push(format!("{e:#}"));
         return;
     }
     if reference_run.is_some()
         && let Err(e) =
-            crate::evaluation::features::write_overlay(&plan.sibling("features.png"), &img, &rgb)
+            crate::evaluation::features::write_overlay(
+                &plan.sibling("features.png"),
+                &img,
+                &rgb,
+                &plan.display,
+            )
     {
         errors.0.push(format!("{e:#}"));
     }

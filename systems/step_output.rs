@@ -68,7 +68,14 @@ pub fn write_step(
     plan.step = plan.step.max(step);
     let error =
         crate::systems::output::measure(reference.as_deref(), progress.as_deref_mut(), &rgb);
-    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
+    let file = queue_image_pair(
+        writer.as_deref_mut(),
+        &mut errors,
+        path,
+        image,
+        rgb,
+        plan.display,
+    );
     let row = LogRow {
         step,
         pass: step,
@@ -146,10 +153,10 @@ pub fn write_step_pictures(
         );
     }
     if let Some((c, _)) = this {
-        let (image, region) = (rgb.clone(), c.def.pixels.clone());
+        let (image, region, display) = (rgb.clone(), c.def.pixels.clone(), plan.display);
         queue(
             plan.step_path(step, "region.png"),
-            Box::new(move || pictures::region_highlight(&image, w, h, &region)),
+            Box::new(move || pictures::region_highlight(&image, w, h, &region, &display)),
         );
     }
     if thumbs.0.len() < SHEET_STEPS {
@@ -162,7 +169,7 @@ pub fn write_step_pictures(
             None => lines.push("approximation".into()),
         }
         thumbs.0.push(pictures::SheetEntry {
-            thumb: pictures::thumbnail(&rgb, w, h, pictures::THUMB_SIZE),
+            thumb: pictures::thumbnail(&rgb, w, h, pictures::THUMB_SIZE, &plan.display),
             lines,
         });
     }

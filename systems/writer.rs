@@ -19,17 +19,18 @@ use glam::Vec3;
 
 use crate::{
     evaluation::pictures::Picture,
-    image::{ChannelImage, write_exr, write_png, write_png_rgb8},
+    image::{ChannelImage, Display, write_exr, write_png, write_png_rgb8},
     model::stages::{OutputErrors, PipelineSystems},
 };
 
 /// One file (or pair) to write.
 pub enum WriteJob {
-    /// `<path>.exr` with its channels and `<path>.png` of `rgb`.
+    /// `<path>.exr` with its channels and `<path>.png` of `rgb` through `display`.
     ImagePair {
         exr: PathBuf,
         image: ChannelImage,
         rgb: Vec<Vec3>,
+        display: Display,
     },
     /// An 8-bit RGB picture.
     Png {
@@ -48,7 +49,12 @@ pub enum WriteJob {
 impl WriteJob {
     fn write(self) -> anyhow::Result<usize> {
         match self {
-            Self::ImagePair { exr, image, rgb } => write_image_pair(&exr, &image, &rgb).map(|()| 2),
+            Self::ImagePair {
+                exr,
+                image,
+                rgb,
+                display,
+            } => write_image_pair(&exr, &image, &rgb, &display).map(|()| 2),
             Self::Png {
                 path,
                 width,
@@ -63,10 +69,15 @@ impl WriteJob {
     }
 }
 
-/// Writes `exr` and, beside it, its PNG (`rgb`, sRGB).
-pub fn write_image_pair(exr: &Path, img: &ChannelImage, rgb: &[Vec3]) -> anyhow::Result<()> {
+/// Writes `exr` and, beside it, its PNG (`rgb` through `display`).
+pub fn write_image_pair(
+    exr: &Path,
+    img: &ChannelImage,
+    rgb: &[Vec3],
+    display: &Display,
+) -> anyhow::Result<()> {
     write_exr(exr, img)?;
-    write_png(&exr.with_extension("png"), img.width, img.height, rgb)
+    write_png(&exr.with_extension("png"), img.width, img.height, rgb, display)
 }
 
 /// What writing the intermediates cost.
@@ -171,20 +182,30 @@ pub fn write(writer: Option<&mut ImageWriter>, errors: &mut OutputErrors, job: W
     }
 }
 
-/// Queues `<exr>` and its PNG as one job (see [`write`]) and returns the EXR's file name, for
-/// the log row that names it.
+/// Queues `<exr>` and its PNG (through `display`) as one job (see [`write`]) and returns the
+/// EXR's file name, for the log row that names it.
 pub fn queue_image_pair(
     writer: Option<&mut ImageWriter>,
     errors: &mut OutputErrors,
     exr: PathBuf,
     image: ChannelImage,
     rgb: Vec<Vec3>,
+    display: Display,
 ) -> String {
     let file = exr
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
         .unwrap_or_default();
-    write(writer, errors, WriteJob::ImagePair { exr, image, rgb });
+    write(
+        writer,
+        errors,
+        WriteJob::ImagePair {
+            exr,
+            image,
+            rgb,
+            display,
+        },
+    );
     file
 }
 

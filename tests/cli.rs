@@ -89,6 +89,87 @@ fn render_writes_final_image_log_and_doubling_intermediates() {
     assert!(matches!(img.attribute("renderTimeSeconds"), Some(Attribute::F32(t)) if *t > 0.0));
 }
 
+/// The RGB bytes of a PNG written by glimpse.
+fn png_rgb(path: &Path) -> Vec<u8> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    ));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    buf
+}
+
+/// Every PNG of the image (final and intermediates) is its EXR through `--exposure` and
+/// `--tone-map` (default `aces` at 0 EV); the EXRs are the same whatever the display; bad
+/// values are refused before rendering, with the flag named.
+#[test]
+fn pngs_are_the_exrs_through_exposure_and_tone_map() {
+    use glimpse::image::{Display, ToneMap, read_exr};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = test_scene("lit-quad.gltf");
+    let render = |stem: &str, extra: &[&str]| {
+        let out = dir.path().join(format!("{stem}.exr"));
+        let mut args = vec![
+            "render",
+            "--method",
+            "pt",
+            scene.to_str().unwrap(),
+            "--spp",
+            "2",
+            "--resolution",
+            "16x12",
+            "--quiet",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        run_ok(&args);
+        out
+    };
+    let check = |exr: &Path, display: Display| {
+        let rgb = read_exr(exr).unwrap().rgb("").unwrap();
+        assert_eq!(
+            png_rgb(&exr.with_extension("png")),
+            display.encode(&rgb),
+            "{}",
+            exr.display()
+        );
+    };
+    let plain = render("plain", &[]);
+    check(&plain, Display::default());
+    let lit = render("lit", &["--exposure", "3", "--tone-map", "hable"]);
+    let hable = Display::new(3.0, ToneMap::Hable).unwrap();
+    check(&lit, hable);
+    check(&dir.path().join("lit.0001.exr"), hable);
+    let dark = render("dark", &["--exposure=-2.5", "--tone-map", "clamp"]);
+    check(&dark, Display::new(-2.5, ToneMap::Clamp).unwrap());
+    // The display changes the PNGs only.
+    let (a, b) = (read_exr(&plain).unwrap(), read_exr(&lit).unwrap());
+    assert_eq!(a.rgb(""), b.rgb(""));
+    assert_ne!(
+        png_rgb(&plain.with_extension("png")),
+        png_rgb(&lit.with_extension("png"))
+    );
+    for (flag, value, says) in [
+        ("--exposure", "nan", "finite number of stops"),
+        ("--exposure", "inf", "finite number of stops"),
+        ("--exposure", "100", "finite number of stops"),
+        ("--exposure", "bright", "is not a number of stops"),
+        ("--tone-map", "filmic", "possible values: clamp, aces, hable, reinhard"),
+    ] {
+        for command in ["render", "reference"] {
+            let o = run(&[command, scene.to_str().unwrap(), flag, value]);
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{command} {flag} {value}: {e}");
+            assert!(e.contains(flag) && e.contains(says), "{command} {flag} {value}: {e}");
+            assert!(!e.contains("panicked"), "{e}");
+        }
+    }
+}
+
 #[test]
 fn stats_table_lists_systems_and_stages_and_chrome_trace_is_json() {
     let dir = tempfile::tempdir().unwrap();

@@ -25,15 +25,16 @@ use crate::{
 /// `glimpse reference`: a `pt` render without intermediates whose final EXR carries the
 /// reference attributes; prints them.
 pub fn run(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
+    let display = args.display.display();
     if let Some(path) = &args.masks_of {
-        return remask(&args.scene, path, quiet);
+        return remask(&args.scene, path, &display, quiet);
     }
     if !args.combine.is_empty() {
         let output = args
             .output
             .as_deref()
             .expect("clap requires -o with --combine");
-        return combine(&args.scene, &args.combine, output, quiet);
+        return combine(&args.scene, &args.combine, output, &display, quiet);
     }
     let (render_args, light) = render_args(&args)?;
     let (outcome, output) = super::render::render(render_args, Some(light), quiet, timings)?;
@@ -93,6 +94,7 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
     r.lpt = args.lpt.clone();
     r.scene = args.scene.clone();
     r.output = args.output.clone();
+    r.display = args.display;
     if args.light_batches == 0 {
         bail!("--light-batches must be at least 1");
     }
@@ -104,8 +106,14 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
 }
 
 /// `glimpse reference SCENE --masks-of REF.exr`: the feature masks of an existing reference,
-/// recomputed from the scene and its `lpt` layers and written back in place (atomically).
-pub fn remask(scene_args: &SceneArgs, path: &Path, quiet: bool) -> Result<()> {
+/// recomputed from the scene and its `lpt` layers and written back in place (atomically), and
+/// its feature overlay through `display`.
+pub fn remask(
+    scene_args: &SceneArgs,
+    path: &Path,
+    display: &image::Display,
+    quiet: bool,
+) -> Result<()> {
     let scene = load_scene(scene_args)?;
     let mut img = image::read_exr(path)
         .with_context(|| format!("{}: cannot read the reference (--masks-of)", path.display()))?;
@@ -128,7 +136,7 @@ pub fn remask(scene_args: &SceneArgs, path: &Path, quiet: bool) -> Result<()> {
     }
     add_masks(scene, &mut img, &rgb, w, h);
     image::write_exr(path, &img)?;
-    features::write_overlay(&path.with_extension("features.png"), &img, &rgb)?;
+    features::write_overlay(&path.with_extension("features.png"), &img, &rgb, display)?;
     if !quiet {
         for f in Feature::ALL {
             let n = img
@@ -168,6 +176,7 @@ pub fn combine(
     scene_args: &SceneArgs,
     parts: &[PathBuf],
     output: &Path,
+    display: &image::Display,
     quiet: bool,
 ) -> Result<()> {
     let named = read_parts(parts, output)?;
@@ -181,8 +190,8 @@ pub fn combine(
             .with_context(|| format!("{}: cannot create", dir.display()))?;
     }
     image::write_exr(output, &img)?;
-    image::write_png(&output.with_extension("png"), w, h, &rgb)?;
-    features::write_overlay(&output.with_extension("features.png"), &img, &rgb)?;
+    image::write_png(&output.with_extension("png"), w, h, &rgb, display)?;
+    features::write_overlay(&output.with_extension("features.png"), &img, &rgb, display)?;
     // How far the parts are apart: the floor of an image judged against one of them.
     let (a, b) = (
         named[0].1.rgb("").expect("checked"),
@@ -259,6 +268,14 @@ mod tests {
         assert_eq!(r.spp, 9);
         let (_, light) = render_args(&reference_args(&["--no-light-trace"])).unwrap();
         assert!(light.is_none());
+        // The PNGs' display is the render's, default aces at 0 EV.
+        assert_eq!(r.display.display(), image::Display::default());
+        let (r, _) =
+            render_args(&reference_args(&["--exposure=-1", "--tone-map", "clamp"])).unwrap();
+        assert_eq!(
+            r.display.display(),
+            image::Display::new(-1.0, image::ToneMap::Clamp).unwrap()
+        );
     }
 
     #[test]
@@ -301,9 +318,18 @@ mod tests {
         let a = part(dir.path(), "a.exr", [0.2, 1.0], 0.04, 1);
         let b = part(dir.path(), "b.exr", [0.6, 3.0], 0.08, 2);
         let out = dir.path().join("sub/ab.exr");
-        combine(&lit_quad(), &[a, b], &out, true).unwrap();
+        let display = image::Display::new(1.0, image::ToneMap::Hable).unwrap();
+        combine(&lit_quad(), &[a, b], &out, &display, true).unwrap();
         let img = image::read_exr(&out).unwrap();
         let rgb = img.rgb("").unwrap();
+        // Its PNG is the combined radiance through the display.
+        let png = std::fs::read(out.with_extension("png")).unwrap();
+        let mut reader = png::Decoder::new(std::io::Cursor::new(png))
+            .read_info()
+            .unwrap();
+        let mut bytes = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut bytes).unwrap();
+        assert_eq!(&bytes[..info.buffer_size()], display.encode(&rgb));
         assert!(
             (rgb[0] - Vec3::splat(0.4)).abs().max_element() < 1e-6,
             "{rgb:?}"
@@ -325,7 +351,7 @@ mod tests {
         let a = part(dir.path(), "a.exr", [0.2, 1.0], 0.04, 1);
         let b = part(dir.path(), "b.exr", [0.6, 3.0], 0.08, 2);
         let spelled = dir.path().join(".").join("b.exr");
-        let e = combine(&lit_quad(), &[a.clone(), b], &spelled, true).unwrap_err();
+        let e = combine(&lit_quad(), &[a.clone(), b], &spelled, &Default::default(), true).unwrap_err();
         assert!(
             e.to_string().ends_with(
                 "-o names one of the --combine parts; write the combined reference elsewhere"
@@ -334,7 +360,7 @@ mod tests {
         );
         // The same seed twice: not independent.
         let c = part(dir.path(), "c.exr", [0.6, 3.0], 0.08, 1);
-        let e = combine(&lit_quad(), &[a, c], &dir.path().join("o.exr"), true).unwrap_err();
+        let e = combine(&lit_quad(), &[a, c], &dir.path().join("o.exr"), &Default::default(), true).unwrap_err();
         assert!(e.to_string().contains("the same seed 1"), "{e}");
     }
 

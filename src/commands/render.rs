@@ -184,6 +184,7 @@ fn base_job(
     RenderJob {
         intermediates: !args.no_intermediates,
         tev: args.tev.clone(),
+        display: args.display.display(),
         interrupt,
         on_pass: Some(Box::new(move |spp, _, elapsed| {
             bar.set_position(spp as u64);

@@ -238,14 +238,15 @@ pub fn add_masks(
     img.push_channel(SHADOW_CHANNEL, shadow);
 }
 
-/// `<stem>.features.png` beside a reference: the image with the shadow mask tinted blue and
-/// the caustic mask orange, each at half strength where the mask is 1.
+/// `<stem>.features.png` beside a reference: the image through `display` with the shadow mask
+/// tinted blue and the caustic mask orange, each at half strength where the mask is 1.
 pub fn write_overlay(
     path: &std::path::Path,
     img: &crate::image::ChannelImage,
     rgb: &[Vec3],
+    display: &crate::image::Display,
 ) -> anyhow::Result<()> {
-    let mut bytes = crate::image::to_srgb8(rgb);
+    let mut bytes = display.encode(rgb);
     for (f, tint) in [
         (Feature::Shadow, [40.0, 90.0, 255.0]),
         (Feature::Caustic, [255.0, 150.0, 0.0]),

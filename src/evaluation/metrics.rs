@@ -163,59 +163,9 @@ pub fn default_ppd() -> f32 {
     pixels_per_degree(0.7, 0.7, 3840.0)
 }
 
-/// Tone mapper used by HDR-FLIP to turn each exposure into an LDR image.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum ToneMapper {
-    /// The ACES filmic fit (Narkowicz), with FLIP's 0.6 pre-exposure
-    /// cancellation. FLIP's default.
-    #[default]
-    Aces,
-    /// Hable's (Uncharted 2) filmic curve as fitted by FLIP.
-    Hable,
-    /// Luminance-based Reinhard: `c / (1 + L)`.
-    Reinhard,
-}
-
-impl ToneMapper {
-    /// Coefficients `[a, b, c, d, e, f]` of `(a x² + b x + c) / (d x² + e x + f)`.
-    fn coefficients(self) -> [f32; 6] {
-        match self {
-            ToneMapper::Reinhard => [0.0, 1.0, 0.0, 0.0, 1.0, 1.0],
-            ToneMapper::Aces => [
-                0.6 * 0.6 * 2.51,
-                0.6 * 0.03,
-                0.0,
-                0.6 * 0.6 * 2.43,
-                0.6 * 0.59,
-                0.14,
-            ],
-            ToneMapper::Hable => [0.231683, 0.013791, 0.0, 0.18, 0.3, 0.018],
-        }
-    }
-
-    /// Tone maps linear `rgb` (already exposed) and clamps to `[0, 1]`.
-    /// Evaluated in f64 with a saturation guard so that no finite input can
-    /// overflow into NaN.
-    fn apply(self, rgb: [f32; 3], scale: f64) -> [f32; 3] {
-        const SAT: f64 = 1e30;
-        let c = rgb.map(|v| (v as f64 * scale).clamp(0.0, SAT));
-        match self {
-            ToneMapper::Reinhard => {
-                let lum = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
-                let k = 1.0 / (1.0 + lum);
-                c.map(|v| (v * k).clamp(0.0, 1.0) as f32)
-            }
-            _ => {
-                let t = self.coefficients().map(|v| v as f64);
-                c.map(|x| {
-                    let num = x * x * t[0] + x * t[1] + t[2];
-                    let den = x * x * t[3] + x * t[4] + t[5];
-                    (num / den).clamp(0.0, 1.0) as f32
-                })
-            }
-        }
-    }
-}
+/// Tone mapper used by HDR-FLIP to turn each exposure into an LDR image (defined with the
+/// PNGs' display transform in [`crate::image`], which offers the same curves).
+pub use crate::image::ToneMapper;
 
 /// How the values passed to [`ldr_flip`] are encoded.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

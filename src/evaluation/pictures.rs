@@ -10,10 +10,7 @@
 
 use glam::Vec3;
 
-use crate::{
-    image::luminance,
-    image::{linear_to_srgb, to_srgb8},
-};
+use crate::image::{Display, luminance};
 
 /// Luminance factor of the pixels outside the highlighted region.
 pub const DIM: f32 = 0.35;
@@ -183,13 +180,19 @@ pub fn text_width(text: &str) -> usize {
 }
 
 /// The step's region highlight (thesis Appendix B (b) rows): the image `rgb` (`width × height`)
-/// as sRGB, outside `region` greyscale at [`DIM`] × its luminance, inside at full colour, and the
+/// through `display`, outside `region` greyscale at [`DIM`] × its luminance, inside at full colour, and the
 /// pixels just outside `region` (4-neighbours of a region pixel) in [`OUTLINE`] — a one-pixel
 /// border that never hides a rendered pixel. Indices of `region` outside the image are ignored.
 ///
 /// # Panics
 /// If `rgb.len() != width * height`.
-pub fn region_highlight(rgb: &[Vec3], width: usize, height: usize, region: &[u32]) -> Picture {
+pub fn region_highlight(
+    rgb: &[Vec3],
+    width: usize,
+    height: usize,
+    region: &[u32],
+    display: &Display,
+) -> Picture {
     let n = width * height;
     assert_eq!(rgb.len(), n, "image size");
     let mut inside = vec![false; n];
@@ -198,15 +201,14 @@ pub fn region_highlight(rgb: &[Vec3], width: usize, height: usize, region: &[u32
             *v = true;
         }
     }
-    let mut bytes = to_srgb8(rgb);
+    let mut bytes = display.encode(rgb);
     for i in (0..n).filter(|&i| !inside[i]) {
         let y = if rgb[i].is_finite() {
-            (luminance(rgb[i]) * DIM).clamp(0.0, 1.0)
+            luminance(rgb[i]) * DIM
         } else {
             0.0
         };
-        let g = (linear_to_srgb(y) * 255.0 + 0.5) as u8;
-        bytes[3 * i..3 * i + 3].copy_from_slice(&[g, g, g]);
+        bytes[3 * i..3 * i + 3].copy_from_slice(&display.pixel(Vec3::splat(y)));
     }
     let mut pic = Picture {
         width,
@@ -232,12 +234,18 @@ pub fn region_highlight(rgb: &[Vec3], width: usize, height: usize, region: &[u32
 }
 
 /// A thumbnail of `rgb` (`width × height`, linear) whose longer side is at most `size` pixels:
-/// box-filtered by an integer factor in linear light, then sRGB. Non-finite pixels count as
-/// black.
+/// box-filtered by an integer factor in linear light, then through `display`. Non-finite
+/// pixels count as black.
 ///
 /// # Panics
 /// If `rgb.len() != width * height` or `size == 0`.
-pub fn thumbnail(rgb: &[Vec3], width: usize, height: usize, size: usize) -> Picture {
+pub fn thumbnail(
+    rgb: &[Vec3],
+    width: usize,
+    height: usize,
+    size: usize,
+    display: &Display,
+) -> Picture {
     assert_eq!(rgb.len(), width * height, "image size");
     assert!(size > 0, "thumbnail size");
     let f = width.max(height).div_ceil(size).max(1);
@@ -261,7 +269,7 @@ pub fn thumbnail(rgb: &[Vec3], width: usize, height: usize, size: usize) -> Pict
     Picture {
         width: tw,
         height: th,
-        bytes: to_srgb8(&small),
+        bytes: display.encode(&small),
     }
 }
 
@@ -364,15 +372,16 @@ mod tests {
         let rgb = vec![Vec3::new(0.8, 0.2, 0.1); w * h];
         // A 2×2 region at (2, 1)–(3, 2).
         let region = [8, 9, 14, 15];
-        let p = region_highlight(&rgb, w, h, &region);
-        let full = to_srgb8(&rgb[..1]);
+        let d = Display::default();
+        let p = region_highlight(&rgb, w, h, &region, &d);
+        let full = d.encode(&rgb[..1]);
         for &i in &region {
             assert_eq!(
                 p.get(i as usize % w, i as usize / w),
                 [full[0], full[1], full[2]]
             );
         }
-        let g = to_srgb8(&[Vec3::splat(luminance(rgb[0]) * DIM)])[0];
+        let g = d.pixel(Vec3::splat(luminance(rgb[0]) * DIM))[0];
         assert_eq!(p.get(0, 0), [g, g, g]);
         assert_eq!(p.get(5, 4), [g, g, g]);
         // The outline: the 4-neighbours of the region, not its diagonal corners.
@@ -393,7 +402,7 @@ mod tests {
         // Out-of-range indices are ignored; NaN pixels are black.
         let mut bad = rgb.clone();
         bad[0] = Vec3::NAN;
-        let p = region_highlight(&bad, w, h, &[1000]);
+        let p = region_highlight(&bad, w, h, &[1000], &d);
         assert_eq!(p.get(0, 0), [0, 0, 0]);
     }
 
@@ -403,19 +412,28 @@ mod tests {
         let rgb: Vec<Vec3> = (0..8)
             .map(|i| Vec3::splat(if i % 4 >= 2 { 1.0 } else { 0.0 }))
             .collect();
-        let t = thumbnail(&rgb, 4, 2, 2);
+        let clamp = Display::CLAMP;
+        let t = thumbnail(&rgb, 4, 2, 2, &clamp);
         assert_eq!((t.width, t.height), (2, 1));
         assert_eq!(t.get(0, 0), [0; 3]);
         assert_eq!(t.get(1, 0), [255; 3]);
         // Alternating black/white averages to linear 0.5 (sRGB 188), not 128.
         let rgb: Vec<Vec3> = (0..4).map(|i| Vec3::splat((i % 2) as f32)).collect();
-        let t = thumbnail(&rgb, 4, 1, 1);
+        let t = thumbnail(&rgb, 4, 1, 1, &clamp);
         assert_eq!((t.width, t.height), (1, 1));
         assert_eq!(t.get(0, 0), [188; 3]);
         // Ragged edges: 5×3 at size 2 → factor 3 → 2×1.
-        let t = thumbnail(&[Vec3::ONE; 15], 5, 3, 2);
+        let t = thumbnail(&[Vec3::ONE; 15], 5, 3, 2, &clamp);
         assert_eq!((t.width, t.height), (2, 1));
         assert_eq!(t.get(1, 0), [255; 3]);
+        // Through the display: a 4-wide radiance that clips to white stays grey with aces,
+        // and 1 EV more is brighter.
+        let bright = [Vec3::splat(4.0); 4];
+        assert_eq!(thumbnail(&bright, 2, 2, 1, &clamp).get(0, 0), [255; 3]);
+        let aces = thumbnail(&bright, 2, 2, 1, &Display::default()).get(0, 0);
+        let up = Display::new(1.0, crate::image::ToneMap::Aces).unwrap();
+        let brighter = thumbnail(&bright, 2, 2, 1, &up).get(0, 0);
+        assert!(aces[0] < brighter[0] && brighter[0] < 255, "{aces:?} {brighter:?}");
     }
 
     #[test]

@@ -269,6 +269,8 @@ pub struct OutputPlan {
     pub intermediates: bool,
     /// The final image's logged time and error against the reference (the log's `final` row).
     pub final_row: (f64, crate::evaluation::metrics::ImageError),
+    /// How the PNGs show the radiance (`--exposure`, `--tone-map`); the EXRs stay linear.
+    pub display: crate::image::Display,
 }
 
 /// One row of the CSV log.
@@ -295,6 +297,7 @@ impl OutputPlan {
             log: Vec::new(),
             intermediates,
             final_row: Default::default(),
+            display: Default::default(),
         }
     }
 
