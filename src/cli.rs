@@ -68,8 +68,8 @@ pub enum Command {
         test: PathBuf,
         /// The reference (EXR, RGB; e.g. a long `--method pt` render).
         reference: PathBuf,
-        /// Also write the per-pixel HDR-FLIP error as a false-colour PNG (blue 0 → red 1, the
-        /// scale of FLIP's own maps) to see where the images differ.
+        /// Also write the per-pixel HDR-FLIP error as a PNG in the magma colour map of FLIP's own
+        /// error maps (black 0 → purple → orange → pale yellow 1) to see where the images differ.
         #[arg(long, value_name = "OUT.png")]
         map: Option<PathBuf>,
     },

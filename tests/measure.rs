@@ -632,14 +632,16 @@ fn png_rgb(path: &Path) -> Vec<u8> {
     buf
 }
 
-/// `compare --map` pictures the per-pixel FLIP: all "no error" blue for an image against itself,
-/// other colours where two independent renders differ; a non-PNG path is refused up front.
+/// `compare --map` pictures the per-pixel FLIP in magma: all "no error" black for an image against
+/// itself, brighter colours where two independent renders differ; a non-PNG path is refused up
+/// front.
 #[test]
 fn compare_map_shows_where_images_differ() {
     let dir = tempfile::tempdir().unwrap();
     let scene = test_scene("quad-area.gltf");
     let (a, b) = two_references(dir.path(), &scene, 4, ["22", "21"]);
-    let zero = glimpse::analysis::estimate::false_colour(0.0);
+    let zero = glimpse::evaluation::magma::magma(0.0);
+    assert_eq!(zero, [0, 0, 4], "magma's black-violet");
     let same = dir.path().join("same.png");
     let out = run_ok(&["compare", s(&a), s(&a), "--map", s(&same)]);
     assert!(out.contains("HDR-FLIP 0.0000"), "{out}");
@@ -649,8 +651,17 @@ fn compare_map_shows_where_images_differ() {
     let out = run_ok(&["compare", s(&a), s(&b), "--map", s(&differ)]);
     assert!(out.contains(&format!("wrote {}", s(&differ))), "{out}");
     assert!(out.contains("per-pixel maximum over"), "{out}");
-    let off = png_rgb(&differ).chunks(3).filter(|p| *p != zero).count();
+    let map = png_rgb(&differ);
+    let off = map.chunks(3).filter(|p| *p != zero).count();
     assert!(off > 16, "only {off} of 256 pixels differ at 4 spp");
+    // Every pixel is a colour of the map.
+    let colours: Vec<[u8; 3]> = (0..=255)
+        .map(|i| glimpse::evaluation::magma::magma(i as f32 / 255.0))
+        .collect();
+    assert!(
+        map.chunks(3).all(|p| colours.iter().any(|c| c == p)),
+        "a colour outside magma"
+    );
     let bad = dir.path().join("map.exr");
     let err = run_err(&["compare", s(&a), s(&b), "--map", s(&bad)]);
     assert!(err.contains("--map must be a .png path"), "{err}");

@@ -28,10 +28,13 @@ pub fn run(test: &Path, reference: &Path, map: Option<&Path>) -> Result<()> {
             .flip
             .error_map
             .iter()
-            .flat_map(|&e| crate::analysis::estimate::false_colour(e))
+            .flat_map(|&e| crate::evaluation::magma::magma(e))
             .collect();
         image::write_png_rgb8(m, c.width, c.height, &bytes)?;
-        println!("wrote {} (HDR-FLIP per pixel, blue 0 → red 1)", m.display());
+        println!(
+            "wrote {} (HDR-FLIP per pixel in magma, as FLIP's maps: black 0 → purple → orange → pale yellow 1)",
+            m.display()
+        );
     }
     Ok(())
 }

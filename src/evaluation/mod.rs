@@ -5,6 +5,7 @@ pub mod bench;
 pub mod chart;
 pub mod features;
 pub mod measure;
+pub mod magma;
 pub mod metrics;
 pub mod pictures;
 pub mod report;
