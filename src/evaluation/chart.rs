@@ -17,7 +17,7 @@ use crate::{
 };
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/fonts/LICENSE-DejaVu.txt`).
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+pub(crate) static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Line colours, distinguishable on white (Tableau 10).
 const COLOURS: [RGBColor; 10] = [

@@ -4,11 +4,12 @@
 //! linear RGB (`&[Vec3]`, row-major) producing 8-bit sRGB bytes (3 per pixel); the systems in
 //! `systems/components.rs` write them.
 //!
-//! Text uses an embedded 5×7 bitmap font ([`glyph`]): digits, ASCII letters of both cases and
-//! the punctuation light path type names and expressions contain (`. - _ + * ( ) [ ] | : / % = #`);
-//! any other character draws as `?`.
+//! Text is drawn in the embedded DejaVu Sans (the charts' font, [`crate::evaluation::chart`]),
+//! antialiased, at [`TEXT_PX`] pixels; characters the font lacks draw as its missing-glyph box.
 
 use glam::Vec3;
+
+use ab_glyph::{Font, FontRef, GlyphId, PxScale, ScaleFont, point};
 
 use crate::image::{Display, luminance};
 
@@ -21,97 +22,46 @@ pub const OUTLINE: [u8; 3] = [255, 0, 255];
 /// Longest side of a thumbnail in pixels.
 pub const THUMB_SIZE: usize = 128;
 
-/// Glyph cell: 5×7 pixels drawn, 6 advanced (one pixel of spacing), 9 per line.
-pub const GLYPH_W: usize = 5;
-pub const GLYPH_H: usize = 7;
-const ADVANCE: usize = GLYPH_W + 1;
-const LINE: usize = GLYPH_H + 2;
+/// Size of the text in pixels (the font's em): 12 px, legible under a 128-pixel thumbnail.
+pub const TEXT_PX: f32 = 12.0;
 
-/// Rows of the 5×7 glyph of `c`, top first; bit 4 is the leftmost column. `None` for characters
-/// the font lacks.
-pub fn glyph(c: char) -> Option<[u8; 7]> {
-    Some(match c {
-        ' ' => [0, 0, 0, 0, 0, 0, 0],
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        'A' => [0x0E, 0x11, 0x11, 0x11, 0x1F, 0x11, 0x11],
-        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
-        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
-        'D' => [0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
-        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
-        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
-        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
-        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
-        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
-        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
-        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
-        'Y' => [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        'a' => [0x00, 0x00, 0x0E, 0x01, 0x0F, 0x11, 0x0F],
-        'b' => [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x1E],
-        'c' => [0x00, 0x00, 0x0E, 0x10, 0x10, 0x11, 0x0E],
-        'd' => [0x01, 0x01, 0x0D, 0x13, 0x11, 0x11, 0x0F],
-        'e' => [0x00, 0x00, 0x0E, 0x11, 0x1F, 0x10, 0x0E],
-        'f' => [0x06, 0x09, 0x08, 0x1C, 0x08, 0x08, 0x08],
-        'g' => [0x00, 0x00, 0x0F, 0x11, 0x0F, 0x01, 0x0E],
-        'h' => [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x11],
-        'i' => [0x04, 0x00, 0x0C, 0x04, 0x04, 0x04, 0x0E],
-        'j' => [0x02, 0x00, 0x06, 0x02, 0x02, 0x12, 0x0C],
-        'k' => [0x10, 0x10, 0x12, 0x14, 0x18, 0x14, 0x12],
-        'l' => [0x0C, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        'm' => [0x00, 0x00, 0x1A, 0x15, 0x15, 0x11, 0x11],
-        'n' => [0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11],
-        'o' => [0x00, 0x00, 0x0E, 0x11, 0x11, 0x11, 0x0E],
-        'p' => [0x00, 0x00, 0x1E, 0x11, 0x1E, 0x10, 0x10],
-        'q' => [0x00, 0x00, 0x0D, 0x13, 0x0F, 0x01, 0x01],
-        'r' => [0x00, 0x00, 0x16, 0x19, 0x10, 0x10, 0x10],
-        's' => [0x00, 0x00, 0x0E, 0x10, 0x0E, 0x01, 0x1E],
-        't' => [0x08, 0x08, 0x1C, 0x08, 0x08, 0x09, 0x06],
-        'u' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x13, 0x0D],
-        'v' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x0A, 0x04],
-        'w' => [0x00, 0x00, 0x11, 0x11, 0x15, 0x15, 0x0A],
-        'x' => [0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11],
-        'y' => [0x00, 0x00, 0x11, 0x11, 0x0F, 0x01, 0x0E],
-        'z' => [0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
-        '-' => [0x00, 0x00, 0x00, 0x0E, 0x00, 0x00, 0x00],
-        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
-        '*' => [0x00, 0x04, 0x15, 0x0E, 0x15, 0x04, 0x00],
-        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
-        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
-        '[' => [0x0E, 0x08, 0x08, 0x08, 0x08, 0x08, 0x0E],
-        ']' => [0x0E, 0x02, 0x02, 0x02, 0x02, 0x02, 0x0E],
-        '|' => [0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00],
-        '/' => [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00],
-        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
-        '=' => [0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00],
-        '#' => [0x0A, 0x0A, 0x1F, 0x0A, 0x1F, 0x0A, 0x0A],
-        '?' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04],
-        _ => return None,
+/// The embedded DejaVu Sans, parsed once.
+fn font() -> &'static FontRef<'static> {
+    static FONT: std::sync::OnceLock<FontRef<'static>> = std::sync::OnceLock::new();
+    FONT.get_or_init(|| {
+        FontRef::try_from_slice(crate::evaluation::chart::FONT).expect("the embedded font parses")
     })
+}
+
+/// Height of a line of text in pixels: the font's ascent to descent at [`TEXT_PX`], plus one
+/// pixel of spacing.
+pub fn line_height() -> usize {
+    let f = font().as_scaled(PxScale::from(TEXT_PX));
+    (f.ascent() - f.descent()).ceil() as usize + 1
+}
+
+/// The glyphs of `text` laid out on one line from x = 0 (advances and kerning): each glyph's
+/// id and the x of its origin, and the line's width.
+fn layout(text: &str) -> (Vec<(GlyphId, f32)>, f32) {
+    let f = font().as_scaled(PxScale::from(TEXT_PX));
+    let mut x = 0.0f32;
+    let mut last: Option<GlyphId> = None;
+    let mut glyphs = Vec::with_capacity(text.len());
+    for c in text.chars() {
+        let id = f.glyph_id(c);
+        if let Some(prev) = last {
+            x += f.kern(prev, id);
+        }
+        glyphs.push((id, x));
+        x += f.h_advance(id);
+        last = Some(id);
+    }
+    (glyphs, x)
+}
+
+/// Width in pixels of `text` drawn by [`Picture::text`].
+pub fn text_width(text: &str) -> usize {
+    layout(text).1.ceil() as usize
 }
 
 /// An 8-bit RGB picture.
@@ -155,28 +105,37 @@ impl Picture {
         }
     }
 
-    /// Draws `text` in the 5×7 font with its top-left corner at (x, y), clipped to the picture;
-    /// returns the width drawn.
+    /// Draws `text` in DejaVu Sans at [`TEXT_PX`] with its line box's top-left corner at (x, y)
+    /// (the baseline one ascent lower, on a whole pixel), antialiased over what is there and
+    /// clipped to the picture; returns the width of the line ([`text_width`]).
     pub fn text(&mut self, x: usize, y: usize, text: &str, colour: [u8; 3]) -> usize {
-        let mut cx = x;
-        for c in text.chars() {
-            let g = glyph(c).or_else(|| glyph('?')).expect("the font has '?'");
-            for (row, bits) in g.iter().enumerate() {
-                for col in 0..GLYPH_W {
-                    if bits & (0x10 >> col) != 0 {
-                        self.put(cx + col, y + row, colour);
-                    }
+        let scale = PxScale::from(TEXT_PX);
+        let baseline = y as f32 + font().as_scaled(scale).ascent().round();
+        let (glyphs, width) = layout(text);
+        for (id, gx) in glyphs {
+            let glyph = id.with_scale_and_position(scale, point(x as f32 + gx, baseline));
+            let Some(outline) = font().outline_glyph(glyph) else {
+                continue; // a space
+            };
+            let min = outline.px_bounds().min;
+            outline.draw(|px, py, coverage| {
+                let (gx, gy) = (min.x as i64 + i64::from(px), min.y as i64 + i64::from(py));
+                let (Ok(gx), Ok(gy)) = (usize::try_from(gx), usize::try_from(gy)) else {
+                    return;
+                };
+                if gx >= self.width || gy >= self.height {
+                    return;
                 }
-            }
-            cx += ADVANCE;
+                let a = coverage.clamp(0.0, 1.0);
+                let old = self.get(gx, gy);
+                let mixed: [u8; 3] = std::array::from_fn(|c| {
+                    (f32::from(old[c]) * (1.0 - a) + f32::from(colour[c]) * a).round() as u8
+                });
+                self.put(gx, gy, mixed);
+            });
         }
-        cx - x
+        width.ceil() as usize
     }
-}
-
-/// Width in pixels of `text` drawn by [`Picture::text`].
-pub fn text_width(text: &str) -> usize {
-    text.chars().count() * ADVANCE
 }
 
 /// The step's region highlight (thesis Appendix B (b) rows): the image `rgb` (`width × height`)
@@ -302,7 +261,8 @@ pub fn contact_sheet(entries: &[SheetEntry], columns: usize) -> Picture {
         .unwrap_or(0);
     let th = entries.iter().map(|e| e.thumb.height).max().unwrap_or(0);
     let lines = entries.iter().map(|e| e.lines.len()).max().unwrap_or(0);
-    let ch = th + 2 + lines * LINE;
+    let line = line_height();
+    let ch = th + 2 + lines * line;
     let cols = columns.min(entries.len());
     let rows = entries.len().div_ceil(columns);
     let (w, h) = (PAD + cols * (cw + PAD), PAD + rows * (ch + PAD));
@@ -313,9 +273,9 @@ pub fn contact_sheet(entries: &[SheetEntry], columns: usize) -> Picture {
             PAD + (k / columns) * (ch + PAD),
         );
         sheet.blit(&e.thumb, x, y);
-        let mut cell = Picture::filled(cw, lines * LINE, SHEET_BG);
+        let mut cell = Picture::filled(cw, lines * line, SHEET_BG);
         for (l, s) in e.lines.iter().enumerate() {
-            cell.text(0, l * LINE + 1, s, SHEET_FG);
+            cell.text(0, l * line, s, SHEET_FG);
         }
         sheet.blit(&cell, x, y + th + 2);
     }
@@ -326,44 +286,65 @@ pub fn contact_sheet(entries: &[SheetEntry], columns: usize) -> Picture {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_font_covers_the_type_names_and_labels() {
-        let names = crate::analysis::lpt::LptSet::thesis_default();
-        let mut text: String = names.types().iter().map(|t| t.name.as_str()).collect();
-        text += "rest approximation 0123456789 s . + * ( ) | [ ] - _ : / % = # ";
-        text += "ABCDEFGHIJKLMNOPQRSTUVWXYZ abcdefghijklmnopqrstuvwxyz";
-        for c in text.chars() {
-            assert!(glyph(c).is_some(), "no glyph for {c:?}");
-        }
-        assert!(glyph('€').is_none());
-        // Every glyph but the space sets a pixel, within its 5 columns, and they differ.
-        let all: Vec<[u8; 7]> = text.chars().filter_map(glyph).collect();
-        for (c, g) in text.chars().zip(&all) {
-            assert!(c == ' ' || g.iter().any(|&r| r != 0), "{c:?} is empty");
-            assert!(g.iter().all(|&r| r < 0x20), "{c:?} wider than 5");
-        }
-        let mut distinct: Vec<(char, [u8; 7])> = text.chars().zip(all).collect();
-        distinct.sort();
-        distinct.dedup();
-        for w in distinct.windows(2) {
-            assert!(w[0].1 != w[1].1, "{:?} and {:?} look alike", w[0].0, w[1].0);
-        }
+    /// The pixels of `p` that differ from `bg`, as (x, y).
+    fn inked(p: &Picture, bg: [u8; 3]) -> Vec<(usize, usize)> {
+        (0..p.height)
+            .flat_map(|y| (0..p.width).map(move |x| (x, y)))
+            .filter(|&(x, y)| p.get(x, y) != bg)
+            .collect()
     }
 
+    /// Text inks pixels inside its line box only — from its left edge to its width, within a
+    /// line's height — antialiased (some partly covered pixels), and different words ink
+    /// differently.
     #[test]
-    fn text_sets_the_glyph_pixels_and_unknown_characters_draw_a_question_mark() {
-        let mut p = Picture::filled(20, 9, [0; 3]);
-        let w = p.text(1, 1, "1€", [255; 3]);
-        assert_eq!(w, 12);
-        let on = |p: &Picture, x, y| p.get(x, y) == [255; 3];
-        // '1' row 0 is 0x04: only column 2.
-        assert!(on(&p, 3, 1) && !on(&p, 1, 1) && !on(&p, 2, 1) && !on(&p, 4, 1));
-        // Bottom row of '1' is 0x0E: columns 1–3.
-        assert!(on(&p, 2, 7) && on(&p, 3, 7) && on(&p, 4, 7) && !on(&p, 5, 7));
-        // '?' at x = 7: its last row is a dot at column 2, the row above empty.
-        assert!(on(&p, 9, 7) && !on(&p, 9, 6));
-        // Clipped at the border, no panic.
-        p.text(18, 5, "888", [255; 3]);
+    fn text_inks_its_line_box_antialiased() {
+        let (bg, fg) = ([24; 3], [235; 3]);
+        let mut p = Picture::filled(120, 40, bg);
+        let w = p.text(10, 5, "caustic #12", fg);
+        assert_eq!(w, text_width("caustic #12"));
+        assert!((50..90).contains(&w), "{w}");
+        let ink = inked(&p, bg);
+        assert!(ink.len() > 60, "{} pixels", ink.len());
+        let line = line_height();
+        assert!((12..=18).contains(&line), "{line}");
+        for &(x, y) in &ink {
+            assert!((10..10 + w + 1).contains(&x) && (5..5 + line).contains(&y), "({x}, {y})");
+        }
+        // Ink reaches both ends of the line.
+        assert!(ink.iter().any(|&(x, _)| x < 13) && ink.iter().any(|&(x, _)| x > 10 + w - 4));
+        // Antialiased: nearly full and partial coverage, all between the two colours.
+        assert!(ink.iter().any(|&(x, y)| p.get(x, y)[0] > 215));
+        assert!(ink.iter().any(|&(x, y)| p.get(x, y)[0] < 200));
+        assert!(ink.iter().all(|&(x, y)| (24..=235).contains(&p.get(x, y)[0])));
+        let mut q = Picture::filled(120, 40, bg);
+        q.text(10, 5, "direct #12", fg);
+        assert_ne!(inked(&q, bg), ink);
+        // Nothing for an empty line or spaces.
+        let mut e = Picture::filled(30, 20, bg);
+        assert_eq!(e.text(0, 0, "", fg), 0);
+        e.text(0, 0, "   ", fg);
+        assert!(inked(&e, bg).is_empty());
+    }
+
+    /// Any text draws without panicking: characters outside ASCII (DejaVu's own, or its
+    /// missing-glyph box for those it lacks), control characters, and text running off any
+    /// edge of the picture.
+    #[test]
+    fn any_text_draws_and_clips_without_panicking() {
+        let bg = [0; 3];
+        let mut p = Picture::filled(40, 16, bg);
+        p.text(0, 0, "σ² → €", [255; 3]);
+        assert!(!inked(&p, bg).is_empty());
+        let mut q = Picture::filled(40, 16, bg);
+        q.text(0, 0, "日本\u{0}\t\n\u{10FFFF}", [255; 3]);
+        assert!(!inked(&q, bg).is_empty(), "missing glyphs draw a box");
+        for (x, y) in [(35, 0), (0, 12), (39, 15), (1000, 1000)] {
+            let mut r = Picture::filled(40, 16, bg);
+            r.text(x, y, "multi-diffuse #15 Wgjy", [255; 3]);
+        }
+        let mut tiny = Picture::filled(1, 1, bg);
+        tiny.text(0, 0, "W", [255; 3]);
     }
 
     #[test]
@@ -446,17 +427,19 @@ mod tests {
             })
             .collect();
         let s = contact_sheet(&entries, 3);
-        let ch = 8 + 2 + 2 * LINE;
+        let line = line_height();
+        let ch = 8 + 2 + 2 * line;
         assert_eq!(s.width, PAD + 3 * (10 + PAD));
         assert_eq!(s.height, PAD + 3 * (ch + PAD));
         // Thumbnail 4 (row 1, column 1) is in place.
         let (x, y) = (PAD + (10 + PAD), PAD + (ch + PAD));
         assert_eq!(s.get(x, y), [200, 0, 0]);
         assert_eq!(s.get(x + 9, y + 7), [200, 0, 0]);
-        // Under it some text pixels, and the last row has one cell only.
+        // Under it the label's text pixels (its "4" and "x"), and the last row has one cell
+        // only.
         let text_px = (0..10)
-            .flat_map(|dx| (0..2 * LINE).map(move |dy| (dx, dy)))
-            .filter(|&(dx, dy)| s.get(x + dx, y + 10 + dy) == SHEET_FG)
+            .flat_map(|dx| (0..2 * line).map(move |dy| (dx, dy)))
+            .filter(|&(dx, dy)| s.get(x + dx, y + 10 + dy) != SHEET_BG)
             .count();
         assert!(text_px > 10, "{text_px}");
         let last_row = PAD + 2 * (ch + PAD);
@@ -467,7 +450,9 @@ mod tests {
             thumb: thumb.clone(),
             lines: vec!["multi-diffuse".into()],
         }];
-        assert_eq!(contact_sheet(&wide, 5).width, PAD + 13 * 6 + PAD);
+        let w = text_width("multi-diffuse");
+        assert!(w > 10);
+        assert_eq!(contact_sheet(&wide, 5).width, PAD + w + PAD);
         let empty = contact_sheet(&[], 5);
         assert_eq!((empty.width, empty.height), (PAD * 2, PAD * 2));
     }
