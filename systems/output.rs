@@ -252,13 +252,12 @@ pub fn write_final(
         return;
     }
     if reference_run.is_some()
-        && let Err(e) =
-            crate::evaluation::features::write_overlay(
-                &plan.sibling("features.png"),
-                &img,
-                &rgb,
-                &plan.display,
-            )
+        && let Err(e) = crate::evaluation::features::write_overlay(
+            &plan.sibling("features.png"),
+            &img,
+            &rgb,
+            &plan.display,
+        )
     {
         errors.0.push(format!("{e:#}"));
     }

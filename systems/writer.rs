@@ -77,7 +77,13 @@ pub fn write_image_pair(
     display: &Display,
 ) -> anyhow::Result<()> {
     write_exr(exr, img)?;
-    write_png(&exr.with_extension("png"), img.width, img.height, rgb, display)
+    write_png(
+        &exr.with_extension("png"),
+        img.width,
+        img.height,
+        rgb,
+        display,
+    )
 }
 
 /// What writing the intermediates cost.

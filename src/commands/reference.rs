@@ -351,7 +351,14 @@ mod tests {
         let a = part(dir.path(), "a.exr", [0.2, 1.0], 0.04, 1);
         let b = part(dir.path(), "b.exr", [0.6, 3.0], 0.08, 2);
         let spelled = dir.path().join(".").join("b.exr");
-        let e = combine(&lit_quad(), &[a.clone(), b], &spelled, &Default::default(), true).unwrap_err();
+        let e = combine(
+            &lit_quad(),
+            &[a.clone(), b],
+            &spelled,
+            &Default::default(),
+            true,
+        )
+        .unwrap_err();
         assert!(
             e.to_string().ends_with(
                 "-o names one of the --combine parts; write the combined reference elsewhere"
@@ -360,7 +367,14 @@ mod tests {
         );
         // The same seed twice: not independent.
         let c = part(dir.path(), "c.exr", [0.6, 3.0], 0.08, 1);
-        let e = combine(&lit_quad(), &[a, c], &dir.path().join("o.exr"), &Default::default(), true).unwrap_err();
+        let e = combine(
+            &lit_quad(),
+            &[a, c],
+            &dir.path().join("o.exr"),
+            &Default::default(),
+            true,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("the same seed 1"), "{e}");
     }
 

@@ -267,7 +267,11 @@ pub const MAGMA: [[f32; 3]; 256] = [
 /// The magma colour of `t ∈ [0, 1]` as 8-bit sRGB: the nearest of the 256 entries, as FLIP
 /// indexes it. Values outside [0, 1] clamp; non-finite values are 0.
 pub fn magma(t: f32) -> [u8; 3] {
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let entry = MAGMA[(t * 255.0).round() as usize];
     entry.map(|c| (c * 255.0).round() as u8)
 }

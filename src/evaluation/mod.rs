@@ -4,8 +4,8 @@
 pub mod bench;
 pub mod chart;
 pub mod features;
-pub mod measure;
 pub mod magma;
+pub mod measure;
 pub mod metrics;
 pub mod pictures;
 pub mod report;

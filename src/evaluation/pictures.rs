@@ -309,14 +309,20 @@ mod tests {
         let line = line_height();
         assert!((12..=18).contains(&line), "{line}");
         for &(x, y) in &ink {
-            assert!((10..10 + w + 1).contains(&x) && (5..5 + line).contains(&y), "({x}, {y})");
+            assert!(
+                (10..10 + w + 1).contains(&x) && (5..5 + line).contains(&y),
+                "({x}, {y})"
+            );
         }
         // Ink reaches both ends of the line.
         assert!(ink.iter().any(|&(x, _)| x < 13) && ink.iter().any(|&(x, _)| x > 10 + w - 4));
         // Antialiased: nearly full and partial coverage, all between the two colours.
         assert!(ink.iter().any(|&(x, y)| p.get(x, y)[0] > 215));
         assert!(ink.iter().any(|&(x, y)| p.get(x, y)[0] < 200));
-        assert!(ink.iter().all(|&(x, y)| (24..=235).contains(&p.get(x, y)[0])));
+        assert!(
+            ink.iter()
+                .all(|&(x, y)| (24..=235).contains(&p.get(x, y)[0]))
+        );
         let mut q = Picture::filled(120, 40, bg);
         q.text(10, 5, "direct #12", fg);
         assert_ne!(inked(&q, bg), ink);
@@ -414,7 +420,10 @@ mod tests {
         let aces = thumbnail(&bright, 2, 2, 1, &Display::default()).get(0, 0);
         let up = Display::new(1.0, crate::image::ToneMap::Aces).unwrap();
         let brighter = thumbnail(&bright, 2, 2, 1, &up).get(0, 0);
-        assert!(aces[0] < brighter[0] && brighter[0] < 255, "{aces:?} {brighter:?}");
+        assert!(
+            aces[0] < brighter[0] && brighter[0] < 255,
+            "{aces:?} {brighter:?}"
+        );
     }
 
     #[test]
