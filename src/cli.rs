@@ -71,8 +71,8 @@ pub enum Command {
         test: PathBuf,
         /// The reference (EXR, RGB; e.g. a long `--method pt` render).
         reference: PathBuf,
-        /// Also write the per-pixel HDR-FLIP error as a false-colour PNG (blue 0 → red 1, the
-        /// scale of FLIP's own maps) to see where the images differ.
+        /// Also write the per-pixel HDR-FLIP error as a PNG in the magma colour map of FLIP's own
+        /// error maps (black 0 → purple → orange → pale yellow 1) to see where the images differ.
         #[arg(long, value_name = "OUT.png")]
         map: Option<PathBuf>,
     },
@@ -178,6 +178,8 @@ pub struct RenderArgs {
     /// it) [default: out/<scene>/<method>.exr].
     #[arg(short, long, help_heading = "Output")]
     pub output: Option<PathBuf>,
+    #[command(flatten, next_help_heading = "Output")]
+    pub display: DisplayArgs,
     /// Print wall time per system and per stage at exit.
     #[arg(long, help_heading = "Output")]
     pub stats: bool,
@@ -352,6 +354,41 @@ impl RenderArgs {
     }
 }
 
+/// How the PNGs show the radiance (`render`, `reference`); the EXRs stay linear.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct DisplayArgs {
+    /// Exposure of every PNG of the image (final, intermediates, region pictures, contact
+    /// sheets, feature overlay) in stops: radiance × 2^EV before the tone map. The EXRs stay
+    /// linear.
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_exposure)]
+    pub exposure: f32,
+    /// How the exposed radiance becomes the PNGs' [0, 1] (then sRGB). `aces` keeps the bright
+    /// wall by the default scene's light, and its caustic, off white; `clamp` is the clipped PNG
+    /// of earlier versions.
+    #[arg(long, value_enum, value_name = "MAP", default_value_t = crate::image::ToneMap::Aces)]
+    pub tone_map: crate::image::ToneMap,
+}
+
+impl DisplayArgs {
+    pub fn display(&self) -> crate::image::Display {
+        crate::image::Display {
+            exposure: self.exposure,
+            tone_map: self.tone_map,
+        }
+    }
+}
+
+/// `--exposure`: a finite number of stops within ±[`crate::image::Display::MAX_EXPOSURE`].
+pub fn parse_exposure(s: &str) -> Result<f32, String> {
+    let ev: f32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of stops"))?;
+    crate::image::Display::new(ev, crate::image::ToneMap::Clamp)
+        .map(|d| d.exposure)
+        .map_err(|e| e.to_string())
+}
+
 /// The light path types of a run (thesis §3.4, Table 3.3).
 #[derive(Args, Debug, Clone, Default)]
 pub struct LptArgs {
@@ -441,6 +478,8 @@ pub struct ReferenceArgs {
     /// [default: out/<scene>/reference.exr].
     #[arg(short, long, value_name = "REF.exr")]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: DisplayArgs,
     /// Extra layers: `lpt` = one `lpt.<name>.R/G/B` layer per light path type (for
     /// `bench estimate --reference`).
     #[arg(long, value_enum, value_name = "AOV")]
@@ -645,7 +684,7 @@ pub enum BenchCommand {
         repeats: usize,
     },
     /// Write the synthetic test images of the segmentation benchmarks: per image `<name>.exr`
-    /// (channel `Y`), `<name>.truth.exr` (channel `label`), `<name>.resolvable.exr` (the truth
+    /// (channel `Y`), `<name>.truth.exr` (UINT channel `label`), `<name>.resolvable.exr` (the truth
     /// split where its parts meet only through passages narrower than the blur, which the image
     /// cannot show), the same as NumPy `.npy` files, and `index.json` (names, sizes, the range
     /// bandwidth each set is scored with).
@@ -1019,14 +1058,15 @@ pub struct SegmentCommandArgs {
     /// mean shift splits regions at them. It is not part of the range vector.
     #[arg(long, value_name = "NAME")]
     pub geometry: Option<String>,
-    /// Ground-truth labels: an EXR with a `label` channel (e.g. from `bench synthetic`);
-    /// prints the adjusted Rand index.
+    /// Ground-truth labels: an EXR with a `label` channel (UINT, or float as older versions
+    /// wrote it; e.g. from `bench synthetic`); prints the adjusted Rand index.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
     #[command(flatten)]
     pub segment: SegmentArgs,
     /// Write the regions as a false-colour PNG, and the labels losslessly beside it as
-    /// `<stem>.labels.exr` (one 32-bit float channel `label`, exact ids 0 … count − 1).
+    /// `<stem>.labels.exr` (one 32-bit unsigned integer channel `label`, EXR UINT: ids 0 …
+    /// count − 1).
     #[arg(short, long, value_name = "OUT.png")]
     pub output: Option<PathBuf>,
     /// Worker threads [default: all cores].

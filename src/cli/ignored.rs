@@ -234,6 +234,8 @@ pub const RENDER_ALWAYS: &[&str] = &[
     "lpt_file",
     "no_intermediates",
     "output",
+    "exposure",
+    "tone_map",
     "stats",
     "stats_json",
     "trace_chrome",
@@ -288,6 +290,8 @@ pub const REFERENCE_ALWAYS: &[&str] = &[
     "spp",
     "time",
     "output",
+    "exposure",
+    "tone_map",
     "masks_of",
     "combine",
 ];
