@@ -661,7 +661,7 @@ pub enum BenchCommand {
         repeats: usize,
     },
     /// Write the synthetic test images of the segmentation benchmarks: per image `<name>.exr`
-    /// (channel `Y`), `<name>.truth.exr` (channel `label`), `<name>.resolvable.exr` (the truth
+    /// (channel `Y`), `<name>.truth.exr` (UINT channel `label`), `<name>.resolvable.exr` (the truth
     /// split where its parts meet only through passages narrower than the blur, which the image
     /// cannot show), the same as NumPy `.npy` files, and `index.json` (names, sizes, the range
     /// bandwidth each set is scored with).
@@ -1035,14 +1035,15 @@ pub struct SegmentCommandArgs {
     /// mean shift splits regions at them. It is not part of the range vector.
     #[arg(long, value_name = "NAME")]
     pub geometry: Option<String>,
-    /// Ground-truth labels: an EXR with a `label` channel (e.g. from `bench synthetic`);
-    /// prints the adjusted Rand index.
+    /// Ground-truth labels: an EXR with a `label` channel (UINT, or float as older versions
+    /// wrote it; e.g. from `bench synthetic`); prints the adjusted Rand index.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
     #[command(flatten)]
     pub segment: SegmentArgs,
     /// Write the regions as a false-colour PNG, and the labels losslessly beside it as
-    /// `<stem>.labels.exr` (one 32-bit float channel `label`, exact ids 0 … count − 1).
+    /// `<stem>.labels.exr` (one 32-bit unsigned integer channel `label`, EXR UINT: ids 0 …
+    /// count − 1).
     #[arg(short, long, value_name = "OUT.png")]
     pub output: Option<PathBuf>,
     /// Worker threads [default: all cores].

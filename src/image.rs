@@ -22,13 +22,18 @@ pub enum Attribute {
     Text(String),
 }
 
-/// A floating-point image of named channels (EXR semantics: `R`, `G`, `B`, `variance`,
-/// `lpt.direct.R`, ...), row-major, top row first.
+/// An image of named channels (EXR semantics: `R`, `G`, `B`, `variance`, `lpt.direct.R`,
+/// `label`, ...), row-major, top row first: floating-point channels, and 32-bit unsigned
+/// integer ones (EXR `UINT`) for labels and ids, which a float cannot hold exactly past 2^24.
+/// A name belongs to one channel of either kind.
 #[derive(Clone, Debug, Default)]
 pub struct ChannelImage {
     pub width: usize,
     pub height: usize,
+    /// Float channels (written as 32-bit float; 16-bit ones read as f32).
     pub channels: Vec<(String, Vec<f32>)>,
+    /// Unsigned integer channels (EXR `UINT`).
+    pub uint_channels: Vec<(String, Vec<u32>)>,
     pub attributes: Vec<(String, Attribute)>,
 }
 
@@ -56,11 +61,45 @@ impl ChannelImage {
         self.channels.push((name.to_string(), data));
     }
 
+    /// Adds a 32-bit unsigned integer channel (EXR `UINT`): labels, ids.
+    pub fn push_uint_channel(&mut self, name: &str, data: Vec<u32>) {
+        assert_eq!(data.len(), self.width * self.height);
+        self.uint_channels.push((name.to_string(), data));
+    }
+
+    /// The float channel `name`.
     pub fn channel(&self, name: &str) -> Option<&[f32]> {
         self.channels
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, d)| d.as_slice())
+    }
+
+    /// The unsigned integer channel `name`.
+    pub fn uint_channel(&self, name: &str) -> Option<&[u32]> {
+        self.uint_channels
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, d)| d.as_slice())
+    }
+
+    /// The integer ids (labels) of channel `name`: a `UINT` channel as it is, or, as files
+    /// written before labels were `UINT` have them, a float channel rounded to the nearest
+    /// integer (negative and NaN values read as 0).
+    pub fn ids(&self, name: &str) -> Option<Vec<u32>> {
+        if let Some(ids) = self.uint_channel(name) {
+            return Some(ids.to_vec());
+        }
+        self.channel(name)
+            .map(|v| v.iter().map(|&x| x.max(0.0).round() as u32).collect())
+    }
+
+    /// The names of every channel, float ones first.
+    pub fn channel_names(&self) -> impl Iterator<Item = &str> {
+        self.channels
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .chain(self.uint_channels.iter().map(|(n, _)| n.as_str()))
     }
 
     /// The RGB triple `prefix R/G/B`, if all three channels exist.
@@ -112,16 +151,28 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
     result
 }
 
-/// Writes `image` as a single-part, ZIP-compressed, 32-bit float EXR.
+/// Writes `image` as a single-part, ZIP-compressed EXR: its float channels as 32-bit float,
+/// its integer channels as `UINT`.
 pub fn write_exr(path: &Path, image: &ChannelImage) -> Result<()> {
     use exr::prelude::*;
-    if image.channels.is_empty() {
+    if image.channels.is_empty() && image.uint_channels.is_empty() {
         bail!("{}: an EXR needs at least one channel", path.display());
+    }
+    let mut names: Vec<&str> = image.channel_names().collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        bail!("{}: two channels named {}", path.display(), w[0]);
     }
     let channels: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> = image
         .channels
         .iter()
         .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data.clone())))
+        .chain(
+            image
+                .uint_channels
+                .iter()
+                .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::U32(data.clone()))),
+        )
         .collect();
     let mut attrs = LayerAttributes::default();
     for (name, value) in &image.attributes {
@@ -147,7 +198,8 @@ pub fn write_exr(path: &Path, image: &ChannelImage) -> Result<()> {
     })
 }
 
-/// Reads every channel of the first layer of an EXR file, with its custom attributes.
+/// Reads every channel of the first layer of an EXR file, with its custom attributes: `UINT`
+/// channels into [`ChannelImage::uint_channels`], half and float ones as f32.
 pub fn read_exr(path: &Path) -> Result<ChannelImage> {
     use exr::prelude::*;
     let image = read()
@@ -162,10 +214,12 @@ pub fn read_exr(path: &Path) -> Result<ChannelImage> {
     let size = layer.size;
     let mut out = ChannelImage::new(size.0, size.1);
     for ch in &layer.channel_data.list {
-        out.channels.push((
-            ch.name.to_string(),
-            ch.sample_data.values_as_f32().collect(),
-        ));
+        match &ch.sample_data {
+            FlatSamples::U32(ids) => out.uint_channels.push((ch.name.to_string(), ids.clone())),
+            other => out
+                .channels
+                .push((ch.name.to_string(), other.values_as_f32().collect())),
+        }
     }
     for (name, value) in layer
         .attributes
@@ -421,7 +475,11 @@ mod tests {
     /// The clipped sRGB of earlier versions, as it was written: the specification `clamp` at
     /// 0 EV must reproduce bit for bit.
     fn old_srgb8(v: f32) -> u8 {
-        let x = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+        let x = if v.is_finite() {
+            v.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         (linear_to_srgb(x) * 255.0 + 0.5) as u8
     }
 
@@ -460,7 +518,12 @@ mod tests {
     /// +1 EV is the image at twice the radiance, for every tone map, and −1 EV half.
     #[test]
     fn one_stop_doubles_the_radiance_before_the_tone_map() {
-        for tm in [ToneMap::Clamp, ToneMap::Aces, ToneMap::Hable, ToneMap::Reinhard] {
+        for tm in [
+            ToneMap::Clamp,
+            ToneMap::Aces,
+            ToneMap::Hable,
+            ToneMap::Reinhard,
+        ] {
             let (d0, d1, dm) = (
                 Display::new(0.0, tm).unwrap(),
                 Display::new(1.0, tm).unwrap(),
@@ -499,7 +562,11 @@ mod tests {
                 last = y;
             }
             if white.is_finite() {
-                assert_eq!(tm.apply([(white * 1.001) as f32; 3], 1.0), [1.0; 3], "{tm:?}");
+                assert_eq!(
+                    tm.apply([(white * 1.001) as f32; 3], 1.0),
+                    [1.0; 3],
+                    "{tm:?}"
+                );
             } else {
                 assert!(last < 1.0, "{tm:?}");
             }
@@ -513,6 +580,59 @@ mod tests {
         assert_eq!(Display::CLAMP.pixel(Vec3::splat(1.5)), [255; 3]);
         // Non-finite channels show as black, as before.
         assert_eq!(aces.pixel(Vec3::new(f32::NAN, f32::INFINITY, 0.0)), [0; 3]);
+    }
+
+    /// Labels past 2^24 survive a round trip as `UINT` exactly — as f32 they would not
+    /// (2^24 + 1 rounds to 2^24) — and sit beside float channels of the same file.
+    #[test]
+    fn uint_channels_round_trip_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("labels.exr");
+        let ids = vec![0, 1, (1 << 24) + 1, u32::MAX - 1, u32::MAX, 123_456_789];
+        assert_ne!(
+            ((1u32 << 24) + 1) as f32 as u32,
+            (1 << 24) + 1,
+            "f32 cannot hold it"
+        );
+        let mut img = ChannelImage::new(3, 2);
+        img.push_uint_channel("label", ids.clone());
+        img.push_channel("Y", vec![0.5; 6]);
+        write_exr(&path, &img).unwrap();
+        let back = read_exr(&path).unwrap();
+        assert_eq!(back.uint_channel("label"), Some(&ids[..]));
+        assert_eq!(back.ids("label"), Some(ids));
+        assert_eq!(
+            back.channel("label"),
+            None,
+            "an integer channel, not a float one"
+        );
+        assert_eq!(back.channel("Y"), Some(&[0.5; 6][..]));
+        assert_eq!(back.channel_names().collect::<Vec<_>>(), ["Y", "label"]);
+        // The file says UINT.
+        let meta = exr::meta::MetaData::read_from_file(&path, false).unwrap();
+        let list = &meta.headers[0].channels.list;
+        let label = list.iter().find(|c| c.name.to_string() == "label").unwrap();
+        assert_eq!(label.sample_type, exr::meta::attribute::SampleType::U32);
+        // One name, one channel.
+        let mut twice = img.clone();
+        twice.push_channel("label", vec![0.0; 6]);
+        let e = write_exr(&dir.path().join("twice.exr"), &twice).unwrap_err();
+        assert!(e.to_string().contains("two channels named label"), "{e}");
+    }
+
+    /// Labels written as f32 by earlier versions still read as ids (rounded; negative and
+    /// NaN as 0).
+    #[test]
+    fn float_labels_of_older_files_still_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.exr");
+        let mut img = ChannelImage::new(5, 1);
+        img.push_channel("label", vec![0.0, 3.0, 1_000_000.0, -1.0, f32::NAN]);
+        write_exr(&path, &img).unwrap();
+        let back = read_exr(&path).unwrap();
+        assert!(back.uint_channels.is_empty());
+        assert_eq!(back.ids("label"), Some(vec![0, 3, 1_000_000, 0, 0]));
+        assert_eq!(back.ids("nothing"), None);
     }
 
     #[test]

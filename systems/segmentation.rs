@@ -15,7 +15,7 @@ use crate::{
         Film, LptSegment, LptTypes, PhotonSettings, Pixel, PrimaryObject, SceneData, Segment,
         SegmentSettings,
     },
-    segment::{Image, Labels, MeanShiftStages, Segmenter, relabel_contiguous},
+    segment::{Image, Labels, MeanShiftStages, Segmenter},
     systems::mean_shift::{PhotonSegmentation, SegmentationRecord, TypeSegmentation},
 };
 
@@ -165,13 +165,9 @@ pub fn relative_contribution(
 /// The geometric label map of a per-pixel object-id image: the background (`None`) and each
 /// object its own id, numbered contiguously.
 pub fn object_labels(width: usize, height: usize, objects: &[Option<u32>]) -> Labels {
-    let mut labels = Labels::new(
-        width,
-        height,
-        objects.iter().map(|o| o.map_or(0, |o| o + 1)).collect(),
-    );
-    relabel_contiguous(&mut labels);
-    labels
+    // `None` sorts first: the background is 0 when there is one, the objects follow in id
+    // order, whatever their ids (a `UINT` id channel may use all 32 bits).
+    Labels::dense(width, height, objects)
 }
 
 /// The photon segments of every type (the work of the photon segmentation's systems, without

@@ -158,13 +158,20 @@ fn pngs_are_the_exrs_through_exposure_and_tone_map() {
         ("--exposure", "inf", "finite number of stops"),
         ("--exposure", "100", "finite number of stops"),
         ("--exposure", "bright", "is not a number of stops"),
-        ("--tone-map", "filmic", "possible values: clamp, aces, hable, reinhard"),
+        (
+            "--tone-map",
+            "filmic",
+            "possible values: clamp, aces, hable, reinhard",
+        ),
     ] {
         for command in ["render", "reference"] {
             let o = run(&[command, scene.to_str().unwrap(), flag, value]);
             let e = stderr(&o);
             assert_eq!(o.status.code(), Some(2), "{command} {flag} {value}: {e}");
-            assert!(e.contains(flag) && e.contains(says), "{command} {flag} {value}: {e}");
+            assert!(
+                e.contains(flag) && e.contains(says),
+                "{command} {flag} {value}: {e}"
+            );
             assert!(!e.contains("panicked"), "{e}");
         }
     }
@@ -549,13 +556,12 @@ fn step_exr(path: &Path) {
     glimpse::image::write_exr(path, &img).unwrap();
 }
 
+/// The `label` channel of a labels EXR, which glimpse writes as `UINT`.
 fn labels_of(path: &Path) -> Vec<u32> {
     let img = glimpse::image::read_exr(path).unwrap();
-    img.channel("label")
-        .expect("label channel")
-        .iter()
-        .map(|&v| v as u32)
-        .collect()
+    img.uint_channel("label")
+        .expect("a UINT label channel")
+        .to_vec()
 }
 
 /// `glimpse segment` finds the two halves of a step, writes the false-colour PNG and the exact

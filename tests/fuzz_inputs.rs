@@ -907,6 +907,12 @@ fn exr_case(path: &Path, bytes: &[u8]) -> Option<String> {
                 data.len()
             ));
         }
+        if let Some((name, data)) = img.uint_channels.iter().find(|(_, d)| d.len() != w * h) {
+            return Some(format!(
+                "read_exr accepted UINT channel {name} with {} values for {w}×{h}",
+                data.len()
+            ));
+        }
         let report = |what: &str, e: anyhow::Error| {
             check_message(&format!("{e:#}"), Some(path)).map(|p| format!("{what}: {p}"))
         };
@@ -950,7 +956,8 @@ fn exr_case(path: &Path, bytes: &[u8]) -> Option<String> {
     problem
 }
 
-/// Small valid EXRs as `write_exr` writes them: RGB renders, references with masks, labels.
+/// Small valid EXRs as `write_exr` writes them: RGB renders, references with masks, labels
+/// (float as earlier versions wrote them, and `UINT`).
 fn exr_seeds(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut seeds = Vec::new();
     let mut add = |name: &str, img: ChannelImage| {
@@ -986,6 +993,14 @@ fn exr_seeds(dir: &Path) -> Vec<(String, Vec<u8>)> {
         let mut labels = ChannelImage::new(w, h);
         labels.push_channel("label", (0..n).map(|i| (i % 5) as f32).collect());
         add(&format!("labels-{w}x{h}.exr"), labels);
+        let mut ids = ChannelImage::new(w, h);
+        ids.push_uint_channel(
+            "label",
+            (0..n as u32)
+                .map(|i| i.wrapping_mul(2_654_435_761))
+                .collect(),
+        );
+        add(&format!("uint-labels-{w}x{h}.exr"), ids);
     }
     seeds
 }

@@ -393,7 +393,7 @@ fn pt(sargs: &SceneArgs, spp: u32, max_depth: i32, repeats: usize) -> Result<()>
     Ok(())
 }
 
-/// One label image as an EXR (`label` channel) and a `<u4` NumPy array.
+/// One label image as an EXR (`UINT` channel `label`) and a `<u4` NumPy array.
 fn write_labels(
     dir: &Path,
     name: &str,
@@ -401,7 +401,7 @@ fn write_labels(
 ) -> Result<(String, Vec<u8>)> {
     let (w, h) = (labels.width, labels.height);
     let mut exr = ChannelImage::new(w, h);
-    exr.push_channel("label", labels.labels.iter().map(|&l| l as f32).collect());
+    exr.push_uint_channel("label", labels.labels.clone());
     write_exr(&dir.join(format!("{name}.exr")), &exr)?;
     let bytes: Vec<u8> = labels.labels.iter().flat_map(|v| v.to_le_bytes()).collect();
     Ok((
@@ -575,13 +575,13 @@ mod tests {
             }
             let truth =
                 crate::image::read_exr(&dir.path().join(format!("{name}.truth.exr"))).unwrap();
-            let max = truth
-                .channel("label")
-                .unwrap()
-                .iter()
-                .cloned()
-                .fold(0.0, f32::max);
-            assert_eq!(max as u64 + 1, entry["regions"].as_u64().unwrap(), "{name}");
+            // UINT labels, 0 … regions − 1.
+            let max = truth.uint_channel("label").unwrap().iter().max().copied();
+            assert_eq!(
+                max.map(|m| u64::from(m) + 1),
+                entry["regions"].as_u64(),
+                "{name}"
+            );
         }
     }
 }

@@ -91,23 +91,27 @@ fn timing_text(result: &Segmentation) -> String {
 
 /// The image's channel names, comma-separated.
 fn available(input: &ChannelImage) -> String {
-    input
-        .channels
-        .iter()
-        .map(|(n, _)| n.as_str())
-        .collect::<Vec<_>>()
-        .join(", ")
+    input.channel_names().collect::<Vec<_>>().join(", ")
 }
 
-/// Channel `name` of `input`, or an error listing the channels it has.
-fn find<'a>(input: &'a ChannelImage, path: &Path, name: &str) -> Result<&'a [f32]> {
-    input.channel(name).with_context(|| {
-        format!(
-            "{}: no channel '{name}' (it has: {}); choose with --channels",
-            path.display(),
-            available(input)
-        )
-    })
+/// Channel `name` of `input` as floats (an integer channel converted), or an error listing the
+/// channels it has.
+fn find<'a>(
+    input: &'a ChannelImage,
+    path: &Path,
+    name: &str,
+) -> Result<std::borrow::Cow<'a, [f32]>> {
+    if let Some(v) = input.channel(name) {
+        return Ok(v.into());
+    }
+    if let Some(ids) = input.uint_channel(name) {
+        return Ok(ids.iter().map(|&i| i as f32).collect::<Vec<_>>().into());
+    }
+    bail!(
+        "{}: no channel '{name}' (it has: {}); choose with --channels",
+        path.display(),
+        available(input)
+    )
 }
 
 /// The channels of the range vector: `--channels`, else every channel but the geometry one.
@@ -119,10 +123,9 @@ pub fn channel_names(
 ) -> Result<Vec<String>> {
     let names: Vec<String> = if channels.is_empty() {
         input
-            .channels
-            .iter()
-            .map(|(n, _)| n.clone())
-            .filter(|n| Some(n.as_str()) != geometry)
+            .channel_names()
+            .filter(|&n| Some(n) != geometry)
+            .map(str::to_string)
             .collect()
     } else {
         channels.to_vec()
@@ -131,7 +134,7 @@ pub fn channel_names(
         bail!(
             "{}: no channels to segment (it has: {}); name them with --channels",
             path.display(),
-            if input.channels.is_empty() {
+            if input.channel_names().next().is_none() {
                 "none".to_string()
             } else {
                 available(input)
@@ -169,13 +172,17 @@ pub fn range_image(input: &ChannelImage, path: &Path, names: &[String]) -> Resul
     Ok(image)
 }
 
-/// The `--geometry` channel's object ids as labels (negative or non-finite: no object).
+/// The `--geometry` channel's object ids as labels: a `UINT` channel as it is, a float one
+/// rounded (negative or non-finite: no object).
 fn geometry_labels(input: &ChannelImage, path: &Path, name: &str) -> Result<Labels> {
-    let ids: Vec<Option<u32>> = find(input, path, name)
-        .with_context(|| "the --geometry channel must exist")?
-        .iter()
-        .map(|&v| (v.is_finite() && v >= 0.0).then(|| v.round() as u32))
-        .collect();
+    let ids: Vec<Option<u32>> = match input.uint_channel(name) {
+        Some(ids) => ids.iter().map(|&i| Some(i)).collect(),
+        None => find(input, path, name)
+            .with_context(|| "the --geometry channel must exist")?
+            .iter()
+            .map(|&v| (v.is_finite() && v >= 0.0).then(|| v.round() as u32))
+            .collect(),
+    };
     Ok(crate::systems::segmentation::object_labels(
         input.width,
         input.height,
@@ -183,7 +190,8 @@ fn geometry_labels(input: &ChannelImage, path: &Path, name: &str) -> Result<Labe
     ))
 }
 
-/// The `--truth` labels: the `label` channel of an EXR of the image's size.
+/// The `--truth` labels: the `label` channel (`UINT`, or float from earlier versions) of an
+/// EXR of the image's size, numbered 0, 1, … in id order.
 pub fn read_truth(t: &Path, w: usize, h: usize) -> Result<Labels> {
     if !t.is_file() {
         bail!("{}: no such file (--truth)", t.display());
@@ -197,14 +205,12 @@ pub fn read_truth(t: &Path, w: usize, h: usize) -> Result<Labels> {
             img.height
         );
     }
+    // UINT, or the float labels of files written by earlier versions; numbered densely (the
+    // Rand index does not depend on the numbering, and ids may be as large as 2^32 − 1).
     let labels = img
-        .channel("label")
+        .ids("label")
         .with_context(|| format!("{}: the ground truth needs a 'label' channel", t.display()))?;
-    Ok(Labels::new(
-        w,
-        h,
-        labels.iter().map(|&v| v.max(0.0).round() as u32).collect(),
-    ))
+    Ok(Labels::dense(w, h, &labels))
 }
 
 /// Writes the regions as a false-colour PNG at `out` and the labels losslessly beside it;
@@ -214,7 +220,7 @@ fn write_labels(out: &Path, labels: &Labels) -> Result<PathBuf> {
     write_png_rgb8(out, w, h, &label_colours(labels))?;
     let labels_path = out.with_extension("labels.exr");
     let mut img = ChannelImage::new(w, h);
-    img.push_channel("label", labels.labels.iter().map(|&l| l as f32).collect());
+    img.push_uint_channel("label", labels.labels.clone());
     write_exr(&labels_path, &img)?;
     Ok(labels_path)
 }
@@ -266,6 +272,22 @@ mod tests {
             e.to_string(),
             "in.exr: no channel 'c' (it has: a, b, object); choose with --channels"
         );
+        // An integer channel (labels, ids) segments as its values, and is listed.
+        let mut with_ids = img.clone();
+        with_ids.push_uint_channel("id", vec![7, 8, 9]);
+        assert_eq!(
+            channel_names(&with_ids, p, &[], Some("object")).unwrap(),
+            ["a", "b", "id"]
+        );
+        let image = range_image(&with_ids, p, &["id".into()]).unwrap();
+        assert_eq!(image.data, [7.0, 8.0, 9.0]);
+        let geometry = geometry_labels(&with_ids, p, "id").unwrap();
+        assert_eq!((geometry.labels, geometry.count), (vec![0, 1, 2], 3));
+        // Ids as large as UINT holds: three objects, no overflow, no huge allocation.
+        let mut huge = ChannelImage::new(3, 1);
+        huge.push_uint_channel("id", vec![u32::MAX, 0, u32::MAX - 1]);
+        let geometry = geometry_labels(&huge, p, "id").unwrap();
+        assert_eq!((geometry.labels, geometry.count), (vec![2, 0, 1], 3));
     }
 
     #[test]
@@ -277,6 +299,7 @@ mod tests {
         let mut img = ChannelImage::new(3, 1);
         img.push_channel("label", vec![2.0, -1.0, 0.6]);
         write_exr(&t, &img).unwrap();
+        // The float labels of earlier versions' files still read.
         let labels = read_truth(&t, 3, 1).unwrap();
         assert_eq!(labels.labels, [2, 0, 1]);
         let e = read_truth(&t, 4, 1).unwrap_err().to_string();
@@ -294,11 +317,17 @@ mod tests {
     fn labels_are_written_exactly_beside_the_picture() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("r.png");
-        let labels = Labels::new(2, 2, vec![0, 1, 1, 2]);
+        // Ids past 2^24, which an f32 label would round.
+        let big = (1 << 24) + 1;
+        let labels = Labels::new(2, 2, vec![0, big, big, 2]);
         let path = write_labels(&out, &labels).unwrap();
         assert_eq!(path, dir.path().join("r.labels.exr"));
         let back = read_exr(&path).unwrap();
-        assert_eq!(back.channel("label").unwrap(), [0.0, 1.0, 1.0, 2.0]);
+        assert_eq!(back.uint_channel("label").unwrap(), [0, big, big, 2]);
+        assert!(back.channel("label").is_none(), "UINT, not float");
+        // And they read back as ground truth: the same partition, numbered densely.
+        let truth = read_truth(&path, 2, 2).unwrap();
+        assert_eq!((truth.labels, truth.count), (vec![0, 2, 2, 1], 3));
         assert!(out.exists());
     }
 }

@@ -114,6 +114,26 @@ impl Labels {
         }
     }
 
+    /// Contiguous labels from arbitrary ids (object ids, the labels of a file): the distinct
+    /// ids numbered 0, 1, … in increasing order, so `count` is their number however large the
+    /// ids are.
+    pub fn dense<T: Ord + Copy>(width: usize, height: usize, ids: &[T]) -> Self {
+        assert_eq!(ids.len(), width * height, "one label per pixel");
+        let mut distinct = ids.to_vec();
+        distinct.sort_unstable();
+        distinct.dedup();
+        let labels = ids
+            .iter()
+            .map(|id| distinct.binary_search(id).expect("every id is listed") as u32)
+            .collect();
+        Self {
+            width,
+            height,
+            labels,
+            count: distinct.len(),
+        }
+    }
+
     /// Every pixel in region 0.
     pub fn constant(width: usize, height: usize) -> Self {
         Self {
