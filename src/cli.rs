@@ -476,8 +476,9 @@ pub struct ReferenceArgs {
     /// and path traces the area-light ones).
     #[arg(long)]
     pub no_light_trace: bool,
-    /// Render nothing: recompute the feature masks (`mask.shadow`, `mask.caustic`) of this
-    /// existing reference of SCENE in place, and its `<stem>.features.png`.
+    /// Render nothing: recompute the feature masks (`feature.shadow`, `feature.caustic`) of
+    /// this existing reference of SCENE in place, and its `<stem>.features.png` (an older
+    /// reference's `mask.shadow`, `mask.caustic` are replaced by them).
     #[arg(long, value_name = "REF.exr", conflicts_with_all = ["spp", "time", "output"])]
     pub masks_of: Option<PathBuf>,
     /// Render nothing: combine these references of SCENE — made with different --seed and

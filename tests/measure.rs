@@ -592,7 +592,8 @@ fn combined_references_have_the_summed_samples() {
         img.attribute("referenceSeed"),
         Some(&Attribute::Text("12+11".into()))
     );
-    assert!(img.channel("mask.shadow").is_some());
+    assert!(img.channel("feature.shadow").is_some());
+    assert!(img.channel("mask.shadow").is_none());
     let ratio = (std_error(&a) + std_error(&b)) / 2.0 / std_error(&out);
     assert!((1.25..1.6).contains(&ratio), "√2 expected, got {ratio}");
     // The combined pixel is the mean of the parts'.

@@ -139,8 +139,8 @@ pub fn remask(
     features::write_overlay(&path.with_extension("features.png"), &img, &rgb, display)?;
     if !quiet {
         for f in Feature::ALL {
-            let n = img
-                .channel(f.channel())
+            let n = f
+                .mask(&img)
                 .map_or(0, |m| m.iter().filter(|&&v| v > 0.0).count());
             eprintln!("{}: {n} pixels", f.channel());
         }
@@ -227,8 +227,8 @@ fn attribute_text(img: &ChannelImage, key: &str) -> String {
     }
 }
 
-/// A reference's feature masks (`mask.shadow`, `mask.caustic`), computed from `scene` and the
-/// image's `lpt` layers, replacing any it has.
+/// A reference's feature masks (`feature.shadow`, `feature.caustic`), computed from `scene`
+/// and the image's `lpt` layers, replacing any it has (an older reference's `mask.*` too).
 pub fn add_masks(scene: Arc<Scene>, img: &mut ChannelImage, rgb: &[glam::Vec3], w: u32, h: u32) {
     let data = crate::pipeline::prepare_scene(scene);
     let camera = crate::render::camera::RasterCamera::new(&data.scene.camera, w, h);
@@ -343,6 +343,26 @@ mod tests {
         assert_eq!(attribute_text(&img, "referenceSpp"), "32");
         assert!(out.with_extension("png").exists());
         assert!(out.with_extension("features.png").exists());
+    }
+
+    /// `--masks-of` on a reference written before the rename: its `mask.*` channels are
+    /// replaced by `feature.*` ones, the other channels kept.
+    #[test]
+    fn remasking_an_old_reference_renames_its_masks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.exr");
+        let mut img = ChannelImage::new(4, 3);
+        img.push_rgb("", &[Vec3::splat(0.5); 12]);
+        img.push_channel("variance", vec![0.01; 12]);
+        img.push_channel("mask.shadow", vec![1.0; 12]);
+        img.push_channel("mask.caustic", vec![1.0; 12]);
+        image::write_exr(&path, &img).unwrap();
+        remask(&lit_quad(), &path, &image::Display::default(), true).unwrap();
+        let back = image::read_exr(&path).unwrap();
+        let mut names: Vec<&str> = back.channel_names().collect();
+        names.sort_unstable();
+        assert_eq!(names, ["B", "G", "R", "feature.shadow", "variance"]);
+        assert!(path.with_extension("features.png").exists());
     }
 
     #[test]

@@ -3,13 +3,13 @@
 //! are both visible?", answered the same way for every method (the path tracer included).
 //!
 //! The criterion, written down:
-//! - **Shadow mask** (`mask.shadow`): the fraction of a pixel's 2×2 sub-pixel primary rays whose
+//! - **Shadow mask** (`feature.shadow`): the fraction of a pixel's 2×2 sub-pixel primary rays whose
 //!   first hit is diffuse or glossy, faces at least one light (unoccluded direct irradiance
 //!   E₀ > 0), and loses at least a third of it to occluders (E < ⅔ E₀, shadow rays to 32
 //!   stratified light samples; a third, so that with two equal lights the shadow of one
 //!   counts). This is the geometric definition of a shadow, computed from the scene, and it does
 //!   not depend on any render. Caustic pixels are taken out of it.
-//! - **Caustic mask** (`mask.caustic`): pixels where, after a 3×3 box filter, the reference's
+//! - **Caustic mask** (`feature.caustic`): pixels where, after a 3×3 box filter, the reference's
 //!   `lpt.caustic` layer (`LS+[DG]S*E`: light focused by specular surfaces onto a diffuse one)
 //!   carries at least a third of the pixel's luminance and at least a tenth of the image's mean
 //!   luminance.
@@ -41,10 +41,10 @@ use crate::{
     scene::{Scene, SurfaceKind},
 };
 
-/// The shadow mask's channel in a reference EXR.
-pub const SHADOW_CHANNEL: &str = "mask.shadow";
+/// The shadow mask's channel in a reference EXR (layer `feature`: not Nuke's reserved `mask`).
+pub const SHADOW_CHANNEL: &str = "feature.shadow";
 /// The caustic mask's channel in a reference EXR.
-pub const CAUSTIC_CHANNEL: &str = "mask.caustic";
+pub const CAUSTIC_CHANNEL: &str = "feature.caustic";
 /// The light path type whose layer marks the caustic (the default set's `LS+[DG]S*E`).
 pub const CAUSTIC_TYPE: &str = "caustic";
 /// The feature error at or below which a feature counts as visible.
@@ -87,9 +87,28 @@ impl Feature {
         }
     }
 
-    /// Whether `name` is one of the reference's mask channels (recomputed, never averaged).
+    /// The channel references written before the rename have it in (`mask.shadow`,
+    /// `mask.caustic`: the layer Nuke reserves for its own mask).
+    pub fn old_channel(self) -> &'static str {
+        match self {
+            Feature::Shadow => "mask.shadow",
+            Feature::Caustic => "mask.caustic",
+        }
+    }
+
+    /// Its mask in a reference: the [`channel`](Self::channel), else the
+    /// [`old_channel`](Self::old_channel) of an older reference.
+    pub fn mask(self, img: &crate::image::ChannelImage) -> Option<&[f32]> {
+        img.channel(self.channel())
+            .or_else(|| img.channel(self.old_channel()))
+    }
+
+    /// Whether `name` is one of the reference's mask channels, under its name or its old one
+    /// (recomputed, never averaged).
     pub fn is_mask_channel(name: &str) -> bool {
-        Self::ALL.iter().any(|f| f.channel() == name)
+        Self::ALL
+            .iter()
+            .any(|f| f.channel() == name || f.old_channel() == name)
     }
 
     /// Its column in the CSV log.
@@ -251,7 +270,7 @@ pub fn write_overlay(
         (Feature::Shadow, [40.0, 90.0, 255.0]),
         (Feature::Caustic, [255.0, 150.0, 0.0]),
     ] {
-        let Some(mask) = img.channel(f.channel()) else {
+        let Some(mask) = f.mask(img) else {
             continue;
         };
         for (px, &m) in bytes.chunks_exact_mut(3).zip(mask) {

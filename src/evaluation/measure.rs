@@ -85,8 +85,9 @@ impl ReferenceImage {
                 path.display()
             );
         }
+        // Under their names, or the `mask.*` ones of an older reference.
         let masks = Feature::ALL.map(|f| {
-            img.channel(f.channel())
+            f.mask(img)
                 .filter(|m| m.iter().any(|&v| v > 0.0))
                 .map(<[f32]>::to_vec)
         });
@@ -460,6 +461,32 @@ mod tests {
         assert!(e.relmse.unwrap().is_finite() && e.flip.unwrap().is_finite());
     }
 
+    /// A reference's masks read under their names (`feature.*`), and under the `mask.*` ones
+    /// of references written before the rename; the new name wins when a file has both.
+    #[test]
+    fn masks_read_under_the_feature_names_and_the_old_mask_ones() {
+        use crate::evaluation::features::{CAUSTIC_CHANNEL, SHADOW_CHANNEL};
+        let mut img = crate::image::ChannelImage::new(2, 1);
+        img.push_rgb("", &[Vec3::ONE; 2]);
+        img.push_channel("mask.shadow", vec![1.0, 0.0]);
+        img.push_channel(CAUSTIC_CHANNEL, vec![0.0, 1.0]);
+        let r = ReferenceImage::from_image(Path::new("old.exr"), &img).unwrap();
+        assert_eq!(r.masks, [Some(vec![1.0, 0.0]), Some(vec![0.0, 1.0])]);
+        img.push_channel(SHADOW_CHANNEL, vec![0.0, 1.0]);
+        let r = ReferenceImage::from_image(Path::new("both.exr"), &img).unwrap();
+        assert_eq!(r.masks[0], Some(vec![0.0, 1.0]));
+        assert!(SHADOW_CHANNEL.starts_with("feature.") && CAUSTIC_CHANNEL.starts_with("feature."));
+        for name in [
+            "mask.shadow",
+            "mask.caustic",
+            SHADOW_CHANNEL,
+            CAUSTIC_CHANNEL,
+        ] {
+            assert!(Feature::is_mask_channel(name), "{name}");
+        }
+        assert!(!Feature::is_mask_channel("mask.other"));
+    }
+
     /// A reference part: a 2×1 image of constant colour `v`, variance `var`, and the header of
     /// `glimpse reference` with `spp` samples and `seed`.
     fn part(v: f32, var: f32, spp: u32, seed: u64) -> crate::image::ChannelImage {
@@ -467,6 +494,8 @@ mod tests {
         img.push_rgb("", &[Vec3::splat(v); 2]);
         img.push_channel("variance", vec![var; 2]);
         img.push_channel(crate::evaluation::features::SHADOW_CHANNEL, vec![1.0, 0.0]);
+        // And a mask under its old name, as an older reference has it.
+        img.push_channel("mask.caustic", vec![0.0, 1.0]);
         img.attributes = reference_attributes(spp, 10.0, seed, Some(0.5));
         img.attributes.extend(light_attributes(None));
         img.attributes
@@ -488,7 +517,8 @@ mod tests {
         assert!((c.channel("variance").unwrap()[0] - 0.03).abs() < 1e-7);
         assert!(
             c.channel(crate::evaluation::features::SHADOW_CHANNEL)
-                .is_none(),
+                .is_none()
+                && c.channel("mask.caustic").is_none(),
             "masks are recomputed"
         );
         assert_eq!(c.attribute("referenceSpp"), Some(&Attribute::I32(32)));
