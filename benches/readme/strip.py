@@ -2,7 +2,7 @@
 """The README's strip of the default run: step 0 (the approximation), the image after a few
 seconds, the final image and a converged reference, each labelled with its time and HDR-FLIP.
 
-    python3 benches/readme/strip.py [--seconds 5] [--out results/glass-egg.strip.png]
+    python3 benches/readme/strip.py [--fraction 0.25] [--reuse] [--out results/glass-egg.strip.png]
 
 Renders with the release binary (builds it if missing): a 1024-spp reference of glass-egg,
 then the default `glimpse render` measured against it; the pictures are the PNGs glimpse
@@ -27,7 +27,9 @@ def pillow():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="glass-egg")
-    ap.add_argument("--seconds", type=float, default=5.0, help="the middle picture's time")
+    ap.add_argument("--fraction", type=float, default=0.25,
+                    help="the middle picture: the step nearest this fraction of the run's time")
+    ap.add_argument("--reuse", action="store_true", help="use the run already in --work")
     ap.add_argument("--work", default="out/readme-strip", help="run directory")
     ap.add_argument("--out", default="results/glass-egg.strip.png")
     ap.add_argument("--reference-spp", type=int, default=1024)
@@ -42,11 +44,13 @@ def main():
     if not ref.exists():
         subprocess.check_call([str(binary), "reference", a.scene, "--spp", str(a.reference_spp), "-o", str(ref)])
     run = work / "vc+ab.exr"
-    subprocess.check_call([str(binary), "render", a.scene, "-o", str(run), "--reference", str(ref)])
+    if not (a.reuse and run.with_suffix(".csv").exists()):
+        subprocess.check_call([str(binary), "render", a.scene, "-o", str(run), "--reference", str(ref)])
     rows = list(csv.DictReader(open(run.with_suffix(".csv"), newline="")))
     steps = [r for r in rows if r["step"] != "final"]
     final = [r for r in rows if r["step"] == "final"][0]
-    middle = min(steps[1:] or steps, key=lambda r: abs(float(r["seconds"]) - a.seconds))
+    at = a.fraction * float(final["seconds"])
+    middle = min(steps[1:] or steps, key=lambda r: abs(float(r["seconds"]) - at))
     picks = [
         (work / Path(steps[0]["file"]).with_suffix(".png").name, f"step 0 · {float(steps[0]['seconds']):.1f} s", steps[0]["flip"]),
         (work / Path(middle["file"]).with_suffix(".png").name, f"step {middle['step']} · {float(middle['seconds']):.1f} s", middle["flip"]),
