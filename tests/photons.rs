@@ -7,6 +7,7 @@ use glam::Vec3;
 use glimpse::{
     analysis::lpt::{LptSet, Symbol},
     analysis::photon::{Found, NO_PARENT, PhotonContext, PhotonMap, PhotonParams, Search},
+    evaluation::knn::{self, Indices, Way},
     render::accel::Accel,
     render::lights::Lights,
     render::sampling::SampleRng,
@@ -267,6 +268,53 @@ fn guided_search_does_not_depend_on_the_guess() {
         );
         for f in &reference {
             assert_eq!(map.searchable[f.slot as usize], f.photon);
+        }
+    }
+}
+
+/// kiddo's kd-trees over the same photons, asked every way the side-by-side benchmark times,
+/// find the block tree's photons (up to which of those at exactly the k-th distance are
+/// kept) with the same photon densities up to the summation order, on real photon maps and at
+/// the kinds of points the estimate gathers at (on surfaces, at photons, in mid-air).
+#[test]
+fn kiddo_finds_the_block_trees_photons() {
+    let lpt = LptSet::thesis_default();
+    for (file, seed) in [
+        ("scenes/cornell-bunny.gltf", 2),
+        ("scenes/glass-egg.gltf", 4),
+    ] {
+        let s = scene(file);
+        let map = shoot(&s, &lpt, 20_000, seed);
+        let indices = Indices::new(&map);
+        assert_eq!(indices.kd.len(), map.searchable.len());
+        assert_eq!(indices.flat.len(), map.searchable.len());
+        let mut rng = SampleRng::new(3, 0, seed);
+        let (lo, hi) = (s.bounds_min, s.bounds_max);
+        let (mut a, mut b) = (Search::default(), Search::default());
+        for q in 0..300 {
+            let i = (rng.next_f32() * map.searchable.len() as f32) as usize;
+            let at = map.position[map.searchable[i] as usize];
+            let p = match q % 3 {
+                0 => at,
+                1 => at + Vec3::splat(1e-3 * s.diagonal() * rng.next_f32()),
+                _ => lo + (hi - lo) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+            };
+            let k = [1, 16, 160, 1000][q % 4];
+            let r = s.diagonal() * [0.005, 0.02, 0.1][q % 3];
+            map.nearest_guided(p, k, r, &mut a);
+            let want = knn::density(&map, &a.found);
+            for way in &Way::ALL[1..] {
+                indices.query(*way, p, k, r, &mut b);
+                assert!(
+                    knn::same_up_to_ties(&a.found, &b.found),
+                    "{file}: {way:?}, query {q} at {p}, k {k}, r {r}"
+                );
+                let got = knn::density(&map, &b.found);
+                assert!(
+                    (got - want).abs() <= 1e-5 * want.abs(),
+                    "{file}: {way:?}, query {q}: density {got} vs {want}"
+                );
+            }
         }
     }
 }

@@ -173,6 +173,112 @@ impl BlockTree {
     }
 }
 
+/// The same points in a kiddo kd-tree (items = slots), for the side-by-side query benchmark
+/// (`cargo bench --bench knn`, [`crate::evaluation::knn`]) and its tests. The photon search
+/// stays on [`BlockTree`]: on the estimate's queries it measured 1.5–1.9× faster than every
+/// kiddo configuration tried (BENCHMARKS.md). Two configurations are kept: [`KdTree`], kiddo's
+/// recommended [`ImmutableKdTree`](kiddo::ImmutableKdTree) (Eytzinger stems, arena leaves of
+/// 32), and [`FlatKdTree`] (flat leaves of 128), the fastest on these queries.
+macro_rules! kiddo_tree {
+    ($(#[$doc:meta])* $name:ident, $tree:ty) => {
+        $(#[$doc])*
+        pub struct $name {
+            tree: Option<$tree>,
+        }
+
+        impl $name {
+            pub fn new(points: &[Vec3]) -> Self {
+                let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
+                let tree = (!coords.is_empty()).then(|| {
+                    <$tree>::new_from_slice(&coords)
+                        .expect("slots of fewer than 2^32 points fit in u32")
+                });
+                Self { tree }
+            }
+
+            pub fn len(&self) -> usize {
+                self.tree.as_ref().map_or(0, |t| t.size())
+            }
+
+            pub fn is_empty(&self) -> bool {
+                self.len() == 0
+            }
+
+            /// Appends `make(slot, squared distance)` to `out` for the (at most) `n` points
+            /// nearest to `p` within squared distance `r2` (the boundary included), nearest
+            /// first: kiddo's `nearest_n(n).within(r2)` (it returns a `Vec` of at most `n`, its
+            /// one allocation). Among points at equal distance the order, and which of them
+            /// make the cut at the n-th, are kiddo's.
+            #[inline]
+            pub fn nearest_n_within<T>(
+                &self,
+                p: Vec3,
+                n: usize,
+                r2: f32,
+                out: &mut Vec<T>,
+                make: impl Fn(u32, f32) -> T,
+            ) {
+                let (Some(tree), Some(n)) = (&self.tree, std::num::NonZeroUsize::new(n)) else {
+                    return;
+                };
+                if r2.is_nan() || r2 < 0.0 {
+                    return;
+                }
+                let found = tree
+                    .query(&p.to_array())
+                    .nearest_n::<kiddo::SquaredEuclidean<f32>>(n)
+                    .within::<kiddo::SquaredEuclidean<f32>>(r2)
+                    .execute();
+                out.extend(found.iter().map(|f| make(f.item, f.distance)));
+            }
+
+            /// Appends `make(slot, squared distance)` to `out` for every point within squared
+            /// distance `r2` of `p` (the boundary included), in kiddo's traversal order:
+            /// kiddo's streaming `within(r2).unsorted().visit(…)`, which allocates nothing.
+            #[inline]
+            pub fn within_unsorted<T>(
+                &self,
+                p: Vec3,
+                r2: f32,
+                out: &mut Vec<T>,
+                make: impl Fn(u32, f32) -> T,
+            ) {
+                let Some(tree) = &self.tree else {
+                    return;
+                };
+                if r2.is_nan() || r2 < 0.0 {
+                    return;
+                }
+                tree.query(&p.to_array())
+                    .within::<kiddo::SquaredEuclidean<f32>>(r2)
+                    .unsorted()
+                    .visit(|f| out.push(make(f.item, f.distance)));
+            }
+        }
+    };
+}
+
+kiddo_tree!(
+    /// kiddo's [`ImmutableKdTree`](kiddo::ImmutableKdTree) over the points.
+    KdTree,
+    kiddo::ImmutableKdTree<f32, 3>
+);
+
+kiddo_tree!(
+    /// A kiddo kd-tree with flat leaves of 128 points over the points (of the leaf layouts and
+    /// sizes tried, 16–128 points, arenas or flat, Eytzinger or Donnelly stems, the fastest
+    /// on the estimate's queries).
+    FlatKdTree,
+    kiddo::kd_tree::KdTree<
+        f32,
+        u32,
+        kiddo::stem_strategies::Eytzinger,
+        kiddo::leaf_strategies::FlatVec<f32, u32, 3, 128>,
+        3,
+        128,
+    >
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;

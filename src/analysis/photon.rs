@@ -184,6 +184,32 @@ pub struct Found {
     pub dist2: f32,
 }
 
+/// Keeps the `k` nearest of `found` (at least `k`), in their order, and returns the k-th
+/// squared distance; of the photons at exactly that distance, the first ones in `found` up to
+/// `k` (the lowest slots, `found` being in slot order as the block tree reports). So the
+/// result, and the order sums over it run in, depend only on the photons found, not on the
+/// radius they were found in. Distances are ≥ 0, so their bits order like the floats: the
+/// k-th distance is selected among 4-byte keys, then what is nearer is kept with the ties.
+#[inline]
+fn keep_nearest(found: &mut Vec<Found>, keys: &mut Vec<u32>, k: usize) -> f32 {
+    debug_assert!(k >= 1 && found.len() >= k);
+    keys.clear();
+    keys.extend(found.iter().map(|f| f.dist2.to_bits()));
+    let (left, &mut kth, _) = keys.select_nth_unstable(k - 1);
+    if found.len() > k {
+        let mut ties = k - left.iter().filter(|&&d| d < kth).count();
+        found.retain(|f| {
+            let d = f.dist2.to_bits();
+            d < kth
+                || (d == kth && ties > 0 && {
+                    ties -= 1;
+                    true
+                })
+        });
+    }
+    f32::from_bits(kth)
+}
+
 /// Spreads the low 10 bits of `v` to every third bit.
 fn spread3(v: u32) -> u32 {
     let mut x = v & 0x3ff;
@@ -286,12 +312,7 @@ impl PhotonMap {
                 }
             })
             .collect();
-        let points: Vec<Vec3> = map
-            .searchable
-            .iter()
-            .map(|&i| map.position[i as usize])
-            .collect();
-        map.tree = BlockTree::new(&points);
+        map.tree = BlockTree::new(&map.slot_positions());
         map
     }
 
@@ -314,6 +335,36 @@ impl PhotonMap {
     /// when at least `k` were found the k nearest of them are the k nearest overall; otherwise
     /// the radius grows, up to `radius`. Nothing is allocated once `search`'s buffers have grown.
     pub fn nearest_guided(&self, p: Vec3, k: usize, radius: f32, search: &mut Search) {
+        self.nearest_guided_by(
+            |p, r2, found| {
+                self.tree.within(p, r2, found, |slot, dist2| Found {
+                    photon: 0, // filled in for the photons kept
+                    slot,
+                    dist2,
+                })
+            },
+            p,
+            k,
+            radius,
+            search,
+        );
+    }
+
+    /// [`PhotonMap::nearest_guided`] with another fixed-radius search over the same slots (the
+    /// side-by-side benchmark's kiddo trees, [`crate::evaluation::knn`]): `within(p, r2,
+    /// found)` appends every searchable photon within squared distance `r2` of `p` (the
+    /// boundary included), leaving [`Found::photon`] 0. In ascending slot order, the answer is
+    /// [`PhotonMap::nearest`]'s; in another order, the same photons up to which of those at
+    /// exactly the k-th distance are kept (the first ones met), in that order.
+    #[inline]
+    pub fn nearest_guided_by(
+        &self,
+        within: impl Fn(Vec3, f32, &mut Vec<Found>),
+        p: Vec3,
+        k: usize,
+        radius: f32,
+        search: &mut Search,
+    ) {
         let Search {
             found,
             guess,
@@ -321,7 +372,7 @@ impl PhotonMap {
             keys,
         } = search;
         found.clear();
-        if k == 0 || radius.is_nan() || radius < 0.0 || self.tree.is_empty() {
+        if k == 0 || radius.is_nan() || radius < 0.0 || self.searchable.is_empty() {
             return;
         }
         let max2 = radius * radius;
@@ -334,46 +385,19 @@ impl PhotonMap {
         };
         loop {
             found.clear();
-            self.tree.within(p, r2, found, |slot, dist2| Found {
-                photon: 0, // filled in for the photons kept
-                slot,
-                dist2,
-            });
+            within(p, r2, found);
             if found.len() >= k {
-                // Keep the k smallest (distance, slot) pairs in slot order, which is the order
-                // the tree reports whatever the trial radius: the result (and the order sums
-                // over it run in) does not depend on `guess`. Distances are ≥ 0, so their bits
-                // order like the floats: select the k-th distance among 4-byte keys, then keep
-                // what is nearer and, of the photons at exactly that distance, the lowest slots
-                // (the first ones met in slot order) up to k.
-                keys.clear();
-                keys.extend(found.iter().map(|f| f.dist2.to_bits()));
-                let (left, &mut kth, _) = keys.select_nth_unstable(k - 1);
-                if found.len() > k {
-                    let mut ties = k - left.iter().filter(|&&d| d < kth).count();
-                    found.retain(|f| {
-                        let d = f.dist2.to_bits();
-                        d < kth
-                            || (d == kth && ties > 0 && {
-                                ties -= 1;
-                                true
-                            })
-                    });
-                }
+                let kth = keep_nearest(found, keys, k);
                 if !*slots_only {
-                    for f in found.iter_mut() {
-                        f.photon = self.searchable[f.slot as usize];
-                    }
+                    self.fill_photons(found);
                 }
                 // A little more than this query needed: neighbours mostly succeed at once.
-                *guess = f32::from_bits(kth) * GUESS_MARGIN;
+                *guess = kth * GUESS_MARGIN;
                 return;
             }
             if r2 >= max2 {
                 if !*slots_only {
-                    for f in found.iter_mut() {
-                        f.photon = self.searchable[f.slot as usize];
-                    }
+                    self.fill_photons(found);
                 }
                 *guess = max2;
                 return;
@@ -381,6 +405,20 @@ impl PhotonMap {
             // Photons on a surface grow with r²: aim for ≈ 1.3 k, at least doubling r².
             let want = k as f32 / found.len().max(1) as f32 * 1.3;
             r2 = (r2 * want.max(2.0)).min(max2);
+        }
+    }
+
+    /// The positions of the searchable photons by slot: the points the search tree is over.
+    pub fn slot_positions(&self) -> Vec<Vec3> {
+        self.searchable
+            .iter()
+            .map(|&i| self.position[i as usize])
+            .collect()
+    }
+
+    fn fill_photons(&self, found: &mut [Found]) {
+        for f in found.iter_mut() {
+            f.photon = self.searchable[f.slot as usize];
         }
     }
 

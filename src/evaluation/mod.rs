@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod chart;
 pub mod features;
+pub mod knn;
 pub mod measure;
 pub mod metrics;
 pub mod pictures;
