@@ -88,11 +88,13 @@ fn run_scene(name: &str, repeats: usize) -> Result<()> {
     for &way in &Way::ALL[1..] {
         let d = knn::compare(&indices, way, &rows, ctx.k, ctx.radius);
         eprintln!(
-            "{name}: {} against the block tree: {} queries, {} not the same list, {} not the \
-             same set up to ties, densities within {:.1e}",
+            "{name}: {} against the block tree: {} queries, {} not the same list, {} other \
+             photons at the k-th distance, {} not the same set up to ties; densities of the same \
+             sets within {:.1e}",
             way.name(),
             d.queries,
             d.not_identical,
+            d.ties,
             d.not_equivalent,
             d.density
         );

@@ -154,12 +154,16 @@ pub struct Disagreement {
     pub queries: u64,
     /// Queries whose answers are not the same list (photons, distances, order).
     pub not_identical: u64,
+    /// Queries whose answers are the same set up to ties but not the same set: other photons
+    /// at exactly the k-th distance were kept.
+    pub ties: u64,
     /// Queries whose answers are not the same set up to ties: a different count, k-th
     /// distance, or set of photons nearer than the k-th.
     pub not_equivalent: u64,
-    /// The largest relative difference of a query's photon density, Σ Φ / (π r²) over the
-    /// photons found (RGB summed; r the distance to the farthest), the estimate's sum before
-    /// the BSDF and the type split.
+    /// Over the queries whose answers are the same set, the largest relative difference of
+    /// the photon density, Σ Φ / (π r²) over the photons found (RGB summed; r the distance to
+    /// the farthest), the estimate's sum before the BSDF and the type split: what the
+    /// summation order changes.
     pub density: f64,
 }
 
@@ -198,6 +202,16 @@ pub fn compare(
         }
         if !same_up_to_ties(&a.found, &b.found) {
             d.not_equivalent += 1;
+            continue;
+        }
+        let slots = |f: &[Found]| {
+            let mut v: Vec<u32> = f.iter().map(|f| f.slot).collect();
+            v.sort_unstable();
+            v
+        };
+        if slots(&a.found) != slots(&b.found) {
+            d.ties += 1;
+            continue;
         }
         let (da, db) = (
             density(indices.map, &a.found),
@@ -462,6 +476,31 @@ mod tests {
         // The photon set has ties at the cut that kiddo settles otherwise (else the test
         // would not show that `same_up_to_ties` lets exactly those through).
         assert!(ties > 0, "no query had a tie at the k-th distance");
+    }
+
+    /// kiddo's traversal order does not depend on the radius, so the guided search over it
+    /// gives the same list, order and ties included, whatever radius it starts from: an
+    /// estimate over it would not depend on which pixel a row's search started at.
+    #[test]
+    fn guided_kiddo_does_not_depend_on_the_guess() {
+        let map = PhotonMap::from_photons(&photons(3000));
+        let indices = Indices::new(&map);
+        for way in [Way::KiddoGuided, Way::KiddoGuidedImmutable] {
+            for &p in queries().iter().flatten() {
+                for (k, radius) in [(1, 0.5), (16, 0.2), (160, 0.3)] {
+                    let mut reference = Search::with_guess(0.0);
+                    indices.query(way, p, k, radius, &mut reference);
+                    for g in [1e-9, 1e-3, 0.01, 0.05, 0.3, 10.0] {
+                        let mut search = Search::with_guess(g);
+                        indices.query(way, p, k, radius, &mut search);
+                        assert_eq!(
+                            search.found, reference.found,
+                            "{way:?} at {p}, k {k}, guess {g}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// `compare` counts a difference in order as not identical but equivalent, and a
