@@ -12,6 +12,9 @@
 //! padded with NaN, which no distance test accepts), so the scan of a block is one
 //! fixed-length loop the compiler vectorises over three adjacent cache lines; sibling boxes
 //! share a line and are tested together. A query allocates nothing.
+//!
+//! The same points also go into kiddo's kd-trees ([`KdTree`], [`FlatKdTree`]) for the
+//! side-by-side benchmark that keeps this tree (BENCHMARKS.md).
 
 use glam::Vec3;
 
@@ -175,10 +178,12 @@ impl BlockTree {
 
 /// The same points in a kiddo kd-tree (items = slots), for the side-by-side query benchmark
 /// (`cargo bench --bench knn`, [`crate::evaluation::knn`]) and its tests. The photon search
-/// stays on [`BlockTree`]: on the estimate's queries it measured 1.5–1.9× faster than every
-/// kiddo configuration tried (BENCHMARKS.md). Two configurations are kept: [`KdTree`], kiddo's
-/// recommended [`ImmutableKdTree`](kiddo::ImmutableKdTree) (Eytzinger stems, arena leaves of
-/// 32), and [`FlatKdTree`] (flat leaves of 128), the fastest on these queries.
+/// stays on [`BlockTree`]: on every query of the four scenes' full estimates it measured 1.52×
+/// faster than the fastest kiddo configuration found and 1.66× faster than kiddo's recommended
+/// one, both through kiddo's streaming fixed-radius search under the same guided k-nearest
+/// selection (BENCHMARKS.md). Two configurations are kept: [`KdTree`], kiddo's
+/// [`ImmutableKdTree`](kiddo::ImmutableKdTree) (Eytzinger stems, arena leaves of 32), and
+/// [`FlatKdTree`] (flat leaves of 128), the fastest on these queries.
 macro_rules! kiddo_tree {
     ($(#[$doc:meta])* $name:ident, $tree:ty) => {
         $(#[$doc])*
