@@ -6,7 +6,8 @@
 //!   [`PipelineSystems::Estimate`] computes the per-pixel light-path-type estimate.
 //! * `Pass` (repeated until a stop condition): [`PipelineSystems::Render`] adds samples,
 //!   [`PipelineSystems::Output`] writes the intermediates that are due.
-//! * `Finish` (once): write the final image and the log.
+//! * `Finish` (once): write the final image and its row of the log (created, with its header,
+//!   when the pipeline is; every written image appends its row).
 //!
 //! The analysis stages of the method (photon shooting, estimation, segmentation, …) join this
 //! chain as their own sets.
@@ -68,7 +69,12 @@ pub fn build_schedules(write_outputs: bool, live_view: bool) -> Schedules {
         systems::step_output::add_step_systems(&mut startup);
         systems::output::add_systems(&mut pass);
         systems::step_output::add_step_systems(&mut pass);
-        finish.add_systems(systems::output::write_final.in_set(PipelineSystems::Output));
+        // The final image's log row goes through the writer, behind the intermediates' rows.
+        finish.add_systems(
+            systems::output::write_final
+                .before(systems::writer::flush_writer)
+                .in_set(PipelineSystems::Output),
+        );
         systems::step_output::add_finish_systems(&mut finish);
         systems::writer::add_finish_systems(&mut finish);
     }
@@ -424,7 +430,12 @@ impl Pipeline {
     /// Checks the job and builds its world and schedules; nothing runs yet.
     pub fn new(mut job: RenderJob) -> Result<Self> {
         check_job(&job)?;
-        let world = build_world(&job);
+        let mut world = build_world(&job);
+        // The log exists from the start, its header only; every image adds its row.
+        if job.output.is_some() {
+            let path = world.resource::<OutputPlan>().sibling("csv");
+            world.insert_resource(systems::csv_log::CsvLog::create(&path)?);
+        }
         let schedules = build_schedules(job.output.is_some(), job.tev.is_some());
         Ok(Self {
             world,

@@ -14,13 +14,14 @@
 //! | Prioritise | [`priorities`] |
 //! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
 //! | Blur | [`composite`] (with a kernel of [`blurs`]) |
-//! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`), [`writer`] (the intermediates' writer thread) |
+//! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`), [`writer`] (the intermediates' writer thread), [`csv_log`] (the log, a row per image) |
 
 pub mod approximation;
 pub mod blurs;
 pub mod component_render;
 pub mod components;
 pub mod composite;
+pub mod csv_log;
 pub mod estimation;
 pub mod light_tracing;
 pub mod live_view;

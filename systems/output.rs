@@ -1,5 +1,5 @@
-//! Writing images: intermediates during the render (doubling spp or every N seconds), the final
-//! image, and the CSV log — all atomically.
+//! Writing images: intermediates during the render (doubling spp or every N seconds) and the
+//! final image, atomically, each followed by its row of the CSV log ([`csv_log`]).
 
 use bevy_ecs::prelude::*;
 use glam::Vec3;
@@ -7,16 +7,16 @@ use glam::Vec3;
 use crate::{
     evaluation::measure::{ReferenceImage, ReferenceRun},
     evaluation::metrics::ImageError,
-    image::{Attribute, ChannelImage, write_atomically},
-    model::stages::OutputErrors,
+    image::{Attribute, ChannelImage},
     model::stages::PipelineSystems,
     model::{Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings},
     render::integrator::SampleStats,
     render::lighttrace::LightImage,
     systems::{
+        csv_log,
         light_tracing::LightTraced,
         pixels::gather,
-        writer::{ImageWriter, queue_image_pair, write_image_pair},
+        writer::{ImageOutput, file_name, write_image_pair},
     },
 };
 
@@ -134,8 +134,8 @@ pub fn write_intermediate(
     settings: Res<RenderSettings>,
     mut progress: ResMut<Progress>,
     mut plan: ResMut<OutputPlan>,
-    mut errors: ResMut<OutputErrors>,
-    (lpt, mut writer): (Option<Res<LptTypes>>, Option<ResMut<ImageWriter>>),
+    mut out: ImageOutput,
+    lpt: Option<Res<LptTypes>>,
     reference: Option<Res<ReferenceImage>>,
     pixels: OutputPixels,
 ) {
@@ -154,16 +154,16 @@ pub fn write_intermediate(
     let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
     let seconds = progress.elapsed().as_secs_f64();
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
-    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
     let row = LogRow {
         step: plan.step,
         pass: progress.pass,
         spp: progress.spp_done,
         seconds,
-        file,
+        file: file_name(&path),
         component: String::new(),
         error,
     };
+    out.image_pair(path, image, rgb, &row);
     plan.log.push(row);
     match (plan.next_time, settings.every) {
         (Some(_), Some(every)) => {
@@ -179,19 +179,16 @@ pub fn write_intermediate(
     }
 }
 
-/// The CSV log's header.
-pub const LOG_HEADER: &str =
-    "step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error";
-
-/// Writes the final EXR + PNG and the CSV log ([`LOG_HEADER`]; the final image is the last
-/// row, with step `final`). A `glimpse reference` run adds the reference attributes.
+/// Writes the final EXR + PNG and then its row of the CSV log (step `final`; through the
+/// writer when the run has one, so it follows every intermediate's row). A `glimpse reference`
+/// run adds the reference attributes.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn write_final(
     film: Res<Film>,
     settings: Res<RenderSettings>,
     mut progress: ResMut<Progress>,
     mut plan: ResMut<OutputPlan>,
-    mut errors: ResMut<OutputErrors>,
+    mut out: ImageOutput,
     lpt: Option<Res<LptTypes>>,
     pixels: OutputPixels,
     composite: Option<Res<crate::systems::components::CompositeImage>>,
@@ -241,45 +238,24 @@ pub fn write_final(
         );
     }
     if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb) {
-        errors.0.push(format!("{e:#}"));
+        out.errors.0.push(format!("{e:#}"));
         return;
     }
     if reference_run.is_some()
         && let Err(e) =
             crate::evaluation::features::write_overlay(&plan.sibling("features.png"), &img, &rgb)
     {
-        errors.0.push(format!("{e:#}"));
+        out.errors.0.push(format!("{e:#}"));
     }
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
     plan.final_row = (seconds, error);
-    let mut csv = format!("{LOG_HEADER}\n");
-    for r in &plan.log {
-        csv += &format!(
-            "{},{},{},{:.6},{},{},{}\n",
-            r.step,
-            r.pass,
-            r.spp,
-            r.seconds,
-            r.file,
-            r.component.replace(',', ";"),
-            r.error.csv()
-        );
-    }
-    let name = plan
-        .final_exr
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    csv += &format!(
-        "final,{},{},{seconds:.6},{name},,{}\n",
-        progress.pass,
-        progress.spp_done,
-        error.csv()
-    );
-    let log_path = plan.sibling("csv");
-    if let Err(e) = write_atomically(&log_path, |tmp| Ok(std::fs::write(tmp, &csv)?)) {
-        errors.0.push(format!("{e:#}"));
-    }
+    out.row(csv_log::record(
+        "final",
+        (progress.pass, progress.spp_done, seconds),
+        &file_name(&plan.final_exr),
+        "",
+        &error,
+    ));
 }
 
 /// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.

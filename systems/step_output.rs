@@ -13,7 +13,7 @@ use crate::{
         CompositeImage, IncrementalSettings, LastStep, LightComponent, Rendered, incremental,
     },
     systems::output::composite_image,
-    systems::writer::{ImageWriter, WriteJob, queue_image_pair, write},
+    systems::writer::{ImageOutput, ImageWriter, WriteJob, file_name, write},
 };
 
 /// `write_step` in the output stage (startup: step 0, the approximation; passes: each step),
@@ -50,8 +50,8 @@ pub fn write_step(
     run: Res<RenderSettings>,
     mut progress: Option<ResMut<Progress>>,
     mut plan: ResMut<OutputPlan>,
-    mut errors: ResMut<OutputErrors>,
-    (composite, mut writer): (Res<CompositeImage>, Option<ResMut<ImageWriter>>),
+    mut out: ImageOutput,
+    composite: Res<CompositeImage>,
     last: Res<LastStep>,
     reference: Option<Res<crate::evaluation::measure::ReferenceImage>>,
 ) {
@@ -68,16 +68,16 @@ pub fn write_step(
     plan.step = plan.step.max(step);
     let error =
         crate::systems::output::measure(reference.as_deref(), progress.as_deref_mut(), &rgb);
-    let file = queue_image_pair(writer.as_deref_mut(), &mut errors, path, image, rgb);
     let row = LogRow {
         step,
         pass: step,
         spp: progress.as_ref().map_or(0, |p| p.spp_done),
         seconds,
-        file,
+        file: file_name(&path),
         component: what,
         error,
     };
+    out.image_pair(path, image, rgb, &row);
     plan.log.push(row);
 }
 

@@ -5,7 +5,8 @@
 //! (atomically, like every output) while the next component renders; the Finish schedule's
 //! [`flush_writer`] waits for it, moves its errors into [`OutputErrors`] and books what it
 //! cost in [`WriterReport`], which the run's summary prints. A bounded queue makes the render
-//! wait when the writer falls behind, so memory stays bounded.
+//! wait when the writer falls behind, so memory stays bounded. An intermediate's row of the CSV
+//! log goes with it and is appended once the image is written ([`crate::systems::csv_log`]).
 
 use std::{
     path::{Path, PathBuf},
@@ -14,23 +15,28 @@ use std::{
     time::{Duration, Instant},
 };
 
-use bevy_ecs::prelude::*;
+use bevy_ecs::{prelude::*, system::SystemParam};
 use glam::Vec3;
 
 use crate::{
     evaluation::pictures::Picture,
     image::{ChannelImage, write_exr, write_png, write_png_rgb8},
+    model::LogRow,
     model::stages::{OutputErrors, PipelineSystems},
+    systems::csv_log::{CsvLog, PendingRow, row_record},
 };
 
 /// One file (or pair) to write.
 pub enum WriteJob {
-    /// `<path>.exr` with its channels and `<path>.png` of `rgb`.
+    /// `<path>.exr` with its channels and `<path>.png` of `rgb`, then its row of the log.
     ImagePair {
         exr: PathBuf,
         image: ChannelImage,
         rgb: Vec<Vec3>,
+        row: Option<PendingRow>,
     },
+    /// A row of the log (the final image's, after the intermediates' rows).
+    Row(PendingRow),
     /// An 8-bit RGB picture.
     Png {
         path: PathBuf,
@@ -48,7 +54,18 @@ pub enum WriteJob {
 impl WriteJob {
     fn write(self) -> anyhow::Result<usize> {
         match self {
-            Self::ImagePair { exr, image, rgb } => write_image_pair(&exr, &image, &rgb).map(|()| 2),
+            Self::ImagePair {
+                exr,
+                image,
+                rgb,
+                row,
+            } => {
+                write_image_pair(&exr, &image, &rgb)?;
+                // Only once the image is on disk does the log name it.
+                row.map_or(Ok(()), PendingRow::append)?;
+                Ok(2)
+            }
+            Self::Row(row) => row.append().map(|()| 0),
             Self::Png {
                 path,
                 width,
@@ -171,21 +188,53 @@ pub fn write(writer: Option<&mut ImageWriter>, errors: &mut OutputErrors, job: W
     }
 }
 
-/// Queues `<exr>` and its PNG as one job (see [`write`]) and returns the EXR's file name, for
-/// the log row that names it.
-pub fn queue_image_pair(
-    writer: Option<&mut ImageWriter>,
-    errors: &mut OutputErrors,
-    exr: PathBuf,
-    image: ChannelImage,
-    rgb: Vec<Vec3>,
-) -> String {
-    let file = exr
-        .file_name()
+/// The file name of `path`, as the log names it.
+pub fn file_name(path: &Path) -> String {
+    path.file_name()
         .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    write(writer, errors, WriteJob::ImagePair { exr, image, rgb });
-    file
+        .unwrap_or_default()
+}
+
+/// Where an output system's images and their log rows go: the run's writer thread (when it
+/// has one; else they are written in place), the CSV log (when the run writes one) and the
+/// errors to report.
+#[derive(SystemParam)]
+pub struct ImageOutput<'w> {
+    writer: Option<ResMut<'w, ImageWriter>>,
+    log: Option<Res<'w, CsvLog>>,
+    pub errors: ResMut<'w, OutputErrors>,
+}
+
+impl ImageOutput<'_> {
+    /// Queues `<exr>` and its PNG as one job (see [`write`]), and after them `row` of the log.
+    pub fn image_pair(&mut self, exr: PathBuf, image: ChannelImage, rgb: Vec<Vec3>, row: &LogRow) {
+        let row = self.log.as_deref().map(|log| PendingRow {
+            log: log.clone(),
+            fields: row_record(row),
+        });
+        write(
+            self.writer.as_deref_mut(),
+            &mut self.errors,
+            WriteJob::ImagePair {
+                exr,
+                image,
+                rgb,
+                row,
+            },
+        );
+    }
+
+    /// Appends `fields` to the log, behind every row queued before.
+    pub fn row(&mut self, fields: Vec<String>) {
+        let Some(log) = self.log.as_deref() else {
+            return;
+        };
+        let row = WriteJob::Row(PendingRow {
+            log: log.clone(),
+            fields,
+        });
+        write(self.writer.as_deref_mut(), &mut self.errors, row);
+    }
 }
 
 /// The finish schedule's part: wait for the queued files before anything reports.

@@ -17,6 +17,11 @@ fn test_scene(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// A render's CSV log, read as `glimpse report` reads it.
+fn log(path: &Path) -> glimpse::evaluation::chart::Csv {
+    glimpse::evaluation::chart::Csv::read(path).unwrap_or_else(|e| panic!("{e:#}"))
+}
+
 fn run(args: &[&str]) -> Output {
     glimpse().args(args).output().expect("run glimpse")
 }
@@ -70,13 +75,9 @@ fn render_writes_final_image_log_and_doubling_intermediates() {
         .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
         .collect();
     assert!(leftovers.is_empty());
-    let csv = std::fs::read_to_string(dir.path().join("r/quad.csv")).unwrap();
-    let spp: Vec<&str> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(2).unwrap())
-        .collect();
-    assert_eq!(spp, ["1", "2", "4", "8", "8"], "{csv}");
+    let csv = log(&dir.path().join("r/quad.csv"));
+    let spp: Vec<&str> = csv.rows.iter().map(|r| r.1[2].as_str()).collect();
+    assert_eq!(spp, ["1", "2", "4", "8", "8"], "{:?}", csv.rows);
     let img = glimpse::image::read_exr(&out).unwrap();
     assert_eq!((img.width, img.height), (16, 12));
     for ch in ["R", "G", "B", "variance"] {
@@ -270,17 +271,21 @@ fn every_seconds_writes_timed_intermediates() {
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let csv = std::fs::read_to_string(dir.path().join("t.csv")).unwrap();
+    let csv = log(&dir.path().join("t.csv"));
     let secs: Vec<f64> = csv
-        .lines()
-        .skip(1)
-        .filter(|l| !l.starts_with("final"))
-        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .rows
+        .iter()
+        .filter(|r| r.1[0] != "final")
+        .map(|r| r.1[3].parse().unwrap())
         .collect();
-    assert!(secs.len() >= 2, "{csv}");
+    assert!(secs.len() >= 2, "{:?}", csv.rows);
     for (k, s) in secs.iter().enumerate() {
         // The k-th intermediate is written at the first pass end after (k+1)·0.25 s.
-        assert!(*s >= 0.25 * (k + 1) as f64, "row {k} at {s} s: {csv}");
+        assert!(
+            *s >= 0.25 * (k + 1) as f64,
+            "row {k} at {s} s: {:?}",
+            csv.rows
+        );
     }
     assert!(dir.path().join("t.0001.exr").exists());
 }
@@ -691,14 +696,19 @@ fn incremental_render_writes_region_threshold_and_contact_sheet_pictures() {
     ];
     let o = run(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    let csv = std::fs::read_to_string(dir.path().join("e.csv")).unwrap();
+    let csv = log(&dir.path().join("e.csv"));
     // Rows of steps 1, 2, …: one per component.
     let steps = csv
-        .lines()
-        .filter_map(|l| l.split(',').next()?.parse::<u32>().ok())
+        .rows
+        .iter()
+        .filter_map(|r| r.1[0].parse::<u32>().ok())
         .filter(|&s| s > 0)
         .count();
-    assert!(steps > 20, "the run needs more than 20 steps: {csv}");
+    assert!(
+        steps > 20,
+        "the run needs more than 20 steps: {:?}",
+        csv.rows
+    );
     assert_eq!(png_size(&dir.path().join("e.threshold.png")), (24, 24));
     for step in 1..=steps {
         let p = dir.path().join(format!("e.{step:04}.region.png"));
@@ -796,15 +806,11 @@ fn a_tiny_budget_run_states_which_components_finished() {
         "{err}"
     );
     assert!(err.contains("seam step: "), "{err}");
-    let csv = std::fs::read_to_string(dir.path().join("b.csv")).unwrap();
+    let csv = log(&dir.path().join("b.csv"));
     assert!(
-        csv.lines()
-            .nth(2)
-            .unwrap()
-            .split(',')
-            .nth(5)
-            .is_some_and(|c| c.ends_with(" capped-time blended")),
-        "{csv}"
+        csv.rows[1].1[5].ends_with(" capped-time blended"),
+        "{:?}",
+        csv.rows
     );
 }
 

@@ -186,19 +186,17 @@ fn metal_ring_reference_marks_shadow_and_caustic_and_pt_never_shows_the_caustic(
     args.extend(res);
     let err = run_ok(&args);
     assert!(err.contains("caustic never"), "{err}");
-    let csv = std::fs::read_to_string(d.join("pt.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    let value = |r: &Vec<&str>, name: &str| r[col(name)].parse::<f64>().unwrap();
+    let csv = glimpse::evaluation::chart::Csv::read(&d.join("pt.csv")).unwrap();
+    let col = |name: &str| csv.header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<&Vec<String>> = csv.rows.iter().map(|r| &r.1).collect();
+    let value = |r: &Vec<String>, name: &str| r[col(name)].parse::<f64>().unwrap();
     for r in &rows {
         assert!(value(r, "caustic_error") > VISIBLE_ERROR, "{r:?}");
     }
-    let (first, last) = (&rows[0], rows.last().unwrap());
+    let (first, last) = (rows[0], rows[rows.len() - 1]);
     assert!(
         value(last, "shadow_error") < value(first, "shadow_error"),
-        "{csv}"
+        "{rows:?}"
     );
 
     let vc = d.join("vc.exr");
@@ -219,10 +217,12 @@ fn metal_ring_reference_marks_shadow_and_caustic_and_pt_never_shows_the_caustic(
     args.extend(res);
     let err = run_ok(&args);
     assert!(err.contains("visible (feature error"), "{err}");
-    let csv = std::fs::read_to_string(d.join("vc.csv")).unwrap();
-    for l in csv.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
+    let csv = glimpse::evaluation::chart::Csv::read(&d.join("vc.csv")).unwrap();
+    for (line, f) in &csv.rows {
         let caustic: f64 = f[9].parse().unwrap();
-        assert!(caustic.is_finite() && caustic >= 0.0, "{l}");
+        assert!(
+            caustic.is_finite() && caustic >= 0.0,
+            "vc.csv:{line}: {f:?}"
+        );
     }
 }

@@ -87,26 +87,25 @@ fn std_error(path: &Path) -> f64 {
 /// A log row: (step, spp, seconds, relmse, flip).
 type Row = (String, u32, f64, Option<f64>, Option<f64>);
 
-/// The log's rows.
+/// The log's rows (read as `glimpse report` reads them).
 fn log_rows(csv: &Path) -> Vec<Row> {
-    let text = std::fs::read_to_string(csv).unwrap();
-    let mut lines = text.lines();
+    let log = glimpse::evaluation::chart::Csv::read(csv).unwrap();
     assert_eq!(
-        lines.next(),
-        Some("step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error"),
-        "{text}"
+        log.header,
+        glimpse::systems::csv_log::LOG_COLUMNS,
+        "{}",
+        csv.display()
     );
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f.len(), 10, "{l}");
+    log.rows
+        .iter()
+        .map(|(_, f)| {
             let num = |s: &str| (!s.is_empty()).then(|| s.parse::<f64>().unwrap());
             (
                 f[0].to_string(),
                 f[2].parse().unwrap(),
                 f[3].parse().unwrap(),
-                num(f[6]),
-                num(f[7]),
+                num(&f[6]),
+                num(&f[7]),
             )
         })
         .collect()
@@ -542,12 +541,12 @@ fn stats_json_and_bench_estimate_csv_feed_the_charts() {
     assert!(lines[2].contains(",adaptive,0.9,"), "{text}");
     // The error against the 4-spp reference: positive (its noise alone guarantees it) and
     // finite; the full estimate's error against itself is 0.
-    for l in &lines[1..] {
-        let f: Vec<&str> = l.split(',').collect();
+    let sweep = glimpse::evaluation::chart::Csv::read(&csv).unwrap();
+    for (line, f) in &sweep.rows {
         let ref_l1: f64 = f[8].parse().unwrap();
-        assert!(ref_l1 > 0.0 && ref_l1.is_finite(), "{l}");
+        assert!(ref_l1 > 0.0 && ref_l1.is_finite(), "line {line}: {f:?}");
     }
-    assert_eq!(lines[1].split(',').nth(7), Some("0"), "{text}");
+    assert_eq!(sweep.rows[0].1[7], "0", "{text}");
     run_ok(&[
         "chart",
         "sweep",

@@ -138,11 +138,11 @@ fn report_of_a_tiny_run() {
     assert!(html.contains("glass-egg: error against time"));
 
     // The accuracy table's final cell is the log's last row.
-    let log = std::fs::read_to_string(d.join("vc+ab.csv")).unwrap();
-    let last: Vec<&str> = log.lines().last().unwrap().split(',').collect();
+    let log = glimpse::evaluation::chart::Csv::read(&d.join("vc+ab.csv")).unwrap();
+    let last = &log.rows.last().unwrap().1;
     assert_eq!(last[0], "final");
     let num = |v: &str| Some(v.parse::<f64>().unwrap());
-    let (secs, relmse, flip) = (num(last[3]).unwrap(), num(last[6]), num(last[7]));
+    let (secs, relmse, flip) = (num(&last[3]).unwrap(), num(&last[6]), num(&last[7]));
     let cell = format!(
         "{}, {}, {}",
         if secs < 10.0 {
@@ -158,7 +158,7 @@ fn report_of_a_tiny_run() {
         "{cell} not in the page"
     );
     // Components: every logged step after 0, of the count step 0 names.
-    let first: Vec<&str> = log.lines().nth(1).unwrap().split(',').collect();
+    let first = &log.rows[0].1;
     let formed: usize = first[5]
         .strip_prefix("approximation of ")
         .and_then(|x| x.strip_suffix(" components"))
@@ -166,9 +166,9 @@ fn report_of_a_tiny_run() {
         .parse()
         .unwrap();
     let rendered = log
-        .lines()
-        .skip(1)
-        .filter(|l| !l.starts_with("0,") && !l.starts_with("final,"))
+        .rows
+        .iter()
+        .filter(|r| r.1[0] != "0" && r.1[0] != "final")
         .count();
     assert!(
         html.contains(&format!("<td>{rendered} of {formed} (")),

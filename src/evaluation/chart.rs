@@ -52,46 +52,68 @@ pub struct ChartOutput {
 // ---------------------------------------------------------------------------------------------
 // CSV input
 
-/// A CSV file with a header line (no quoting: glimpse's logs never quote).
+/// A CSV file with a header line, read by the `csv` crate (quoted fields may hold commas,
+/// quotes and line breaks; fields are trimmed, blank lines skipped).
 #[derive(Clone, Debug)]
 pub struct Csv {
     pub path: PathBuf,
     pub header: Vec<String>,
-    /// (1-based line number, fields).
+    /// (1-based line number of the row's start, fields).
     pub rows: Vec<(usize, Vec<String>)>,
 }
 
 impl Csv {
-    /// Reads `path`; a missing header, or a row whose field count differs from the header's,
-    /// is an error naming the file and line.
+    /// Reads `path`; a missing header, a malformed field, or a row whose field count differs
+    /// from the header's, is an error naming the file and line.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .with_context(|| format!("cannot read {} (a CSV file)", path.display()))?;
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-            .filter(|(_, l)| !l.trim().is_empty());
-        let Some((_, head)) = lines.next() else {
+        let mut reader = csv::ReaderBuilder::new()
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_reader(bytes.as_slice());
+        let bad = |e: csv::Error| anyhow::anyhow!("{}: {e}", path.display());
+        // The line a record starts on: the csv crate's position is where reading it began,
+        // which may be before the line break (or blank lines) that precede it.
+        let mut counted = (0usize, 1usize);
+        let mut line_at = |byte: usize| -> usize {
+            let (from, line) = &mut counted;
+            let byte = byte.min(bytes.len());
+            *line += bytes[*from..byte].iter().filter(|&&b| b == b'\n').count();
+            *from = byte;
+            let skipped = bytes[byte..]
+                .iter()
+                .take_while(|b| matches!(b, b'\r' | b'\n'))
+                .filter(|&&b| b == b'\n')
+                .count();
+            *line + skipped
+        };
+        let header: Vec<String> = reader
+            .headers()
+            .map_err(bad)?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if header.iter().all(String::is_empty) {
             bail!(
                 "{}: empty; a CSV file needs a header line naming its columns",
                 path.display()
             );
-        };
-        let header: Vec<String> = head.split(',').map(|h| h.trim().to_string()).collect();
+        }
         let mut rows = Vec::new();
-        for (n, line) in lines {
-            let fields: Vec<String> = line.split(',').map(|f| f.trim().to_string()).collect();
-            if fields.len() != header.len() {
+        for record in reader.records() {
+            let record = record.map_err(bad)?;
+            let n = record.position().map_or(0, |p| line_at(p.byte() as usize));
+            if record.len() != header.len() {
                 bail!(
                     "{}:{n}: {} fields, but the header has {} ({})",
                     path.display(),
-                    fields.len(),
+                    record.len(),
                     header.len(),
                     header.join(",")
                 );
             }
-            rows.push((n, fields));
+            rows.push((n, record.iter().map(str::to_string).collect()));
         }
         Ok(Self {
             path: path.to_path_buf(),
@@ -918,5 +940,34 @@ mod tests {
         assert!(e.contains("no column 'w'") && e.contains("x, y"), "{e}");
         std::fs::write(&p, "\n").unwrap();
         assert!(Csv::read(&p).err().unwrap().to_string().contains("empty"));
+        std::fs::write(&p, "").unwrap();
+        assert!(Csv::read(&p).err().unwrap().to_string().contains("empty"));
+    }
+
+    /// Quoted fields keep their commas, quotes and line breaks; CRLF, blank lines and spaces
+    /// around fields do not matter; the line of a row is where it starts.
+    #[test]
+    fn csv_fields_may_be_quoted() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("q.csv");
+        std::fs::write(
+            &p,
+            "step, component ,x\r\n1,\"3 caustic, object 2 \"\"glass\"\"\",5\r\n\r\n2,\"two\nlines\",6\r\n3,plain,7\n",
+        )
+        .unwrap();
+        let csv = Csv::read(&p).unwrap();
+        assert_eq!(csv.header, ["step", "component", "x"]);
+        let fields: Vec<&str> = csv.rows.iter().map(|r| r.1[1].as_str()).collect();
+        assert_eq!(
+            fields,
+            ["3 caustic, object 2 \"glass\"", "two\nlines", "plain"]
+        );
+        let lines: Vec<usize> = csv.rows.iter().map(|r| r.0).collect();
+        assert_eq!(lines, [2, 4, 6]);
+        assert_eq!(csv.number(&csv.rows[2], 2).unwrap(), Some(7.0));
+        // A quoted comma separates nothing.
+        std::fs::write(&p, "a,b\n\"1,2\"\n3,4\n").unwrap();
+        let e = Csv::read(&p).err().unwrap().to_string();
+        assert!(e.contains("q.csv:2") && e.contains("1 fields"), "{e}");
     }
 }

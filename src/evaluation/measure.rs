@@ -443,7 +443,6 @@ mod tests {
         assert_eq!(e.relmse, Some(0.0));
         assert_eq!(e.flip, Some(0.0));
         assert_eq!(e.features, [Some(0.0), None]);
-        assert_eq!(ImageError::default().csv(), ",,,");
         let noisy: Vec<Vec3> = r.rgb.iter().map(|v| *v + Vec3::splat(0.3)).collect();
         let e = r.measure(&noisy);
         assert!(e.relmse.unwrap() > 0.0 && e.flip.unwrap() > 0.0);

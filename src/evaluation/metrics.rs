@@ -929,20 +929,6 @@ pub struct ImageError {
     pub features: [Option<f64>; 2],
 }
 
-impl ImageError {
-    /// `relmse,flip,shadow_error,caustic_error` for the CSV log (empty fields without a value).
-    pub fn csv(&self) -> String {
-        let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6e}"));
-        format!(
-            "{},{},{},{}",
-            f(self.relmse),
-            f(self.flip),
-            f(self.features[0]),
-            f(self.features[1])
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -106,11 +106,11 @@ const LOG_COLUMNS: [&str; 6] = ["step", "pass", "spp", "seconds", "file", "compo
 
 /// Whether `path` is a render log (by its header).
 fn is_render_log(path: &Path) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|t| {
-        t.lines()
-            .next()
-            .is_some_and(|h| h.trim_end().starts_with(&LOG_COLUMNS.join(",")))
-    })
+    csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .and_then(|mut r| r.headers().cloned())
+        .is_ok_and(|h| h.iter().take(LOG_COLUMNS.len()).eq(LOG_COLUMNS))
 }
 
 impl RunLog {
@@ -1195,6 +1195,63 @@ mod tests {
             "capped-time blended"
         );
         assert_eq!(status_of("68 caustic 28788 px photon-map"), "photon-map");
+    }
+
+    /// A log written by the run's log writer, with a light path type whose name has a comma
+    /// and quotes, reads back whole; so does a log of older runs (commas written as `;`).
+    #[test]
+    fn render_logs_keep_their_component_text() {
+        use crate::{
+            evaluation::metrics::ImageError,
+            systems::csv_log::{CsvLog, record},
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("vc.csv");
+        let log = CsvLog::create(&path).unwrap();
+        let none = ImageError::default();
+        let measured = ImageError {
+            relmse: Some(0.25),
+            flip: Some(0.125),
+            ..Default::default()
+        };
+        let c1 = r#"1 L(D,G)"x"E 40 px 16 spp 0.010 s converged"#;
+        for fields in [
+            record(
+                "0",
+                (0, 0, 0.5),
+                "vc.0000.exr",
+                "approximation of 2 components",
+                &none,
+            ),
+            record("1", (1, 16, 0.75), "vc.0001.exr", c1, &measured),
+            record("final", (2, 16, 1.0), "vc.exr", "", &measured),
+        ] {
+            log.append(&fields).unwrap();
+        }
+        assert!(is_render_log(&path));
+        let run = RunLog::read(&path).unwrap();
+        assert!(run.incremental());
+        assert_eq!(run.formed(), Some(2));
+        assert_eq!(run.rows[1].component, c1);
+        assert_eq!(run.rows[1].line, 3);
+        assert_eq!(run.statuses(), ["converged"]);
+        assert_eq!(run.last().flip, Some(0.125));
+        assert_eq!(run.reach(0.2), Some(0.75));
+
+        let old = dir.path().join("old.csv");
+        std::fs::write(
+            &old,
+            "step,pass,spp,seconds,file,component,relmse,flip,shadow_error,caustic_error\n\
+             0,0,0,0.100000,o.0000.exr,approximation of 1 components,,,,\n\
+             1,1,8,0.200000,o.0001.exr,0 a;b 4 px 8 spp 0.100 s converged,,,,\n\
+             final,1,8,0.200000,o.exr,,,,,\n",
+        )
+        .unwrap();
+        assert!(is_render_log(&old));
+        let run = RunLog::read(&old).unwrap();
+        assert_eq!(run.rows[1].component, "0 a;b 4 px 8 spp 0.100 s converged");
+        assert_eq!(run.statuses(), ["converged"]);
+        assert!(!is_render_log(&dir.path().join("missing.csv")));
     }
 
     #[test]
