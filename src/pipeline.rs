@@ -23,8 +23,15 @@ pub use crate::model::stages::{
 };
 
 use crate::{
-    analysis::estimate::LptEstimate, analysis::lpt::LptSet, model::*, render::accel::Accel,
-    render::camera::RasterCamera, render::lights::Lights, scene::Scene, systems,
+    analysis::estimate::LptEstimate,
+    analysis::lpt::LptSet,
+    model::progress::{PassReport as ProgressReport, ProgressEvent, ProgressSink},
+    model::*,
+    render::accel::Accel,
+    render::camera::RasterCamera,
+    render::lights::Lights,
+    scene::Scene,
+    systems,
 };
 
 /// The three schedules of a render.
@@ -55,6 +62,8 @@ pub fn build_schedules(write_outputs: bool, live_view: bool) -> Schedules {
     systems::approximation::add_systems(&mut startup);
     systems::priorities::add_systems(&mut startup, &mut pass);
     systems::composite::add_systems(&mut startup);
+    // Every stage of the startup schedule is announced to the job's progress sink as it begins.
+    systems::progress::add_startup_systems(&mut startup);
 
     // Every pass: samples (pt) or one component (incremental), then the composed image.
     systems::path_tracing::add_systems(&mut pass);
@@ -109,9 +118,6 @@ pub fn stage_map(schedule: &Schedule) -> Vec<(String, String)> {
     out
 }
 
-/// Called after every pass with (spp done, target spp, elapsed): progress bars.
-pub type PassCallback = Box<dyn FnMut(u32, u32, Duration) + Send>;
-
 /// A render to run.
 pub struct RenderJob {
     pub scene: Arc<Scene>,
@@ -123,8 +129,9 @@ pub struct RenderJob {
     /// Write intermediate images (only with `output`).
     pub intermediates: bool,
     pub interrupt: Interrupt,
-    /// Called after every pass with (spp done, target spp, elapsed).
-    pub on_pass: Option<PassCallback>,
+    /// Told when the clock starts, each stage of the analysis, the components formed, each
+    /// component as it starts rendering and every pass ([`ProgressEvent`]): progress bars.
+    pub progress: Option<ProgressSink>,
     /// Classify the path tracer's contributions by these light path types (per-type layers
     /// `lpt.<name>.R/G/B`); `None` renders only the beauty image.
     pub lpt: Option<Arc<LptSet>>,
@@ -162,7 +169,7 @@ impl RenderJob {
             output: None,
             intermediates: false,
             interrupt: Interrupt::default(),
-            on_pass: None,
+            progress: None,
             lpt: None,
             photons: None,
             estimate: EstimateMethod::Full,
@@ -320,6 +327,9 @@ fn build_world(job: &RenderJob) -> World {
         world.insert_resource(lt);
         world.insert_resource(systems::light_tracing::LightTraced::default());
     }
+    if let Some(sink) = &job.progress {
+        world.insert_resource(sink.clone());
+    }
     if let Some(address) = &job.tev {
         world.insert_resource(systems::live_view::LiveView::new(
             address,
@@ -376,6 +386,11 @@ pub fn analyse(job: RenderJob) -> Result<Analysis> {
     }
     let t0 = std::time::Instant::now();
     let mut world = build_world(&job);
+    if let Some(sink) = &job.progress {
+        sink.send(&ProgressEvent::Clock {
+            started: std::time::Instant::now(),
+        });
+    }
     // The types classify the estimate; no path tracing follows, so no per-type sample sums.
     world.remove_resource::<LptOutput>();
     let mut schedules = build_schedules(false, false);
@@ -421,8 +436,7 @@ pub struct Pipeline {
     pub world: World,
     pub schedules: Schedules,
     incremental: bool,
-    target_spp: u32,
-    on_pass: Option<PassCallback>,
+    progress: Option<ProgressSink>,
     stopped: bool,
 }
 
@@ -441,8 +455,7 @@ impl Pipeline {
             world,
             schedules,
             incremental: job.settings.method.is_incremental(),
-            target_spp: job.settings.spp,
-            on_pass: job.on_pass.take(),
+            progress: job.progress.take(),
             stopped: false,
         })
     }
@@ -452,27 +465,35 @@ impl Pipeline {
         // The clock starts once the scene is ready: render time excludes loading and BVH
         // build; for the incremental methods it includes the analysis (their cumulative time).
         if self.incremental {
-            self.world.insert_resource(Progress::new());
+            self.start_clock();
         }
         self.schedules.startup.run(&mut self.world);
         if !self.incremental {
-            self.world.insert_resource(Progress::new());
+            self.start_clock();
         }
         check_output_errors(&mut self.world)
+    }
+
+    /// Starts the run's clock ([`Progress`]) and tells the progress sink.
+    fn start_clock(&mut self) {
+        let progress = Progress::new();
+        if let Some(sink) = &self.progress {
+            sink.send(&ProgressEvent::Clock {
+                started: progress.started,
+            });
+        }
+        self.world.insert_resource(progress);
     }
 
     /// One pass; `true` once a stop condition holds.
     pub fn run_pass(&mut self) -> Result<bool> {
         self.schedules.pass.run(&mut self.world);
         check_output_errors(&mut self.world)?;
-        let p = self.world.resource::<Progress>();
-        // Progress counts samples per pixel for `pt`, steps for the incremental methods.
-        let count = if self.incremental { p.pass } else { p.spp_done };
-        let (elapsed, stop) = (p.elapsed(), p.stop);
-        if let Some(cb) = self.on_pass.as_mut() {
-            cb(count, self.target_spp, elapsed);
+        let progress = self.world.resource::<Progress>();
+        self.stopped = progress.stop.is_some();
+        if let Some(sink) = &self.progress {
+            sink.send(&ProgressEvent::Pass(pass_report(progress)));
         }
-        self.stopped = stop.is_some();
         Ok(self.stopped)
     }
 
@@ -496,6 +517,17 @@ impl Pipeline {
         stages.extend(stage_map(&self.schedules.pass));
         stages.extend(stage_map(&self.schedules.finish));
         outcome(&mut self.world, stages)
+    }
+}
+
+/// The run's progress after a pass.
+fn pass_report(progress: &Progress) -> ProgressReport {
+    ProgressReport {
+        pass: progress.pass,
+        spp: progress.spp_done,
+        elapsed: progress.elapsed(),
+        excluded: progress.excluded,
+        stop: progress.stop,
     }
 }
 

@@ -48,6 +48,7 @@ pub struct RenderInputs<'w> {
     photon_only: Res<'w, PhotonOnly>,
     partly: Res<'w, PartlyOutOfReach>,
     estimate: Res<'w, EstimateLayers>,
+    progress: Option<Res<'w, crate::model::progress::ProgressSink>>,
 }
 
 type Unrendered<'w, 's> =
@@ -78,8 +79,20 @@ pub fn render_next_component(
         return;
     };
     progress.pass += 1;
+    if let Some(sink) = &inputs.progress {
+        sink.send(&crate::model::progress::ProgressEvent::Component {
+            step: progress.pass,
+            info: crate::model::progress::ComponentInfo {
+                id: c.id,
+                lpt: c.def.lpt,
+                lpt_name: inputs.lpt.0.types()[c.def.lpt].name.clone(),
+                pixels: c.def.pixels.len(),
+            },
+        });
+    }
     let settings = &inputs.settings;
     let photon_only = inputs.photon_only.0[c.def.lpt];
+    let mut light_seconds = 0.0;
     let (rendered, samples) = if photon_only && settings.caustics == CausticsKind::Photon {
         from_photon_map(&inputs, c, progress.pass, &composite, &mut last)
     } else {
@@ -96,6 +109,10 @@ pub fn render_next_component(
             bank.0 = Some(light_bank(&inputs, &components));
         }
         let r = trace(&inputs, c, renderer, &threshold, &caps.params, &mut bank.0);
+        light_seconds = match renderer {
+            Renderer::LightTracing => r.seconds,
+            _ => r.light_part.as_ref().map_or(0.0, |l| l.seconds),
+        };
         let blend = ((caps.budgeted || caps.limited) && r.caps.time).then_some(Blend {
             threshold: &threshold,
             pooled_variance: caps.params.pooled_variance,
@@ -117,6 +134,14 @@ pub fn render_next_component(
         last.0 = Some(describe(&inputs, c, &r, &rendered, &caps));
         (rendered, samples)
     };
+    if let Some(sink) = &inputs.progress {
+        sink.send(&crate::model::progress::ProgressEvent::Rendered {
+            id: c.id,
+            seconds: rendered.seconds,
+            light_seconds,
+            light_traced: matches!(rendered.renderer, Renderer::LightTracing | Renderer::Both),
+        });
+    }
     // The component carries what it adds; the Blur stage sums its type's components anew.
     composite.0.mark_changed(c.def.lpt);
     commands.entity(entity).insert((rendered, samples));

@@ -15,6 +15,9 @@
 //! | Render | [`path_tracing`], [`component_render`], [`light_tracing`] |
 //! | Blur | [`composite`] (with a kernel of [`blurs`]) |
 //! | Output | [`output`], [`step_output`], [`live_view`] (`--tev`), [`writer`] (the intermediates' writer thread), [`csv_log`] (the log, a row per image) |
+//!
+//! [`progress`] reports the startup schedule's stages, and the components formed, to the
+//! progress bar from between the stages.
 
 pub mod approximation;
 pub mod blurs;
@@ -31,6 +34,7 @@ pub mod path_tracing;
 pub mod photon_shooting;
 pub mod pixels;
 pub mod priorities;
+pub mod progress;
 pub mod segmentation;
 pub mod segmenters;
 pub mod step_output;

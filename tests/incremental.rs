@@ -244,8 +244,10 @@ fn partial(
         s.convergence.max_spp = 64;
         s.blur = blur;
         let flag = job.interrupt.0.clone();
-        job.on_pass = Some(Box::new(move |step, _, _| {
-            if step >= steps {
+        job.progress = Some(glimpse::model::progress::ProgressSink::new(move |e| {
+            if let glimpse::model::progress::ProgressEvent::Pass(p) = e
+                && p.pass >= steps
+            {
                 flag.store(true, std::sync::atomic::Ordering::Relaxed);
             }
         }));

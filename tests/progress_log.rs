@@ -1,18 +1,25 @@
 //! What a run tells as it goes: the CSV log, valid after every image while the run is still
-//! going (a pipeline stepped pass by pass, and a `glimpse render` killed half-way).
+//! going (a pipeline stepped pass by pass, and a `glimpse render` killed half-way), and the
+//! progress events of the pipeline (the stages of the analysis, the components formed, each
+//! component and pass) — which leave the images unchanged.
 
 mod common;
 
 use std::{
     path::Path,
     process::Command,
+    sync::{Arc, Mutex},
     time::{Duration, Instant},
 };
 
 use glimpse::{
     evaluation::{chart::Csv, report::RunLog},
-    model::PresetKind,
-    pipeline::Pipeline,
+    model::{
+        PresetKind,
+        progress::{ProgressEvent, ProgressSink},
+        stages::PipelineSystems,
+    },
+    pipeline::{Pipeline, render},
     systems::csv_log::LOG_COLUMNS,
 };
 
@@ -158,5 +165,94 @@ fn a_killed_render_leaves_a_valid_log_of_its_images() {
         );
         assert!(rows >= 2, "{name}: {rows} rows");
         assert!(csv.rows.iter().all(|r| r.1[0] != "final"), "{name}");
+    }
+}
+
+/// The events of a tiny incremental run: the clock first, the analysis stages in pipeline
+/// order, the components formed (as many as the run has), each component announced before
+/// it is rendered, one pass per step and the stop last. The images are those of the run
+/// without a sink.
+#[test]
+fn a_run_reports_its_stages_components_and_passes() {
+    let events: Arc<Mutex<Vec<ProgressEvent>>> = Default::default();
+    let mut job = common::tiny_incremental_job(PresetKind::Vc, true);
+    let seen = events.clone();
+    job.progress = Some(ProgressSink::new(move |e| {
+        seen.lock().unwrap().push(e.clone())
+    }));
+    let with = render(job).unwrap();
+    let without = render(common::tiny_incremental_job(PresetKind::Vc, true)).unwrap();
+    assert_eq!(with.image, without.image, "the sink changes the image");
+    assert_eq!(with.variance, without.variance);
+
+    let events = events.lock().unwrap();
+    assert!(
+        matches!(events[0], ProgressEvent::Clock { .. }),
+        "{:?}",
+        events[0]
+    );
+    let stages: Vec<PipelineSystems> = events
+        .iter()
+        .filter_map(|e| match e {
+            ProgressEvent::Stage(s) => Some(*s),
+            _ => None,
+        })
+        .collect();
+    let rank = |s: &PipelineSystems| PipelineSystems::ALL.iter().position(|a| a == s);
+    assert!(
+        stages.windows(2).all(|w| rank(&w[0]) < rank(&w[1])),
+        "{stages:?}"
+    );
+    for s in [
+        PipelineSystems::ShootPhotons,
+        PipelineSystems::Estimate,
+        PipelineSystems::Segment,
+        PipelineSystems::Components,
+        PipelineSystems::Approximate,
+    ] {
+        assert!(stages.contains(&s), "{s:?} not announced: {stages:?}");
+    }
+    assert!(!stages.contains(&PipelineSystems::Render), "{stages:?}");
+    let formed = events
+        .iter()
+        .find_map(|e| match e {
+            ProgressEvent::Formed { components, .. } => Some(components.clone()),
+            _ => None,
+        })
+        .expect("the components formed");
+    assert_eq!(formed.len(), with.components.len());
+    assert!(
+        formed
+            .iter()
+            .zip(&with.components)
+            .all(|(f, c)| f.id == c.0 && f.pixels == c.2)
+    );
+    // Per step: its component, then rendered, then the pass.
+    let after_formed: Vec<&ProgressEvent> = events
+        .iter()
+        .skip_while(|e| !matches!(e, ProgressEvent::Formed { .. }))
+        .filter(|e| !matches!(e, ProgressEvent::Stage(_) | ProgressEvent::Formed { .. }))
+        .collect();
+    let steps = with.passes as usize;
+    assert_eq!(steps, with.components.len(), "every component rendered");
+    for (k, chunk) in after_formed[..3 * steps].chunks(3).enumerate() {
+        match chunk {
+            [
+                ProgressEvent::Component { step, info },
+                ProgressEvent::Rendered { id, .. },
+                ProgressEvent::Pass(p),
+            ] => {
+                assert_eq!(*step as usize, k + 1);
+                assert_eq!(info.id, *id);
+                assert_eq!(p.pass as usize, k + 1);
+                assert!(p.stop.is_none());
+            }
+            other => panic!("step {}: {other:?}", k + 1),
+        }
+    }
+    // The pass that finds nothing left to render stops the run.
+    match &after_formed[3 * steps..] {
+        [ProgressEvent::Pass(p)] => assert!(p.stop.is_some(), "{p:?}"),
+        other => panic!("{other:?}"),
     }
 }

@@ -1,10 +1,9 @@
-//! What several commands share: the worker pool, scene loading, the image size, the progress
-//! bar, atomic file writes and the analysis job.
+//! What several commands share: the worker pool, scene loading, the image size, atomic file
+//! writes and the analysis job (the progress bar is [`super::progress`]).
 
-use std::{io::IsTerminal, path::Path, sync::Arc, time::Instant};
+use std::{path::Path, sync::Arc, time::Instant};
 
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::{
     analysis::lpt::LptSet,
@@ -82,25 +81,6 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         (Ok(a), Ok(b)) => a == b,
         _ => a == b,
     }
-}
-
-/// The progress bar on stderr: a spinner with the step for incremental runs, a bar to `spp`
-/// for path tracing; hidden when quiet or stderr is not a terminal.
-pub fn progress_bar(quiet: bool, incremental: bool, spp: u32) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let (len, template) = if incremental {
-        (None, "{spinner} [{elapsed_precise}] step {pos}  {msg}")
-    } else {
-        (
-            Some(spp as u64),
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} spp  {msg}",
-        )
-    };
-    let b = ProgressBar::with_draw_target(len, ProgressDrawTarget::stderr());
-    b.set_style(ProgressStyle::with_template(template).unwrap());
-    b
 }
 
 /// A job that runs the analysis (photons, estimate, segmentation) of `scene`.

@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use super::common::{
     analysis_job, estimated_fraction, load_scene, resolution, thread_pool, write_json,
 };
+use super::progress::{Plan, RunProgress};
 use crate::{
     cli::{EstimateArgs, EstimateKind},
     model::PhotonSettings,
@@ -46,7 +47,11 @@ pub fn run(args: EstimateArgs, quiet: bool, timings: &Timings) -> Result<()> {
     job.segmenter = args.segment.segmenter().map_err(anyhow::Error::msg)?;
     let pool = thread_pool(args.scene.threads)?;
     let segmenter = job.segmenter.name();
-    let analysis = pool.install(|| crate::pipeline::analyse(job))?;
+    let progress = RunProgress::new(quiet, Plan::analysis());
+    job.progress = progress.sink();
+    let analysis = pool.install(|| crate::pipeline::analyse(job));
+    progress.finish();
+    let analysis = analysis?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let files = write_estimate_images(&dir, &analysis)?;
     if !quiet {

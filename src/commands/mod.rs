@@ -1,5 +1,6 @@
-//! The work of each `glimpse` command, one module per command; `src/main.rs` only parses the
-//! command line, installs logging and calls these.
+//! The work of each `glimpse` command, one module per command, and what several share
+//! ([`common`], the progress bar in [`progress`]); `src/main.rs` only parses the command line,
+//! installs logging and calls these.
 
 pub mod bench;
 pub mod chart;
@@ -7,6 +8,7 @@ pub mod common;
 pub mod compare;
 pub mod estimate;
 pub mod info;
+pub mod progress;
 pub mod reference;
 pub mod render;
 pub mod report;

@@ -22,6 +22,10 @@ use crate::{
     timing::Timings,
 };
 
+/// The sample count of a reference made by `--time` alone: more than any run reaches, so the
+/// time decides (the progress bar shows no target then).
+pub const UNTIL_THE_TIME_LIMIT: u32 = 1 << 30;
+
 /// `glimpse reference`: a `pt` render without intermediates whose final EXR carries the
 /// reference attributes; prints them.
 pub fn run(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
@@ -78,7 +82,7 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
     r.spp = match (args.spp, args.time) {
         (Some(n), _) => n,
         (None, None) => 1024,
-        (None, Some(_)) => 1 << 30,
+        (None, Some(_)) => UNTIL_THE_TIME_LIMIT,
     };
     r.method = Method::Pt;
     r.time = args.time;

@@ -8,9 +8,9 @@ use std::{
 };
 
 use anyhow::{Context, Result, bail};
-use indicatif::ProgressBar;
 
-use super::common::{load_scene, progress_bar, resolution, thread_pool, write_json};
+use super::common::{load_scene, resolution, thread_pool, write_json};
+use super::progress::{Plan, RunProgress};
 use crate::{
     analysis::lpt::LptSet,
     cli::RenderArgs,
@@ -57,22 +57,24 @@ pub(crate) fn render(
         )?),
         None => None,
     };
-    let bar = progress_bar(quiet, args.method.is_incremental(), args.spp);
     let mut job = RenderJob {
         reference,
         reference_run,
         light_trace: reference_light.flatten(),
         output: Some(output.clone()),
-        ..base_job(&args, scene.clone(), (width, height), lpt, &bar)
+        ..base_job(&args, scene.clone(), (width, height), lpt)
     };
     configure_incremental(&args, &scene, &mut job)?;
+    let progress = RunProgress::new(quiet, progress_plan(&args, &job));
+    job.progress = progress.sink();
     let job_blur = job
         .incremental
         .as_ref()
         .map_or(BlurMode::Masked, |s| s.blur);
     let pool = thread_pool(args.scene.threads)?;
-    let outcome = pool.install(|| crate::pipeline::render(job))?;
-    bar.finish_and_clear();
+    let outcome = pool.install(|| crate::pipeline::render(job));
+    progress.finish();
+    let outcome = outcome?;
     if args.method.is_incremental() {
         if !quiet {
             for line in incremental_summary(&args, &scene.name, &outcome, &output, job_blur) {
@@ -154,14 +156,33 @@ pub fn output_path(args: &RenderArgs, scene: &str, reference_run: bool) -> Resul
     Ok(output)
 }
 
+/// What the progress bar shows for `job` (of `args`): a bar in seconds with a time limit
+/// (`--budget` wins over `--time`, as in the job), else in samples per pixel (`pt`) or in
+/// components.
+fn progress_plan(args: &RenderArgs, job: &RenderJob) -> Plan {
+    let incremental = args.method.is_incremental();
+    Plan {
+        incremental,
+        time_limit: job.settings.time_limit.map(|t| t.as_secs_f64()),
+        limit_flag: if incremental && args.incremental.budget.is_some() {
+            "--budget"
+        } else {
+            "--time"
+        },
+        // A reference by time traces until the limit: its sample count is no target.
+        spp: (!incremental && args.spp < super::reference::UNTIL_THE_TIME_LIMIT)
+            .then_some(args.spp),
+        light_trace: job.light_trace.is_some(),
+    }
+}
+
 /// The job of `args` before any incremental settings: path tracing, Ctrl-C stopping after the
-/// current pass, the progress bar following the passes. Writes nothing yet (`output: None`).
+/// current pass. Writes nothing and reports no progress yet (`output`, `progress`: `None`).
 fn base_job(
     args: &RenderArgs,
     scene: Arc<Scene>,
     (width, height): (u32, u32),
     lpt: Option<Arc<LptSet>>,
-    bar: &ProgressBar,
 ) -> RenderJob {
     let interrupt = Interrupt::default();
     {
@@ -180,15 +201,10 @@ fn base_job(
             ..PathParams::default()
         },
     };
-    let bar = bar.clone();
     RenderJob {
         intermediates: !args.no_intermediates,
         tev: args.tev.clone(),
         interrupt,
-        on_pass: Some(Box::new(move |spp, _, elapsed| {
-            bar.set_position(spp as u64);
-            bar.set_message(format!("{:.1} s", elapsed.as_secs_f64()));
-        })),
         lpt,
         ..RenderJob::new(scene, width, height, settings)
     }

@@ -9,6 +9,7 @@ use std::{
     time::{Duration, Instant},
 };
 
+pub mod progress;
 pub mod stages;
 
 use bevy_ecs::prelude::*;
