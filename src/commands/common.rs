@@ -17,6 +17,10 @@ use crate::{
 /// The image size when neither `--resolution` nor the scene names one.
 pub const DEFAULT_RESOLUTION: (u32, u32) = (512, 512);
 
+/// The sample count of a reference made by `--time` alone: more than any run reaches, so the
+/// time decides (the progress bar shows no target then).
+pub const UNTIL_THE_TIME_LIMIT: u32 = 1 << 30;
+
 /// A worker pool of `threads` threads (`--threads`; all cores without).
 pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();

@@ -22,9 +22,7 @@ use crate::{
     timing::Timings,
 };
 
-/// The sample count of a reference made by `--time` alone: more than any run reaches, so the
-/// time decides (the progress bar shows no target then).
-pub const UNTIL_THE_TIME_LIMIT: u32 = 1 << 30;
+use super::common::UNTIL_THE_TIME_LIMIT;
 
 /// `glimpse reference`: a `pt` render without intermediates whose final EXR carries the
 /// reference attributes; prints them.

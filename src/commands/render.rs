@@ -170,8 +170,7 @@ fn progress_plan(args: &RenderArgs, job: &RenderJob) -> Plan {
             "--time"
         },
         // A reference by time traces until the limit: its sample count is no target.
-        spp: (!incremental && args.spp < super::reference::UNTIL_THE_TIME_LIMIT)
-            .then_some(args.spp),
+        spp: (!incremental && args.spp < super::common::UNTIL_THE_TIME_LIMIT).then_some(args.spp),
         light_trace: job.light_trace.is_some(),
     }
 }
