@@ -14,13 +14,12 @@ use glam::Vec3;
 use crate::{
     method::incremental::{BlurMode, ComponentSamples, SeamStep},
     model::stages::PipelineSystems,
-    model::{CompositeLptOutput, Film, LptOutput, LptStats, LptTypes, Pixel, PixelLayers},
-    render::integrator::SampleStats,
+    model::{CompositeLptOutput, Film, LptOutput, LptTypes, PixelLayers},
     systems::{
         blurs::blur_fn,
         components::{CompositeImage, LightComponent, Rendered},
         light_tracing::LightTraced,
-        pixels::{PixelEntities, gather},
+        pixels::{PixelEntities, PixelSamples, sample_means, type_means},
     },
 };
 
@@ -136,35 +135,19 @@ pub fn compose_final(
     lpt: Option<Res<LptTypes>>,
     (lpt_output, composite_lpt): (Option<Res<LptOutput>>, Option<Res<CompositeLptOutput>>),
     light: Option<Res<LightTraced>>,
-    pixels: Query<(&Pixel, &SampleStats, Option<&LptStats>)>,
+    pixels: PixelSamples,
 ) {
-    let mut lpt_layers = Vec::new();
-    if let (Some(lpt), Some(c), Some(_)) = (&lpt, &composite, &composite_lpt) {
+    let mut lpt_layers = match (&lpt, &composite) {
         // The layers `Composite::image` sums.
-        for (t, ty) in lpt.0.types().iter().enumerate() {
-            lpt_layers.push((ty.name.clone(), c.0.composed(t).to_vec()));
-        }
-    }
-    if let (Some(lpt), Some(_)) = (&lpt, &lpt_output) {
-        for (t, ty) in lpt.0.types().iter().enumerate() {
-            let layer = gather(
-                &film,
-                pixels
-                    .iter()
-                    .filter_map(|(p, s, l)| l.map(|l| (*p, l.mean(t, s.count)))),
-            );
-            lpt_layers.push((ty.name.clone(), layer));
-        }
-    }
+        (Some(lpt), Some(c)) if composite_lpt.is_some() => (0..lpt.0.len())
+            .map(|t| (lpt.0.types()[t].name.clone(), c.0.composed(t).to_vec()))
+            .collect(),
+        (Some(lpt), None) if lpt_output.is_some() => type_means(&film, lpt, &pixels),
+        _ => Vec::new(),
+    };
     let (mut image, mut variance) = match &composite {
         Some(c) => c.0.image(),
-        None => {
-            let stats = gather(&film, pixels.iter().map(|(p, s, _)| (*p, *s)));
-            (
-                stats.iter().map(SampleStats::mean).collect(),
-                stats.iter().map(SampleStats::variance_of_mean).collect(),
-            )
-        }
+        None => sample_means(&film, &pixels),
     };
     if let Some(l) = light.as_ref().and_then(|l| l.0.as_ref()) {
         for (i, v) in image.iter_mut().enumerate() {

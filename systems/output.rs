@@ -9,14 +9,12 @@ use crate::{
     evaluation::metrics::ImageError,
     image::{Attribute, ChannelImage},
     model::stages::PipelineSystems,
-    model::{Film, LogRow, LptStats, LptTypes, OutputPlan, Pixel, Progress, RenderSettings},
-    render::integrator::SampleStats,
-    render::lighttrace::LightImage,
+    model::{Film, LogRow, LptTypes, OutputPlan, Progress, RenderSettings},
     systems::{
         composite::FinalImage,
         csv_log,
         light_tracing::LightTraced,
-        pixels::gather,
+        pixels::{PixelSamples, sample_means, type_means},
         writer::{ImageOutput, file_name, write_image_pair},
     },
 };
@@ -29,67 +27,26 @@ pub fn add_systems(schedule: &mut Schedule) {
     );
 }
 
-/// The pixels as the output systems read them.
-pub type OutputPixels<'w, 's> = Query<
-    'w,
-    's,
-    (
-        &'static Pixel,
-        &'static SampleStats,
-        Option<&'static LptStats>,
-    ),
->;
-
-/// The current image as EXR channels (RGB + variance of the mean luminance, and one
-/// `lpt.<name>.R/G/B` layer per light path type when the path tracer classifies) with the
-/// header attributes of the run.
-pub fn current_image(
+/// An image's EXR channels: RGB, `variance` (of each pixel's mean luminance) and one
+/// `lpt.<name>.R/G/B` layer per `(name, pixels)` of `layers`.
+fn channels(
     film: &Film,
-    settings: &RenderSettings,
-    progress: &Progress,
-    lpt: Option<&LptTypes>,
-    pixels: &OutputPixels,
-    light: Option<&LightImage>,
-) -> (ChannelImage, Vec<Vec3>) {
-    let stats = gather(film, pixels.iter().map(|(p, s, _)| (*p, *s)));
-    let mut rgb: Vec<Vec3> = stats.iter().map(SampleStats::mean).collect();
-    let mut variance: Vec<f32> = stats
-        .iter()
-        .map(|s| {
-            let v = s.variance_of_mean();
-            if v.is_finite() { v } else { 0.0 }
-        })
-        .collect();
-    // The light-traced part (a reference's out-of-reach paths): an independent estimate,
-    // so the variances add.
-    if let Some(l) = light {
-        for (i, (c, v)) in rgb.iter_mut().zip(&mut variance).enumerate() {
-            *c += l.rgb[i];
-            *v += l.variance[i];
-        }
-    }
+    rgb: &[Vec3],
+    variance: Vec<f32>,
+    layers: &[(String, Vec<Vec3>)],
+) -> ChannelImage {
     let mut img = ChannelImage::new(film.width as usize, film.height as usize);
-    img.push_rgb("", &rgb);
+    img.push_rgb("", rgb);
     img.push_channel("variance", variance);
-    if let Some(lpt) = lpt {
-        let mut layers = vec![vec![Vec3::ZERO; film.pixel_count()]; lpt.0.len()];
-        for (p, s, l) in pixels.iter() {
-            let Some(l) = l else { continue };
-            let i = (p.y * film.width + p.x) as usize;
-            for (t, layer) in layers.iter_mut().enumerate() {
-                layer[i] = l.mean(t, s.count);
-                if let Some(light) = light {
-                    layer[i] += light.per_type[t][i];
-                }
-            }
-        }
-        if pixels.iter().any(|(_, _, l)| l.is_some()) {
-            for (ty, layer) in lpt.0.types().iter().zip(&layers) {
-                img.push_rgb(&format!("lpt.{}.", ty.name), layer);
-            }
-        }
+    for (name, layer) in layers {
+        img.push_rgb(&format!("lpt.{name}."), layer);
     }
-    img.attributes = vec![
+    img
+}
+
+/// The header attributes of a `pt` image.
+fn pt_attributes(settings: &RenderSettings, progress: &Progress) -> Vec<(String, Attribute)> {
+    vec![
         (
             "renderTimeSeconds".into(),
             Attribute::F32(progress.elapsed().as_secs_f32()),
@@ -104,7 +61,23 @@ pub fn current_image(
             Attribute::Text(settings.method.name().to_string()),
         ),
         ("maxDepth".into(), Attribute::I32(settings.path.max_depth)),
-    ];
+    ]
+}
+
+/// The current image of the path tracer as EXR channels (RGB + variance of the mean
+/// luminance, and one `lpt.<name>.R/G/B` layer per light path type when the path tracer
+/// classifies) with the header attributes of the run.
+pub fn current_image(
+    film: &Film,
+    settings: &RenderSettings,
+    progress: &Progress,
+    lpt: Option<&LptTypes>,
+    pixels: &PixelSamples,
+) -> (ChannelImage, Vec<Vec3>) {
+    let (rgb, variance) = sample_means(film, pixels);
+    let layers = lpt.map_or_else(Vec::new, |lpt| type_means(film, lpt, pixels));
+    let mut img = channels(film, &rgb, variance, &layers);
+    img.attributes = pt_attributes(settings, progress);
     (img, rgb)
 }
 
@@ -138,7 +111,7 @@ pub fn write_intermediate(
     mut out: ImageOutput,
     lpt: Option<Res<LptTypes>>,
     reference: Option<Res<ReferenceImage>>,
-    pixels: OutputPixels,
+    pixels: PixelSamples,
 ) {
     if !plan.intermediates {
         return;
@@ -152,7 +125,7 @@ pub fn write_intermediate(
     }
     plan.step += 1;
     let path = plan.step_path(plan.step, "exr");
-    let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, None);
+    let (image, rgb) = current_image(&film, &settings, &progress, lpt.as_deref(), &pixels);
     let seconds = progress.elapsed().as_secs_f64();
     let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
     let row = LogRow {
@@ -180,9 +153,9 @@ pub fn write_intermediate(
     }
 }
 
-/// Writes the final EXR + PNG and then its row of the CSV log (step `final`; through the
-/// writer when the run has one, so it follows every intermediate's row). A `glimpse reference`
-/// run adds the reference attributes.
+/// Writes the final image ([`FinalImage`], the Blur stage's) as EXR + PNG and then its row of
+/// the CSV log (step `final`; through the writer when the run has one, so it follows every
+/// intermediate's row). A `glimpse reference` run adds the reference attributes.
 #[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
 pub fn write_final(
     film: Res<Film>,
@@ -190,62 +163,47 @@ pub fn write_final(
     mut progress: ResMut<Progress>,
     mut plan: ResMut<OutputPlan>,
     mut out: ImageOutput,
-    lpt: Option<Res<LptTypes>>,
-    pixels: OutputPixels,
+    final_image: Res<FinalImage>,
     composite: Option<Res<crate::systems::components::CompositeImage>>,
     (reference, reference_run, data): (
         Option<Res<ReferenceImage>>,
         Option<Res<ReferenceRun>>,
         Res<crate::model::SceneData>,
     ),
-    (light, final_image): (Option<Res<LightTraced>>, Option<Res<FinalImage>>),
+    light: Option<Res<LightTraced>>,
 ) {
     let light = light.as_ref().and_then(|l| l.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
-    let (mut img, rgb) = match composite {
-        Some(c) => {
-            let (mut img, rgb) = composite_image(
-                &film,
-                &settings,
-                progress.elapsed().as_secs_f64(),
-                progress.pass,
-                &c.0,
-            );
-            // `--aov lpt`: the composite's per-type layers (`compose_final`).
-            for (name, layer) in final_image.iter().flat_map(|f| &f.lpt_layers) {
-                img.push_rgb(&format!("lpt.{name}."), layer);
-            }
-            (img, rgb)
-        }
-        None => current_image(&film, &settings, &progress, lpt.as_deref(), &pixels, light),
+    let FinalImage {
+        image: rgb,
+        variance,
+        lpt_layers,
+    } = &*final_image;
+    let mut img = channels(&film, rgb, variance.clone(), lpt_layers);
+    img.attributes = match composite {
+        Some(c) => composite_attributes(&settings, seconds, progress.pass, &c.0),
+        None => pt_attributes(&settings, &progress),
     };
     if reference_run.is_some() {
-        let stats = gather(&film, pixels.iter().map(|(p, s, _)| (*p, *s)));
-        let mut variance: Vec<f32> = stats.iter().map(SampleStats::variance_of_mean).collect();
-        if let Some(l) = light {
-            for (v, lv) in variance.iter_mut().zip(&l.variance) {
-                *v += lv;
-            }
-        }
         img.attributes
             .extend(crate::evaluation::measure::reference_attributes(
                 progress.spp_done,
                 seconds,
                 settings.seed,
-                crate::evaluation::measure::relative_std_error(&rgb, &variance),
+                crate::evaluation::measure::relative_std_error(rgb, variance),
             ));
         img.attributes
             .extend(crate::evaluation::measure::light_attributes(light));
         crate::evaluation::features::add_masks(
             &mut img,
-            &rgb,
+            rgb,
             &data.scene,
             &data.accel,
             &data.lights,
             &film.camera,
         );
     }
-    if let Err(e) = write_image_pair(&plan.final_exr, &img, &rgb, &plan.display) {
+    if let Err(e) = write_image_pair(&plan.final_exr, &img, rgb, &plan.display) {
         out.errors.0.push(format!("{e:#}"));
         return;
     }
@@ -253,13 +211,13 @@ pub fn write_final(
         && let Err(e) = crate::evaluation::features::write_overlay(
             &plan.sibling("features.png"),
             &img,
-            &rgb,
+            rgb,
             &plan.display,
         )
     {
         out.errors.0.push(format!("{e:#}"));
     }
-    let error = measure(reference.as_deref(), Some(&mut progress), &rgb);
+    let error = measure(reference.as_deref(), Some(&mut progress), rgb);
     plan.final_row = (seconds, error);
     out.row(csv_log::record(
         "final",
@@ -270,20 +228,14 @@ pub fn write_final(
     ));
 }
 
-/// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.
-pub fn composite_image(
-    film: &crate::model::Film,
-    run: &crate::model::RenderSettings,
+/// The header attributes of an incremental image after `step` components.
+fn composite_attributes(
+    run: &RenderSettings,
     seconds: f64,
     step: u32,
     composite: &crate::method::incremental::Composite,
-) -> (crate::image::ChannelImage, Vec<glam::Vec3>) {
-    use crate::image::{Attribute, ChannelImage};
-    let (rgb, variance) = composite.image();
-    let mut img = ChannelImage::new(film.width as usize, film.height as usize);
-    img.push_rgb("", &rgb);
-    img.push_channel("variance", variance);
-    img.attributes = vec![
+) -> Vec<(String, Attribute)> {
+    vec![
         ("renderTimeSeconds".into(), Attribute::F32(seconds as f32)),
         ("step".into(), Attribute::I32(step as i32)),
         ("seed".into(), Attribute::Text(run.seed.to_string())),
@@ -293,6 +245,19 @@ pub fn composite_image(
             "renderedFraction".into(),
             Attribute::F32(composite.rendered_fraction() as f32),
         ),
-    ];
+    ]
+}
+
+/// The composite as EXR channels (RGB + variance of the rendered parts) with the run's header.
+pub fn composite_image(
+    film: &Film,
+    run: &RenderSettings,
+    seconds: f64,
+    step: u32,
+    composite: &crate::method::incremental::Composite,
+) -> (ChannelImage, Vec<Vec3>) {
+    let (rgb, variance) = composite.image();
+    let mut img = channels(film, &rgb, variance, &[]);
+    img.attributes = composite_attributes(run, seconds, step, composite);
     (img, rgb)
 }

@@ -1,6 +1,7 @@
 //! Pixel entities: one per image pixel, spawned once before the first pass.
 
 use bevy_ecs::prelude::*;
+use glam::Vec3;
 
 use crate::{
     analysis::estimate::LptEstimate,
@@ -77,4 +78,53 @@ fn scatter<T: Clone>(film: &Film, fill: T, items: impl Iterator<Item = (Pixel, T
 /// Gathers per-pixel values into a row-major buffer (entity order is not pixel order).
 pub fn gather<T: Clone + Default>(film: &Film, items: impl Iterator<Item = (Pixel, T)>) -> Vec<T> {
     scatter(film, T::default(), items)
+}
+
+/// The pixels as the image writers read them: each one's samples and, when the path tracer
+/// classifies by light path type, its per-type sums.
+pub type PixelSamples<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static Pixel,
+        &'static SampleStats,
+        Option<&'static LptStats>,
+    ),
+>;
+
+/// Every pixel's sample mean and the variance of that mean (non-finite variances, from a pixel
+/// with too few samples, as 0: no NaN reaches an image), row-major.
+pub fn sample_means(film: &Film, pixels: &PixelSamples) -> (Vec<Vec3>, Vec<f32>) {
+    let stats = gather(film, pixels.iter().map(|(p, s, _)| (*p, *s)));
+    let rgb = stats.iter().map(SampleStats::mean).collect();
+    let variance = stats
+        .iter()
+        .map(|s| {
+            let v = s.variance_of_mean();
+            if v.is_finite() { v } else { 0.0 }
+        })
+        .collect();
+    (rgb, variance)
+}
+
+/// The per-type mean images `(type name, pixels)` of the pixels' [`LptStats`] (none when the
+/// pixels carry no such sums).
+pub fn type_means(film: &Film, lpt: &LptTypes, pixels: &PixelSamples) -> Vec<(String, Vec<Vec3>)> {
+    if !pixels.iter().any(|(_, _, l)| l.is_some()) {
+        return Vec::new();
+    }
+    lpt.0
+        .types()
+        .iter()
+        .enumerate()
+        .map(|(t, ty)| {
+            let layer = gather(
+                film,
+                pixels
+                    .iter()
+                    .filter_map(|(p, s, l)| l.map(|l| (*p, l.mean(t, s.count)))),
+            );
+            (ty.name.clone(), layer)
+        })
+        .collect()
 }
