@@ -1,5 +1,7 @@
 //! The `glimpse` binary end to end: outputs, logs, stats, errors, Ctrl-C.
 
+mod common;
+
 use std::{
     path::{Path, PathBuf},
     process::{Command, Output},
@@ -90,19 +92,6 @@ fn render_writes_final_image_log_and_doubling_intermediates() {
     assert!(matches!(img.attribute("renderTimeSeconds"), Some(Attribute::F32(t)) if *t > 0.0));
 }
 
-/// The RGB bytes of a PNG written by glimpse.
-fn png_rgb(path: &Path) -> Vec<u8> {
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    ));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgb);
-    buf.truncate(info.buffer_size());
-    buf
-}
-
 /// Every PNG of the image (final and intermediates) is its EXR through `--exposure` and
 /// `--tone-map` (default `aces` at 0 EV); the EXRs are the same whatever the display; bad
 /// values are refused before rendering, with the flag named.
@@ -133,7 +122,7 @@ fn pngs_are_the_exrs_through_exposure_and_tone_map() {
     let check = |exr: &Path, display: Display| {
         let rgb = read_exr(exr).unwrap().rgb("").unwrap();
         assert_eq!(
-            png_rgb(&exr.with_extension("png")),
+            common::png_rgb(&exr.with_extension("png")),
             display.encode(&rgb),
             "{}",
             exr.display()
@@ -151,8 +140,8 @@ fn pngs_are_the_exrs_through_exposure_and_tone_map() {
     let (a, b) = (read_exr(&plain).unwrap(), read_exr(&lit).unwrap());
     assert_eq!(a.rgb(""), b.rgb(""));
     assert_ne!(
-        png_rgb(&plain.with_extension("png")),
-        png_rgb(&lit.with_extension("png"))
+        common::png_rgb(&plain.with_extension("png")),
+        common::png_rgb(&lit.with_extension("png"))
     );
     for (flag, value, says) in [
         ("--exposure", "nan", "finite number of stops"),

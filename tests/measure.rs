@@ -1,6 +1,8 @@
 //! Measuring and charts end to end: `glimpse reference`, `render --reference` (the log's
 //! `relmse,flip`), `--stats-json`, `bench estimate --csv` and `glimpse chart`.
 
+mod common;
+
 use std::{
     path::{Path, PathBuf},
     process::{Command, Output},
@@ -621,17 +623,6 @@ fn combined_references_have_the_summed_samples() {
     assert!(err.contains("-o names one of the --combine parts"), "{err}");
 }
 
-/// The RGB bytes of a PNG written by glimpse.
-fn png_rgb(path: &Path) -> Vec<u8> {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgb);
-    buf.truncate(info.buffer_size());
-    buf
-}
-
 /// `compare --map` pictures the per-pixel FLIP in magma: all "no error" black for an image against
 /// itself, brighter colours where two independent renders differ; a non-PNG path is refused up
 /// front.
@@ -646,12 +637,12 @@ fn compare_map_shows_where_images_differ() {
     let out = run_ok(&["compare", s(&a), s(&a), "--map", s(&same)]);
     assert!(out.contains("HDR-FLIP 0.0000"), "{out}");
     assert_eq!(png_size(&same), (16, 16));
-    assert!(png_rgb(&same).chunks(3).all(|p| p == zero));
+    assert!(common::png_rgb(&same).chunks(3).all(|p| p == zero));
     let differ = dir.path().join("differ.png");
     let out = run_ok(&["compare", s(&a), s(&b), "--map", s(&differ)]);
     assert!(out.contains(&format!("wrote {}", s(&differ))), "{out}");
     assert!(out.contains("per-pixel maximum over"), "{out}");
-    let map = png_rgb(&differ);
+    let map = common::png_rgb(&differ);
     let off = map.chunks(3).filter(|p| *p != zero).count();
     assert!(off > 16, "only {off} of 256 pixels differ at 4 spp");
     // Every pixel is a colour of the map.

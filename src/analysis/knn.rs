@@ -284,6 +284,19 @@ kiddo_tree!(
     >
 );
 
+/// The test points' curved surface: the point of the sphere of radius 0.3 around
+/// (0.5, 0.4, 0.5) at uniform numbers `u` (longitude) and `v` (height).
+#[cfg(test)]
+pub(crate) fn sphere_point(u: f32, v: f32) -> Vec3 {
+    let (a, b) = (u * std::f32::consts::TAU, v * 2.0 - 1.0);
+    let s = (1.0 - b * b).sqrt();
+    Vec3::new(
+        0.5 + 0.3 * s * a.cos(),
+        0.4 + 0.3 * b,
+        0.5 + 0.3 * s * a.sin(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,13 +317,7 @@ mod tests {
                     if i % 3 == 0 {
                         Vec3::new(noise(i, 0), 0.0, noise(i, 1))
                     } else {
-                        let (a, b) = (noise(i, 2) * std::f32::consts::TAU, noise(i, 3) * 2.0 - 1.0);
-                        let s = (1.0 - b * b).sqrt();
-                        Vec3::new(
-                            0.5 + 0.3 * s * a.cos(),
-                            0.4 + 0.3 * b,
-                            0.5 + 0.3 * s * a.sin(),
-                        )
+                        sphere_point(noise(i, 2), noise(i, 3))
                     }
                 })
                 .collect();

@@ -221,27 +221,36 @@ pub const RENDER: Table = &[
     ("radius", &[Incremental]),
 ];
 
+/// The flags of the argument groups several commands flatten in, which count in every run of
+/// them: [`super::SceneArgs`], [`super::PhotonArgs`], [`super::LptArgs`],
+/// [`super::DisplayArgs`].
+pub const SCENE_ARGS: &[&str] = &["scene", "resolution", "threads"];
+pub const PHOTON_ARGS: &[&str] = &["photons", "k", "radius"];
+pub const LPT_ARGS: &[&str] = &["lpt", "lpt_file"];
+pub const DISPLAY_ARGS: &[&str] = &["exposure", "tone_map"];
+
+/// A command's flags that count in every run, by group.
+pub type Always = &'static [&'static [&'static str]];
+
 /// `render`'s flags that count in every run.
-pub const RENDER_ALWAYS: &[&str] = &[
-    "scene",
-    "resolution",
-    "threads",
-    "method",
-    "time",
-    "seed",
-    "max_depth",
-    "lpt",
-    "lpt_file",
-    "no_intermediates",
-    "output",
-    "exposure",
-    "tone_map",
-    "stats",
-    "stats_json",
-    "trace_chrome",
-    "tev",
-    "reference",
-    "aov",
+pub const RENDER_ALWAYS: Always = &[
+    SCENE_ARGS,
+    LPT_ARGS,
+    DISPLAY_ARGS,
+    &[
+        "method",
+        "time",
+        "seed",
+        "max_depth",
+        "no_intermediates",
+        "output",
+        "stats",
+        "stats_json",
+        "trace_chrome",
+        "tev",
+        "reference",
+        "aov",
+    ],
 ];
 
 /// `estimate`'s flags that count in some runs only (besides [`SEGMENT`]).
@@ -251,25 +260,16 @@ pub const ESTIMATE: Table = &[
     ("euclidean", &[AdaptiveEstimate]),
 ];
 
-pub const ESTIMATE_ALWAYS: &[&str] = &[
-    "scene",
-    "resolution",
-    "threads",
-    "photons",
-    "k",
-    "radius",
-    "lpt",
-    "lpt_file",
-    "estimate",
-    "seed",
-    "output",
-    "stats",
-    "stats_json",
+pub const ESTIMATE_ALWAYS: Always = &[
+    SCENE_ARGS,
+    PHOTON_ARGS,
+    LPT_ARGS,
+    &["estimate", "seed", "output", "stats", "stats_json"],
 ];
 
-pub const SEGMENT_COMMAND_ALWAYS: &[&str] = &[
+pub const SEGMENT_COMMAND_ALWAYS: Always = &[&[
     "image", "channels", "geometry", "truth", "output", "threads",
-];
+]];
 
 /// `reference`'s flags that count in some runs only.
 pub const REFERENCE: Table = &[
@@ -283,32 +283,16 @@ pub const REFERENCE: Table = &[
     ("light_batches", &[Rendering, LightTracing]),
 ];
 
-pub const REFERENCE_ALWAYS: &[&str] = &[
-    "scene",
-    "resolution",
-    "threads",
-    "spp",
-    "time",
-    "output",
-    "exposure",
-    "tone_map",
-    "masks_of",
-    "combine",
+pub const REFERENCE_ALWAYS: Always = &[
+    SCENE_ARGS,
+    DISPLAY_ARGS,
+    &["spp", "time", "output", "masks_of", "combine"],
 ];
 
 /// `bench photons`' flags that count in some runs only.
 pub const BENCH_PHOTONS: Table = &[("overlap", &[AdaptiveEstimate])];
 
-pub const BENCH_PHOTONS_ALWAYS: &[&str] = &[
-    "scene",
-    "resolution",
-    "threads",
-    "photons",
-    "k",
-    "radius",
-    "estimate",
-    "repeats",
-];
+pub const BENCH_PHOTONS_ALWAYS: Always = &[SCENE_ARGS, PHOTON_ARGS, &["estimate", "repeats"]];
 
 /// The flag's name on the command line (clap's derive spells field `min_spp` `--min-spp`).
 pub fn flag(id: &str) -> String {
@@ -411,7 +395,7 @@ mod tests {
     /// classified.
     #[test]
     fn every_flag_is_classified() {
-        let commands: [(&[&str], Vec<Table>, &[&str]); 5] = [
+        let commands: [(&[&str], Vec<Table>, Always); 5] = [
             (&["render"], vec![RENDER, SEGMENT], RENDER_ALWAYS),
             (&["estimate"], vec![ESTIMATE, SEGMENT], ESTIMATE_ALWAYS),
             (&["segment"], vec![SEGMENT], SEGMENT_COMMAND_ALWAYS),
@@ -423,6 +407,7 @@ mod tests {
             ),
         ];
         for (path, tables, always) in commands {
+            let always: Vec<&str> = always.iter().flat_map(|g| g.iter().copied()).collect();
             let cmd = subcommand(path);
             let scoped: Vec<&str> = tables.iter().flat_map(|t| t.iter().map(|e| e.0)).collect();
             let ids: Vec<String> = cmd
@@ -435,7 +420,7 @@ mod tests {
                     + always.iter().filter(|s| *s == id).count();
                 assert_eq!(n, 1, "{path:?}: flag {id} is classified {n} times");
             }
-            for id in scoped.iter().chain(always) {
+            for id in scoped.iter().chain(&always) {
                 assert!(ids.contains(&id.to_string()), "{path:?}: no flag {id}");
             }
             for id in &scoped {

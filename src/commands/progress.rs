@@ -559,6 +559,11 @@ mod tests {
         })
     }
 
+    /// Component `info` starts as step `step`.
+    fn starts(step: u32, info: ComponentInfo) -> ProgressEvent {
+        ProgressEvent::Component { step, info }
+    }
+
     fn path_traced(id: u32, seconds: f64) -> ProgressEvent {
         ProgressEvent::Rendered {
             id,
@@ -683,13 +688,7 @@ mod tests {
         );
         assert_eq!(s.overhead(), 0.0);
         for (id, start, seconds) in [(0u32, 1.0, 0.5), (1, 2.0, 1.0)] {
-            s.apply(
-                &ProgressEvent::Component {
-                    step: id + 1,
-                    info: info(id, 0, 10),
-                },
-                at(start),
-            );
+            s.apply(&starts(id + 1, info(id, 0, 10)), at(start));
             s.apply(&path_traced(id, seconds), at(start + seconds + 0.25));
         }
         // 1 s → 3.25 s, 1.5 s of it the components': 0.375 s each.
@@ -751,22 +750,10 @@ mod tests {
                 bar(0.0)
             )
         );
-        s.apply(
-            &ProgressEvent::Component {
-                step: 1,
-                info: info(1, 1, 10),
-            },
-            t0,
-        );
+        s.apply(&starts(1, info(1, 1, 10)), t0);
         s.apply(&path_traced(1, 1.0), t0);
         s.apply(&pass(1, 8, 3.0), t0);
-        s.apply(
-            &ProgressEvent::Component {
-                step: 2,
-                info: info(2, 0, 300),
-            },
-            t0 + Duration::from_secs(3),
-        );
+        s.apply(&starts(2, info(2, 0, 300)), t0 + Duration::from_secs(3));
         // No component of type 0 rendered yet: components 0 and 2 at the mean rate, 1 s /
         // 10 px, 10 + 30 s (the cap); 2 s later, 2 s of component 2 are spent.
         let snap = s.snapshot(&p, at(t0, 3.0));
@@ -806,13 +793,7 @@ mod tests {
             },
             t0,
         );
-        s.apply(
-            &ProgressEvent::Component {
-                step: 1,
-                info: info(0, 0, 100),
-            },
-            t0,
-        );
+        s.apply(&starts(1, info(0, 0, 100)), t0);
         s.apply(&path_traced(0, 2.0), t0);
         s.apply(&pass(1, 8, 20.0), t0);
         // One more component of 100 px at 0.02 s/px: 2 s, sooner than the 40 s left.

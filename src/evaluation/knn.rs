@@ -376,15 +376,7 @@ mod tests {
                     1 => Vec3::new(0.0, noise(i, 0), noise(i, 1)),
                     // a grid: many photons at equal distances from grid-aligned queries
                     2 => Vec3::new((i % 17) as f32 / 16.0, ((i / 17) % 13) as f32 / 12.0, 1.0),
-                    _ => {
-                        let (a, b) = (noise(i, 2) * std::f32::consts::TAU, noise(i, 3) * 2.0 - 1.0);
-                        let s = (1.0 - b * b).sqrt();
-                        Vec3::new(
-                            0.5 + 0.3 * s * a.cos(),
-                            0.4 + 0.3 * b,
-                            0.5 + 0.3 * s * a.sin(),
-                        )
-                    }
+                    _ => crate::analysis::knn::sphere_point(noise(i, 2), noise(i, 3)),
                 };
                 Photon {
                     position,

@@ -222,3 +222,16 @@ pub fn tiny_incremental_job(kind: glimpse::model::PresetKind, adaptive: bool) ->
     job.incremental = Some(s);
     job
 }
+
+/// The RGB bytes of a PNG written by glimpse (8-bit RGB).
+pub fn png_rgb(path: &std::path::Path) -> Vec<u8> {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    buf
+}
