@@ -64,3 +64,43 @@ fn gltf_furnaces_are_one_everywhere() {
         assert_eq!(o.counters.invalid_samples, 0, "{file}");
     }
 }
+
+/// A coarse glass ball (an icosphere, smooth normals) inside a furnace of black emitters of
+/// radiance 1: glass absorbs nothing, so every pixel is 1, its silhouette included. There the
+/// smooth normal bends refractions back out of the facet (or reflections into it); those
+/// samples are drawn in the geometric frame instead of being killed. Killing them darkened the
+/// 80-facet ball's silhouette pixels to 0.66 (over 5 σ) and the 320-facet ball's image mean by
+/// 0.18 %. What the test still allows (0.35 % / 0.06 % of the mean) is light the coarse mesh's
+/// smooth normals trap in total-internal-reflection orbits of hundreds to thousands of bounces,
+/// which Russian roulette ends (unbiased, but out of reach of 64 samples). Seeds 1–3.
+#[test]
+fn smooth_glass_silhouettes_keep_their_energy() {
+    use glam::Vec3;
+    use glimpse::{render::bsdf::Bsdf, scene::Material};
+    for (level, tolerance) in [(1u32, 6e-3), (2, 1e-3)] {
+        let mut scene = furnace_scene(0.0, 1.0, None, 5.0);
+        let (p, n) = icosphere(level, 1.0, Vec3::new(0.0, 0.0, -3.0));
+        let glass = Material {
+            name: "glass".into(),
+            bsdf: Bsdf::Dielectric { ior: 1.5 },
+            emission: Vec3::ZERO,
+        };
+        add_object(&mut scene, "ball", &p, &n, glass);
+        for seed in 1..=3 {
+            let o = render_scene(scene.clone(), 32, 32, 64, -1, seed);
+            assert_eq!(o.counters.invalid_samples, 0);
+            for (i, c) in o.image.iter().enumerate() {
+                let se = o.variance[i].sqrt();
+                assert!(
+                    (c.x - 1.0).abs() <= 5.5 * se + 1e-4,
+                    "level {level}, seed {seed}, pixel {i}: {c} (se {se})"
+                );
+            }
+            let mean = image_mean(&o);
+            assert!(
+                (mean - 1.0).abs() < tolerance,
+                "level {level}, seed {seed}: image mean {mean}"
+            );
+        }
+    }
+}

@@ -601,3 +601,197 @@ fn banked_components_hold_the_light_image_of_the_shared_batches() {
     let third = bank.render_component(&tracer, 2, &defs[2], &zero, &conv, 7, &|| false);
     assert!(!third.converged && third.spp == 64 && bank.batches() == 64);
 }
+
+/// A coarse smooth-shaded glass ball (an icosphere of `level` subdivisions, normals of the
+/// sphere) over the grey floor of [`mirror_scene`] under a square area light above and to one
+/// side, seen from above.
+fn glass_ball_scene(level: u32) -> Scene {
+    let base = mirror_scene();
+    let mut scene = Scene {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        triangle_object: Vec::new(),
+        objects: Vec::new(),
+        materials: Vec::new(),
+        point_lights: Vec::new(),
+        bounds_min: Vec3::splat(f32::INFINITY),
+        bounds_max: Vec3::splat(f32::NEG_INFINITY),
+        ..base.clone()
+    };
+    common::add_object(
+        &mut scene,
+        "floor",
+        &base.positions[..6],
+        &base.normals[..6],
+        base.materials[0].clone(),
+    );
+    let (c, h) = (Vec3::new(0.25, 1.0, -0.3), 0.3);
+    let (a, b, cc, d) = (
+        c + Vec3::new(-h, 0.0, -h),
+        c + Vec3::new(h, 0.0, -h),
+        c + Vec3::new(h, 0.0, h),
+        c + Vec3::new(-h, 0.0, h),
+    );
+    // Winding (b − a) × (c − a) = −y: the emitting side faces the floor.
+    common::add_object(
+        &mut scene,
+        "lamp",
+        &[a, b, cc, a, cc, d],
+        &[Vec3::NEG_Y; 6],
+        Material {
+            name: "lamp".into(),
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission: Vec3::splat(INTENSITY / (4.0 * h * h)),
+        },
+    );
+    let (p, n) = common::icosphere(level, 0.2, Vec3::new(0.0, 0.3, -0.15));
+    common::add_object(
+        &mut scene,
+        "ball",
+        &p,
+        &n,
+        Material {
+            name: "glass".into(),
+            bsdf: Bsdf::Dielectric { ior: 1.5 },
+            emission: Vec3::ZERO,
+        },
+    );
+    scene
+}
+
+const TILE: u32 = 4;
+
+/// Per tile of TILE² pixels, the caustic type's luminance (summed over the tile's pixels), of
+/// each of `estimates` independent estimates.
+fn tiles_of(image: &[Vec3]) -> Vec<f64> {
+    let t = SIZE / TILE;
+    let mut out = vec![0.0f64; (t * t) as usize];
+    for (i, c) in image.iter().enumerate() {
+        let (x, y) = (i as u32 % SIZE, i as u32 / SIZE);
+        out[((y / TILE) * t + x / TILE) as usize] += f64::from(luminance(*c));
+    }
+    out
+}
+
+/// Per tile, (mean, variance of the mean).
+type TileStats = Vec<(f64, f64)>;
+
+/// Mean and variance of the mean per tile over independent estimates.
+fn tile_stats(estimates: &[Vec<f64>]) -> TileStats {
+    let n = estimates.len() as f64;
+    (0..estimates[0].len())
+        .map(|k| {
+            let mean = estimates.iter().map(|e| e[k]).sum::<f64>() / n;
+            let var = estimates.iter().map(|e| (e[k] - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            (mean, var / n)
+        })
+        .collect()
+}
+
+/// The caustic paths `L S+ D E` of [`glass_ball_scene`] estimated by the path tracer alone
+/// (BSDF-sampled rays from the floor through the glass that hit the lamp) and by the light
+/// tracer alone (particles into the ball, connected to the camera at the floor), per tile:
+/// `(pt, lt)`, each (mean, variance of the mean) over 16 independent estimates.
+fn caustic_by_both(level: u32, adjoint: bool) -> (TileStats, TileStats) {
+    use glimpse::render::integrator::{Only, RenderContext};
+    let scene = glass_ball_scene(level);
+    let accel = Accel::build(&scene);
+    let lights = Lights::new(&scene);
+    let cam = RasterCamera::new(&scene.camera, SIZE, SIZE);
+    let lpt = LptSet::thesis_default();
+    let ty = lpt.index_of("caustic").unwrap();
+    let params = PathParams {
+        max_depth: 6,
+        adjoint,
+        ..PathParams::default()
+    };
+    let ctx = RenderContext {
+        scene: &scene,
+        accel: &accel,
+        lights: &lights,
+        camera: &cam,
+        params,
+    };
+    let (estimates, spp) = (16u32, 1024u32);
+    let pt: Vec<Vec<f64>> = (0..estimates)
+        .map(|b| {
+            let image: Vec<Vec3> = (0..SIZE * SIZE)
+                .map(|i| {
+                    // Primary hit on the floor: `L S+ D E`, what the light tracer books
+                    // (the caustic type also holds `L S+ D S+ E`, seen through the ball).
+                    let only = Only {
+                        lpt: &lpt,
+                        ty,
+                        object: Some(0),
+                    };
+                    let sum: Vec3 = (0..spp)
+                        .map(|s| ctx.sample_component(i % SIZE, i / SIZE, b * spp + s, 31, only))
+                        .sum();
+                    sum / spp as f32
+                })
+                .collect();
+            tiles_of(&image)
+        })
+        .collect();
+    let tracer = LightTracer::new(&scene, &accel, &lights, &cam, &lpt, params, Paths::Split);
+    let lt: Vec<Vec<f64>> = (0..estimates)
+        .map(|b| {
+            tiles_of(
+                &tracer
+                    .render_image(100_000, 1, 1000 + u64::from(b), &|| false)
+                    .per_type[ty],
+            )
+        })
+        .collect();
+    (tile_stats(&pt), tile_stats(&lt))
+}
+
+/// z-scores of the tiles where either estimate is lit: `(max |z|, mean z², summed z / √n, n)`.
+fn tile_z(pt: &[(f64, f64)], lt: &[(f64, f64)]) -> (f64, f64, f64, usize) {
+    let (mut max, mut z2, mut sum, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    for (a, b) in pt.iter().zip(lt) {
+        let var = a.1 + b.1;
+        if var <= 0.0 {
+            assert_eq!(a.0, b.0);
+            continue;
+        }
+        let z = (a.0 - b.0) / var.sqrt();
+        max = max.max(z.abs());
+        z2 += z * z;
+        sum += z;
+        n += 1;
+    }
+    (max, z2 / n as f64, sum / (n as f64).sqrt(), n)
+}
+
+/// Veach's adjoint correction for shading normals: on a coarse smooth-shaded glass ball (an
+/// icosahedron with the sphere's normals) under an area light, the path tracer and the light
+/// tracer estimate the same caustic `L S+ D E`, and agree per tile within their error bars —
+/// and without the correction on the light paths they do not: the light tracer then integrates
+/// the eye paths' BSDF, which shading normals make non-reciprocal (its caustic comes out 1.7 %
+/// bright). Over 16 tiles (variances from 16 estimates each, so z is t-distributed), seeds
+/// 0–6: mean z² 0.8–2.2 with the correction, 5.3–8.5 without; the thresholds are 3 (χ²₁₆ of
+/// 48, p ≈ 5·10⁻⁵) and 4.5.
+#[test]
+fn adjoint_makes_light_and_path_tracing_agree_on_smooth_glass() {
+    let (pt, lt) = caustic_by_both(0, true);
+    let total = |s: &[(f64, f64)]| s.iter().map(|t| t.0).sum::<f64>();
+    let (max, mean_z2, summed, n) = tile_z(&pt, &lt);
+    eprintln!(
+        "adjoint: caustic pt {:.4} lt {:.4}, {n} tiles, max |z| {max:.2}, mean z² {mean_z2:.2}, summed {summed:.2}",
+        total(&pt),
+        total(&lt)
+    );
+    assert_eq!(n, 16, "every tile lit");
+    assert!(max < 4.5 && mean_z2 < 3.0 && summed.abs() < 4.0);
+    let (_, lt_plain) = caustic_by_both(0, false);
+    let (max, mean_z2, summed, _) = tile_z(&pt, &lt_plain);
+    eprintln!(
+        "uncorrected: caustic lt {:.4}, max |z| {max:.2}, mean z² {mean_z2:.2}, summed {summed:.2}",
+        total(&lt_plain)
+    );
+    assert!(
+        mean_z2 > 4.5,
+        "without the adjoint the two agree (mean z² {mean_z2:.2}): it corrects nothing here"
+    );
+}

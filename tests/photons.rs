@@ -318,3 +318,59 @@ fn kiddo_finds_the_block_trees_photons() {
         }
     }
 }
+
+/// Russian roulette of particles: glass (which absorbs nothing) survives for sure until
+/// bounce `RR_BOUNCES`, then with `MAX_SURVIVAL`, so a particle trapped by total internal
+/// reflection ends; the survivors' power is divided by the probability, so the factor's mean
+/// is the BSDF weight's (1 for glass carrying importance) — over 100 000 draws, within 5 σ.
+#[test]
+fn glass_particles_survive_roulette_by_a_capped_probability() {
+    use glimpse::{
+        analysis::photon::{MAX_SURVIVAL, RR_BOUNCES, ShadingNormals, scatter, survival},
+        render::{bsdf::Bsdf, geometry::SurfacePoint, integrator::Shading, sampling::SampleRng},
+    };
+    let glass = Bsdf::Dielectric { ior: 1.5 };
+    let grey = Bsdf::Diffuse {
+        albedo: glam::Vec3::splat(0.5),
+    };
+    for b in 1..RR_BOUNCES {
+        assert_eq!(survival(&glass, b), 1.0);
+    }
+    for b in [RR_BOUNCES, 9, 63] {
+        assert_eq!(survival(&glass, b), MAX_SURVIVAL);
+        assert_eq!(survival(&grey, b), 0.5);
+    }
+    assert_eq!(survival(&grey, 1), 0.5);
+    let sp = SurfacePoint {
+        p: glam::Vec3::ZERO,
+        ng: glam::Vec3::Z,
+        ns: glam::Vec3::Z,
+        triangle: 0,
+        object: 0,
+        material: 0,
+    };
+    let sh = Shading::new(&glass, &sp, glam::Vec3::new(0.3, 0.2, 0.9).normalize());
+    let n = 100_000u32;
+    let (mut alive, mut sum) = (0u32, 0.0f64);
+    for i in 0..n {
+        let mut rng = SampleRng::new(i, 0, 7);
+        if let Some((w, _, _)) = scatter(
+            &glass,
+            &sh,
+            glam::Vec3::ZERO,
+            RR_BOUNCES,
+            ShadingNormals::Adjoint,
+            &mut rng,
+        ) {
+            alive += 1;
+            sum += f64::from(w.x);
+        }
+    }
+    let q = f64::from(MAX_SURVIVAL);
+    let share = f64::from(alive) / f64::from(n);
+    let sd = (q * (1.0 - q) / f64::from(n)).sqrt();
+    assert!((share - q).abs() < 5.0 * sd, "survivors {share}");
+    let mean = sum / f64::from(n);
+    let sd = ((1.0 / q - 1.0) / f64::from(n)).sqrt();
+    assert!((mean - 1.0).abs() < 5.0 * sd, "mean power factor {mean}");
+}

@@ -132,6 +132,41 @@ impl Doc {
         self.push("meshes", json!({"name": name, "primitives": primitives}))
     }
 
+    /// A closed unit cube (8 shared vertices, 12 triangles), wound outward or, with
+    /// `inward`, every triangle reversed.
+    fn cube_mesh(&mut self, name: &str, material: usize, inward: bool) -> usize {
+        let corners: Vec<[f32; 3]> = (0..8)
+            .map(|i| [(i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32])
+            .collect();
+        let positions = self.vec3s(&corners);
+        // Each face's quad, counter-clockwise seen from outside.
+        let faces: [[u16; 4]; 6] = [
+            [0, 2, 3, 1], // z = 0
+            [4, 5, 7, 6], // z = 1
+            [0, 1, 5, 4], // y = 0
+            [2, 6, 7, 3], // y = 1
+            [0, 4, 6, 2], // x = 0
+            [1, 3, 7, 5], // x = 1
+        ];
+        let mut idx = Vec::new();
+        for [a, b, c, d] in faces {
+            let tris = [[a, b, c], [a, c, d]];
+            for t in tris {
+                if inward {
+                    idx.extend([t[0], t[2], t[1]]);
+                } else {
+                    idx.extend(t);
+                }
+            }
+        }
+        let indices = self.indices(&idx);
+        self.push(
+            "meshes",
+            json!({"name": name, "primitives": [
+                {"attributes": {"POSITION": positions}, "indices": indices, "material": material}]}),
+        )
+    }
+
     fn node(&mut self, node: Value) -> usize {
         self.push("nodes", node)
     }
@@ -453,6 +488,40 @@ fn transmission_1_roughness_0_is_a_smooth_dielectric_with_ior() {
         scene.report.warnings.is_empty(),
         "{:?}",
         scene.report.warnings
+    );
+}
+
+/// A dielectric's inside is the back of its triangles: a closed glass mesh wound inward is
+/// named in a warning (its IOR would be inverted), one wound outward loads silently.
+#[test]
+fn an_inward_wound_closed_glass_mesh_is_named_in_a_warning() {
+    let load = |inward: bool| {
+        let mut doc = Doc::standard();
+        let glass = doc.material(json!({"name": "Glass",
+            "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.0},
+            "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}}}));
+        let mesh = doc.cube_mesh("Ice", glass, inward);
+        let node = doc.node(json!({"name": "IceCube", "mesh": mesh}));
+        doc.root(node);
+        doc.load().unwrap()
+    };
+    let outward = load(false);
+    assert!(
+        outward.report.warnings.is_empty(),
+        "{:?}",
+        outward.report.warnings
+    );
+    let inward = load(true);
+    assert!(
+        has_warning(&inward, &["(dielectric)", "wound inward", "flip its faces"]),
+        "{:?}",
+        inward.report.warnings
+    );
+    assert_eq!(
+        inward.report.warnings.len(),
+        1,
+        "{:?}",
+        inward.report.warnings
     );
 }
 

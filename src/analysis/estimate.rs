@@ -172,7 +172,12 @@ impl EstimateContext<'_> {
             rev = lpt.step_rev(rev, Symbol::surface(bsdf.kind(), sp.object));
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
+            let Some(crate::render::integrator::Scattered {
+                bs,
+                wi,
+                side: wi_side,
+                ..
+            }) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
             else {
                 break;
             };
@@ -257,7 +262,11 @@ impl EstimateContext<'_> {
                     }
                     None => bsdf.eval(wo_local, frame.to_local(g.wi), TransportMode::Radiance),
                 };
-                rgb[t] += scale * fr * g.power;
+                // The photons measure flux against the geometric normal; the radiance
+                // integral with shading normals weighs by |wi·ns| (Veach's adjoint, the last
+                // step of the photon's path).
+                let adjoint = g.wi.dot(frame.n).abs() / g.wi.dot(ng).abs();
+                rgb[t] += scale * fr * g.power * adjoint;
                 if let Some(refs) = &mut scratch.refs {
                     refs.push((f.slot, t as u8));
                 }

@@ -9,10 +9,13 @@
 //! hit, so the whole partial path can be read back.
 //!
 //! **Russian roulette** after every scattering: the photon survives with probability
-//! q = min(1, max component of [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)) and its power is multiplied by the
-//! BSDF weight / q. With the max component (not the mean), a coloured surface never kills more
-//! photons than the channel it reflects best, so no channel's power grows above what it carried:
-//! for a diffuse surface the power after a bounce is `Φ·ρ/max(ρ)`, at most Φ per channel. Grey
+//! q = min(1, max component of
+//! [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)), at most
+//! [`MAX_SURVIVAL`] from its [`RR_BOUNCES`]-th bounce on (so glass, which absorbs nothing, ends
+//! trapped paths too), and its power is multiplied by the BSDF weight / q. With the max
+//! component (not the mean), a coloured surface never kills more photons than the channel it
+//! reflects best, so no channel's power grows above what it carried: for a flat-shaded diffuse
+//! surface the power after a bounce is `Φ·ρ/max(ρ)`, at most Φ per channel. Grey
 //! surfaces keep the power constant, which is what makes photons of similar power.
 //!
 //! **Counting and normalisation.** Paths are shot in batches until the stored D/G photons reach
@@ -28,8 +31,10 @@
 //! and concatenated in index order, so the map does not depend on the number of threads or on
 //! batch sizes.
 //!
-//! Shading normals: the adjoint BSDF correction for shading normals (Veach §5.3) is not applied;
-//! the photon power uses the same BSDF weight as eye paths, which is exact for flat shading.
+//! **Shading normals**: every bounce applies Veach's adjoint correction (Veach 1997, §5.3,
+//! [`Shading::adjoint`]), so a photon's power is the flux an eye path's integrand with shading
+//! normals implies; the gather divides by `|wi·ng|` and multiplies by `|wi·ns|` at the gather
+//! point for the same reason ([`crate::analysis::estimate`]).
 
 use crate::analysis::knn::BlockTree;
 use bevy_ecs::prelude::*;
@@ -489,27 +494,66 @@ pub fn emit(scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emiss
     })
 }
 
-/// One bounce of a particle at a hit (`sh` its shading at `p`): samples the BSDF with
-/// [`TransportMode::Importance`] and plays Russian roulette with survival probability
-/// q = min(1, max component of [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)).
-/// Returns the factor the power is multiplied by (BSDF weight / q), the next ray's origin and
-/// direction; `None` when the path ends. Draws one number, one pair and one number from `rng`.
+/// Bounces after which a particle's survival probability is capped at [`MAX_SURVIVAL`], as the
+/// path tracer's Russian roulette starts after `PathParams::rr_depth` segments.
+pub const RR_BOUNCES: u32 = 5;
+
+/// Highest survival probability after [`RR_BOUNCES`] bounces. Glass absorbs nothing
+/// (`reflectance_hint` 1): without the cap a particle trapped by total internal reflection
+/// would end only at the vertex cap.
+pub const MAX_SURVIVAL: f32 = 0.95;
+
+/// How a particle bounce treats shading normals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadingNormals {
+    /// Veach's adjoint correction ([`Shading::adjoint`]): the default, and what photons use.
+    Adjoint,
+    /// No correction: the eye paths' weight, which is a different integral on smooth-shaded
+    /// meshes. Only to show what the correction does.
+    Uncorrected,
+}
+
+/// One bounce of a particle at a hit (`sh` its shading at `p`), its `bounce`-th (1 for the
+/// first hit): samples the BSDF with [`TransportMode::Importance`], applies the adjoint
+/// correction for shading normals (unless `normals` says not to), and plays Russian roulette
+/// with survival probability q = min(1, max component of
+/// [`Bsdf::reflectance_hint`](crate::render::bsdf::Bsdf::reflectance_hint)), capped at
+/// [`MAX_SURVIVAL`] from bounce [`RR_BOUNCES`] on. Returns the factor the power is multiplied
+/// by (BSDF weight × correction / q), the next ray's origin and direction; `None` when the
+/// path ends. Draws one number, one pair and one number from `rng`.
 #[inline]
 pub fn scatter(
     bsdf: &crate::render::bsdf::Bsdf,
     sh: &Shading,
     p: Vec3,
+    bounce: u32,
+    normals: ShadingNormals,
     rng: &mut SampleRng,
 ) -> Option<(Vec3, Vec3, Vec3)> {
     let u_lobe = rng.next_f32();
     let u = rng.next_2d();
     let u_rr = rng.next_f32();
-    let (bs, wi, wi_side) = sh.sample(bsdf, u_lobe, u, TransportMode::Importance)?;
-    let q = bsdf.reflectance_hint().max_element().min(1.0);
+    let s = sh.sample(bsdf, u_lobe, u, TransportMode::Importance)?;
+    let q = survival(bsdf, bounce);
     if u_rr >= q || q.is_nan() {
         return None;
     }
-    Some((bs.weight / q, sh.spawn(p, wi_side), wi))
+    let adjoint = match normals {
+        ShadingNormals::Adjoint => s.adjoint,
+        ShadingNormals::Uncorrected => 1.0,
+    };
+    Some((s.bs.weight * (adjoint / q), sh.spawn(p, s.side), s.wi))
+}
+
+/// The survival probability of a particle's `bounce`-th bounce off `bsdf` (see [`scatter`]).
+#[inline]
+pub fn survival(bsdf: &crate::render::bsdf::Bsdf, bounce: u32) -> f32 {
+    let q = bsdf.reflectance_hint().max_element().min(1.0);
+    if bounce >= RR_BOUNCES {
+        q.min(MAX_SURVIVAL)
+    } else {
+        q
+    }
 }
 
 /// Everything photon tracing reads.
@@ -542,7 +586,7 @@ impl PhotonContext<'_> {
             .lpt
             .step(self.lpt.start(), Symbol::light(self.lights.light_id(entry)));
         let mut parent = NO_PARENT;
-        for _ in 0..MAX_PHOTON_DEPTH {
+        for bounce in 1..=MAX_PHOTON_DEPTH {
             let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
                 break;
             };
@@ -564,7 +608,9 @@ impl PhotonContext<'_> {
             parent = out.photons.len() as u32 - 1;
 
             let sh = Shading::new(&bsdf, &sp, wo);
-            let Some((weight, o, d)) = scatter(&bsdf, &sh, sp.p, &mut rng) else {
+            let Some((weight, o, d)) =
+                scatter(&bsdf, &sh, sp.p, bounce, ShadingNormals::Adjoint, &mut rng)
+            else {
                 break;
             };
             power *= weight;

@@ -34,6 +34,10 @@ pub struct PathParams {
     /// caustic through glass lit by a small light — are found here only by rare hits, the
     /// light tracer finds them at every particle. Off for the plain path tracer.
     pub caustics_by_light: bool,
+    /// Light tracing applies Veach's adjoint correction for shading normals
+    /// ([`Shading::adjoint`]). On by default; off only to show what it corrects (a light tracer
+    /// without it estimates a different integral than the path tracer on smooth-shaded meshes).
+    pub adjoint: bool,
 }
 
 impl Default for PathParams {
@@ -42,6 +46,7 @@ impl Default for PathParams {
             max_depth: 64,
             rr_depth: 5,
             caustics_by_light: false,
+            adjoint: true,
         }
     }
 }
@@ -101,6 +106,20 @@ pub struct Shading {
     pub wo_side: f32,
 }
 
+/// A direction drawn by [`Shading::sample`].
+#[derive(Clone, Copy, Debug)]
+pub struct Scattered {
+    /// The BSDF's sample (its `wi` in whichever frame produced it: use [`Self::wi`]).
+    pub bs: crate::render::bsdf::BsdfSample,
+    /// The direction in world space.
+    pub wi: Vec3,
+    /// `wi·ng`: the side of the geometric surface the path leaves on.
+    pub side: f32,
+    /// [`Shading::adjoint`] for this direction (1 when the geometric frame sampled it): the
+    /// factor a light path's throughput takes besides `bs.weight`.
+    pub adjoint: f32,
+}
+
 impl Shading {
     #[inline]
     pub fn new(bsdf: &Bsdf, sp: &SurfacePoint, wo: Vec3) -> Self {
@@ -114,9 +133,18 @@ impl Shading {
         }
     }
 
-    /// A BSDF sample in world space: `(sample, wi, wi·ng)`. Kept only if `wi` leaves on the
-    /// side of the *geometric* surface its lobe says (the side of `wo` for reflection, the other
-    /// side for transmission): shading normals would otherwise leak light through the surface.
+    /// A BSDF sample in world space. Kept only if `wi` leaves on the side of the *geometric*
+    /// surface its lobe says (the side of `wo` for reflection, the other side for
+    /// transmission): shading normals would otherwise leak light through the surface.
+    ///
+    /// A dielectric whose shading-frame sample breaks that rule (a refraction the smooth
+    /// normal bends back out of a coarse mesh's silhouette, or a reflection it bends inside),
+    /// or whose shading normal puts `wo` on the other side than the geometry (so that the η of
+    /// the crossing would disagree with the side the path is on), is sampled in the
+    /// *geometric* frame with the same numbers, rather than killed or mis-weighted: glass
+    /// absorbs nothing, and killing those samples darkened smooth glass silhouettes (the
+    /// furnace test `tests/furnace.rs::smooth_glass_silhouettes_keep_their_energy`). Mirrors
+    /// and conductors keep the rule: their lost samples are light the surface really blocks.
     #[inline]
     pub fn sample(
         &self,
@@ -124,16 +152,61 @@ impl Shading {
         u_lobe: f32,
         u: glam::Vec2,
         mode: TransportMode,
-    ) -> Option<(crate::render::bsdf::BsdfSample, Vec3, f32)> {
-        let bs = bsdf.sample(self.wo_local, u_lobe, u, mode)?;
-        let wi = self.frame.to_world(bs.wi);
-        let wi_side = wi.dot(self.ng);
-        if (bs.transmission && wi_side * self.wo_side >= 0.0)
-            || (!bs.transmission && wi_side * self.wo_side <= 0.0)
-        {
-            return None;
+    ) -> Option<Scattered> {
+        let consistent = |transmission: bool, wi_side: f32| {
+            if transmission {
+                wi_side * self.wo_side < 0.0
+            } else {
+                wi_side * self.wo_side > 0.0
+            }
+        };
+        let dielectric = matches!(bsdf, Bsdf::Dielectric { .. });
+        // A dielectric reads inside and outside off the side of `wo`: when the shading normal
+        // puts `wo` on the other side than the geometry does, only the geometric frame keeps
+        // the η of each crossing consistent with the side the path is really on.
+        if !dielectric || self.wo_local.z * self.wo_side > 0.0 {
+            let bs = bsdf.sample(self.wo_local, u_lobe, u, mode)?;
+            let wi = self.frame.to_world(bs.wi);
+            let wi_side = wi.dot(self.ng);
+            if consistent(bs.transmission, wi_side) {
+                return Some(Scattered {
+                    bs,
+                    wi,
+                    side: wi_side,
+                    adjoint: self.adjoint(wi, wi_side),
+                });
+            }
+            if !dielectric {
+                return None;
+            }
         }
-        Some((bs, wi, wi_side))
+        let geometric = Frame::from_normal(self.ng);
+        let wo = self.frame.to_world(self.wo_local);
+        let bs = bsdf.sample(geometric.to_local(wo), u_lobe, u, mode)?;
+        let wi = geometric.to_world(bs.wi);
+        let wi_side = wi.dot(self.ng);
+        // The geometric normal is this interaction's shading normal: no adjoint correction.
+        consistent(bs.transmission, wi_side).then_some(Scattered {
+            bs,
+            wi,
+            side: wi_side,
+            adjoint: 1.0,
+        })
+    }
+
+    /// Veach's adjoint correction for shading normals (Veach 1997, §5.3) of a particle that
+    /// arrived along `wo` and leaves along `wi` (`wi_side` = `wi·ng`):
+    /// `|wo·ns| |wi·ng| / (|wo·ng| |wi·ns|)`. Radiance transport with shading normals weighs a
+    /// bounce by `f |wi·ns|`; the flux a particle carries is measured against the geometric
+    /// normal, so light paths need this factor to estimate the same integral as eye paths
+    /// (without it path tracing and light tracing disagree on smooth-shaded specular meshes,
+    /// `tests/lighttrace.rs::adjoint_makes_light_and_path_tracing_agree_on_smooth_glass`). Zero
+    /// in the degenerate cases (a direction in either tangent plane).
+    #[inline]
+    pub fn adjoint(&self, wi: Vec3, wi_side: f32) -> f32 {
+        let den = self.wo_side.abs() * wi.dot(self.frame.n).abs();
+        let a = self.wo_local.z.abs() * wi_side.abs() / den;
+        if den > 0.0 && a.is_finite() { a } else { 0.0 }
     }
 
     /// Origin for a ray leaving `p` to the side `side` (the sign of `dir·ng`).
@@ -349,7 +422,12 @@ impl RenderContext<'_> {
             // Continue the path by sampling the BSDF.
             let u_lobe = rng.next_f32();
             let u = rng.next_2d();
-            let Some((bs, wi, wi_side)) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
+            let Some(Scattered {
+                bs,
+                wi,
+                side: wi_side,
+                ..
+            }) = sh.sample(&bsdf, u_lobe, u, TransportMode::Radiance)
             else {
                 break;
             };

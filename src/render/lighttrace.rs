@@ -32,7 +32,10 @@
 //! `We = 1 / (A_film cos⁴θ)` with the pixel filter folded in and without the lens-side cosine.
 //! A particle of power β arriving at `x` from `ω_l` adds
 //! `β · f(ω_c, ω_l) · |cos θ_x| / d² · W` to the pixel `x` projects into, `ω_c` towards the
-//! camera at distance d, when `x` sees the camera.
+//! camera at distance d, when `x` sees the camera. On smooth-shaded surfaces `|cos θ_x|` is
+//! `|ω_c·n_s|` times Veach's adjoint correction, `|ω_c·n_g| |ω_l·n_s| / |ω_l·n_g|`; the
+//! bounces apply it too ([`scatter`]), so the light tracer estimates the path tracer's integral
+//! with shading normals.
 //!
 //! **Determinism.** Particle `i` draws its numbers from `SampleRng::new(i, i >> 32, seed ^
 //! LIGHT_SALT)`; particles are traced in fixed chunks in parallel and their splats summed in
@@ -47,7 +50,7 @@ use rayon::prelude::*;
 
 use crate::{
     analysis::lpt::{LptSet, Symbol},
-    analysis::photon::{Emission, emit, scatter},
+    analysis::photon::{Emission, ShadingNormals, emit, scatter},
     method::component::ComponentDef,
     method::incremental::{
         ComponentRender, ConvergenceParams, PixelSums, component_seed, render_rounds,
@@ -411,7 +414,8 @@ impl<'a> LightTracer<'a> {
                     value,
                 });
             }
-            let Some((weight, o, d)) = scatter(&bsdf, &sh, sp.p, &mut rng) else {
+            let Some((weight, o, d)) = scatter(&bsdf, &sh, sp.p, k, self.normals(), &mut rng)
+            else {
                 break;
             };
             beta *= weight;
@@ -420,6 +424,15 @@ impl<'a> LightTracer<'a> {
             }
             origin = o;
             dir = d;
+        }
+    }
+
+    /// How the bounces treat shading normals (`PathParams::adjoint`).
+    fn normals(&self) -> ShadingNormals {
+        if self.params.adjoint {
+            ShadingNormals::Adjoint
+        } else {
+            ShadingNormals::Uncorrected
         }
     }
 
@@ -477,7 +490,13 @@ impl<'a> LightTracer<'a> {
             return None;
         }
         let importance = 1.0 / (self.pixel_area * cos_cam * cos_cam * cos_cam);
-        let value = beta * f * (wc_local.z.abs() / dist2 * importance);
+        // |wc·ns|, times the adjoint correction: |wc·ng| |wo·ns| / |wo·ng|.
+        let cos = if self.params.adjoint {
+            wc_local.z.abs() * sh.adjoint(wc, side)
+        } else {
+            wc_local.z.abs()
+        };
+        let value = beta * f * (cos / dist2 * importance);
         Some((py * cam.width + px, value))
     }
 

@@ -478,6 +478,40 @@ impl<'a> Loader<'a> {
             .push(format!("{}: {element}: {message}", self.file));
     }
 
+    /// A dielectric's inside is the back of its triangles (the side their winding's normal
+    /// points away from): a closed glass mesh wound inward would render with its IOR inverted
+    /// (light bending the wrong way, total internal reflection outside). Warns, naming the
+    /// mesh, when a closed dielectric object's signed volume is negative, or when its winding
+    /// is not consistent (then no side is reliably its inside).
+    fn warn_inverted_dielectrics(&mut self, scene: &Scene) {
+        for object in &scene.objects {
+            if !matches!(
+                scene.materials[object.material as usize].bsdf,
+                crate::render::bsdf::Bsdf::Dielectric { .. }
+            ) {
+                continue;
+            }
+            let first = object.first_triangle as usize;
+            let triangles: Vec<[Vec3; 3]> = (first..first + object.triangle_count as usize)
+                .map(|t| scene.triangle(t))
+                .collect();
+            let element = format!("object '{}' (dielectric)", object.name);
+            match winding(&triangles) {
+                Winding::Inward(v) => self.warn(
+                    &element,
+                    format!(
+                        "its triangles are wound inward (signed volume {v:.3e}): the renderer takes the front of a dielectric's triangles as its outside, so this glass would have its IOR inverted; flip its faces (reverse the winding) in the modelling tool"
+                    ),
+                ),
+                Winding::Mixed => self.warn(
+                    &element,
+                    "the mesh is closed but its triangles are not wound consistently: the renderer takes the front of a dielectric's triangles as its outside, so parts of it would have their IOR inverted; recalculate its normals outside (make the winding consistent) in the modelling tool",
+                ),
+                Winding::Open | Winding::Outward(_) => {}
+            }
+        }
+    }
+
     fn load_buffers(&mut self, base_dir: Option<&Path>, blob: Option<&[u8]>) -> Result<()> {
         for buffer in self.document.buffers() {
             let buffer_label = match (buffer.source(), buffer.name()) {
@@ -597,6 +631,7 @@ impl<'a> Loader<'a> {
                 "no lights (no KHR_lights_punctual point light, no emissive material): the image will be black",
             );
         }
+        self.warn_inverted_dielectrics(&scene);
         scene.default_resolution = self.default_resolution(&gltf_scene, &scene_label);
         self.warn_unsupported_extensions();
         scene.report.warnings = self.warnings;
@@ -1792,6 +1827,57 @@ fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// How a mesh's triangles are wound, read from its edges (vertices welded by exact position).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Winding {
+    /// Some edge is not shared by exactly two triangles: no inside to speak of.
+    Open,
+    /// Closed, but some edge is walked the same way by both its triangles.
+    Mixed,
+    /// Closed and consistent, the winding's normals pointing out (signed volume > 0).
+    Outward(f64),
+    /// Closed and consistent, the normals pointing in (signed volume ≤ 0).
+    Inward(f64),
+}
+
+/// The winding of a triangle mesh (see [`Winding`]); the signed volume is
+/// `Σ a·(b × c) / 6` over the triangles `(a, b, c)`.
+pub fn winding(triangles: &[[Vec3; 3]]) -> Winding {
+    let key = |p: Vec3| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+    let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+    let mut id = |p: Vec3| {
+        let n = ids.len() as u32;
+        *ids.entry(key(p)).or_insert(n)
+    };
+    // Directed edge → times walked.
+    let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut volume = 0.0f64;
+    for t in triangles {
+        let v = [id(t[0]), id(t[1]), id(t[2])];
+        for k in 0..3 {
+            *edges.entry((v[k], v[(k + 1) % 3])).or_insert(0) += 1;
+        }
+        let [a, b, c] = t.map(|p| p.as_dvec3());
+        volume += a.dot(b.cross(c)) / 6.0;
+    }
+    let mut mixed = false;
+    for (&(a, b), &n) in &edges {
+        let back = edges.get(&(b, a)).copied().unwrap_or(0);
+        match (n, back) {
+            (1, 1) => {}
+            (2, 0) | (0, 2) => mixed = true,
+            _ => return Winding::Open,
+        }
+    }
+    if mixed {
+        Winding::Mixed
+    } else if volume > 0.0 {
+        Winding::Outward(volume)
+    } else {
+        Winding::Inward(volume)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1834,6 +1920,34 @@ mod tests {
             split_container(&glb).is_err(),
             "BIN chunk longer than the file"
         );
+    }
+
+    /// The cube's winding read from its edges: outward, all reversed, one face reversed, one
+    /// face missing.
+    #[test]
+    fn winding_of_closed_open_and_mixed_meshes() {
+        let c = |i: usize| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32);
+        let faces = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let cube: Vec<[Vec3; 3]> = faces
+            .iter()
+            .flat_map(|&[a, b, cc, d]| [[c(a), c(b), c(cc)], [c(a), c(cc), c(d)]])
+            .collect();
+        let flip = |t: &[Vec3; 3]| [t[0], t[2], t[1]];
+        assert!(matches!(winding(&cube), Winding::Outward(v) if (v - 1.0).abs() < 1e-9));
+        let reversed: Vec<_> = cube.iter().map(flip).collect();
+        assert!(matches!(winding(&reversed), Winding::Inward(v) if (v + 1.0).abs() < 1e-9));
+        let mut one_flipped = cube.clone();
+        one_flipped[0] = flip(&one_flipped[0]);
+        one_flipped[1] = flip(&one_flipped[1]);
+        assert_eq!(winding(&one_flipped), Winding::Mixed);
+        assert_eq!(winding(&cube[2..]), Winding::Open);
     }
 
     #[test]

@@ -235,3 +235,114 @@ pub fn png_rgb(path: &std::path::Path) -> Vec<u8> {
     buf.truncate(info.buffer_size());
     buf
 }
+
+/// An icosphere of `level` subdivisions (20·4^level triangles) of radius `r` around `centre`,
+/// wound outward, with smooth normals (the sphere's, per vertex): a coarse one has shading
+/// normals far from its facets' geometric ones.
+pub fn icosphere(level: u32, r: f32, centre: Vec3) -> (Vec<Vec3>, Vec<Vec3>) {
+    let t = (1.0 + 5.0f32.sqrt()) / 2.0;
+    let mut v: Vec<Vec3> = [
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut faces: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid = std::collections::HashMap::new();
+        let mut split = |a: usize, b: usize, v: &mut Vec<Vec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push((v[a] + v[b]).normalize());
+                v.len() - 1
+            })
+        };
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let (ab, bc, ca) = (
+                split(a, b, &mut v),
+                split(b, c, &mut v),
+                split(c, a, &mut v),
+            );
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    let mut positions = Vec::with_capacity(faces.len() * 3);
+    let mut normals = Vec::with_capacity(faces.len() * 3);
+    for f in faces {
+        let mut tri = f.map(|i| v[i]);
+        if (tri[1] - tri[0]).cross(tri[2] - tri[0]).dot(tri[0]) < 0.0 {
+            tri.swap(1, 2);
+        }
+        positions.extend(tri.map(|p| centre + p * r));
+        normals.extend(tri);
+    }
+    (positions, normals)
+}
+
+/// Appends `positions`/`normals` (3 per triangle) to `scene` as one object of a new material.
+pub fn add_object(
+    scene: &mut Scene,
+    name: &str,
+    positions: &[Vec3],
+    normals: &[Vec3],
+    material: Material,
+) {
+    let first = (scene.positions.len() / 3) as u32;
+    let count = (positions.len() / 3) as u32;
+    let object = scene.objects.len() as u32;
+    scene.positions.extend_from_slice(positions);
+    scene.normals.extend_from_slice(normals);
+    scene
+        .triangle_object
+        .extend(std::iter::repeat_n(object, count as usize));
+    let area = positions
+        .chunks(3)
+        .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
+        .sum();
+    scene.objects.push(Object {
+        name: name.into(),
+        material: scene.materials.len() as u32,
+        node: object as usize,
+        first_triangle: first,
+        triangle_count: count,
+        area,
+    });
+    scene.materials.push(material);
+    for p in positions {
+        scene.bounds_min = scene.bounds_min.min(*p);
+        scene.bounds_max = scene.bounds_max.max(*p);
+    }
+}
