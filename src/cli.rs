@@ -495,10 +495,22 @@ pub struct ReferenceArgs {
     /// batch means).
     #[arg(long, value_name = "B", default_value_t = 64)]
     pub light_batches: u32,
-    /// Path tracing only: no light tracing (the reference then lacks point-light caustics
-    /// and path traces the area-light ones).
+    /// Path tracing only: no light tracing and no photon gather (the reference then lacks
+    /// point-light caustics and path traces the area-light ones).
     #[arg(long)]
     pub no_light_trace: bool,
+    /// Photons per iteration of the progressive photon gather of the point-light caustics seen
+    /// through a specular surface (`L S … [DG] S+ E`: the caustic seen in a mirror or through
+    /// glass, out of both tracers' reach).
+    #[arg(long, value_name = "N", default_value_t = 1 << 18)]
+    pub gather_photons: u64,
+    /// Iterations of the photon gather (its radius shrinks with them, and its bias).
+    #[arg(long, value_name = "I", default_value_t = 64)]
+    pub gather_iterations: u32,
+    /// No photon gather: the reference then lacks the point-light caustics seen through a
+    /// specular surface.
+    #[arg(long)]
+    pub no_gather: bool,
     /// Render nothing: recompute the feature masks (`feature.shadow`, `feature.caustic`) of
     /// this existing reference of SCENE in place, and its `<stem>.features.png` (an older
     /// reference's `mask.shadow`, `mask.caustic` are replaced by them).

@@ -242,6 +242,9 @@ pub struct RenderOutcome {
     /// light traced:
     /// already added to `image`, `variance` and `lpt_layers`.
     pub light: Option<crate::render::lighttrace::LightImage>,
+    /// The gathered part (point-light paths `L S … [DG] S+ E`, [`crate::render::gather`]) when
+    /// the job gathered: already added to `image`, `variance` and `lpt_layers`.
+    pub gathered: Option<crate::render::lighttrace::LightImage>,
     /// With a `--reference` that marks a shadow or a caustic: when each (and both) became
     /// visible for good ([`crate::evaluation::features`]).
     pub visible: Option<[crate::evaluation::features::Visible; 3]>,
@@ -305,6 +308,7 @@ fn build_world(job: &RenderJob) -> World {
             }));
             // The render stage's shared light tracing and the contact sheets' thumbnails.
             world.insert_resource(systems::component_render::SharedLightTracing::default());
+            world.insert_resource(systems::component_render::SharedGather::default());
             world.insert_resource(systems::step_output::Thumbnails::default());
             // Incremental rendering shows approximations, not the path tracer's per-type sums:
             // its per-type layers are the composite's.
@@ -332,6 +336,7 @@ fn build_world(job: &RenderJob) -> World {
     if let (Some(lt), Method::Pt) = (job.light_trace, job.settings.method) {
         world.insert_resource(lt);
         world.insert_resource(systems::light_tracing::LightTraced::default());
+        world.insert_resource(systems::light_tracing::Gathered::default());
     }
     if let Some(sink) = &job.progress {
         world.insert_resource(sink.clone());
@@ -596,6 +601,9 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
     let light = world
         .get_resource::<systems::light_tracing::LightTraced>()
         .and_then(|l| l.0.clone());
+    let gathered = world
+        .get_resource::<systems::light_tracing::Gathered>()
+        .and_then(|l| l.0.clone());
     let seams = world
         .remove_resource::<systems::composite::Seams>()
         .unwrap_or_default()
@@ -613,6 +621,7 @@ fn outcome(world: &mut World, stages: Vec<(String, String)>) -> RenderOutcome {
         .and_then(|_| visible(world.resource::<OutputPlan>()));
     RenderOutcome {
         light,
+        gathered,
         visible,
         width: film.width,
         height: film.height,

@@ -36,6 +36,11 @@ pub fn add_systems(pass: &mut Schedule) {
 #[derive(Resource, Default)]
 pub struct SharedLightTracing(pub Option<LightBank>);
 
+/// The run's photon gather ([`crate::render::gather`]), made at the first component rendered
+/// (`Some(None)`: the run has none, or the scene gives it nothing to gather).
+#[derive(Resource, Default)]
+pub struct SharedGather(pub Option<Option<crate::render::gather::Gathered>>);
+
 /// What the render system reads of the run.
 #[derive(bevy_ecs::system::SystemParam)]
 pub struct RenderInputs<'w> {
@@ -67,7 +72,7 @@ pub fn render_next_component(
     mut composite: ResMut<CompositeImage>,
     mut costs: ResMut<Costs>,
     mut last: ResMut<LastStep>,
-    mut bank: ResMut<SharedLightTracing>,
+    (mut bank, mut gather): (ResMut<SharedLightTracing>, ResMut<SharedGather>),
     components: Unrendered,
 ) {
     let next = components
@@ -108,7 +113,19 @@ pub fn render_next_component(
         if renderer != Renderer::PathTracing && bank.0.is_none() {
             bank.0 = Some(light_bank(&inputs, &components));
         }
-        let r = trace(&inputs, c, renderer, &threshold, &caps.params, &mut bank.0);
+        let gathered = gather.0.get_or_insert_with(|| gather_once(&inputs));
+        let mut r = trace(&inputs, c, renderer, &threshold, &caps.params, &mut bank.0);
+        if let Some(g) = gathered {
+            let values: Vec<Vec3> = c
+                .def
+                .pixels
+                .iter()
+                .map(|&i| g.value(i as usize, c.def.lpt, c.def.object))
+                .collect();
+            if values.iter().any(|v| *v != Vec3::ZERO) {
+                r.gathered = Some(values);
+            }
+        }
         light_seconds = match renderer {
             Renderer::LightTracing => r.seconds,
             _ => r.light_part.as_ref().map_or(0.0, |l| l.seconds),
@@ -154,6 +171,33 @@ pub fn render_next_component(
     {
         progress.stop = Some(StopReason::TimeLimit);
     }
+}
+
+/// The run's photon gather of the point-light paths seen through a specular surface, for the
+/// whole image (`None` when the run has none or nothing can be gathered); its time counts
+/// against the run like any component's.
+fn gather_once(inputs: &RenderInputs) -> Option<crate::render::gather::Gathered> {
+    let gp = inputs.settings.gather?;
+    let (data, film) = (&inputs.data, &inputs.film);
+    let gather = crate::render::gather::CausticGather::new(
+        &data.scene,
+        &data.accel,
+        &data.lights,
+        &film.camera,
+        &inputs.lpt.0,
+        inputs.run.path,
+    );
+    if !gather.can_contribute() {
+        return None;
+    }
+    let g = gather.render_image(&gp, inputs.run.seed, &|| inputs.interrupt.is_set());
+    tracing::info!(
+        "photon gather (point-light paths L S … [DG] S+ E): {} photons in {} iterations, {:.2} s",
+        g.image.particles,
+        g.image.batches,
+        g.image.seconds
+    );
+    Some(g)
 }
 
 /// Out of the path tracer's reach with `--caustics photon`: the photon map's per-pixel

@@ -57,7 +57,23 @@ pub struct IncrementalSettings {
     pub caustics: CausticsKind,
     /// Particles per batch of a light-traced component (`--light-batch`).
     pub light_batch: u64,
+    /// The photon gather of the point-light paths seen through a specular surface, which
+    /// neither the path tracer nor the light tracer reaches: done once for the whole image at
+    /// the first component rendered, and each component's share added to it
+    /// ([`crate::render::gather`]). `None`: those paths stay missing.
+    pub gather: Option<crate::render::gather::GatherParams>,
 }
+
+/// The incremental methods' gather: 16 iterations of 2¹⁶ photons in one chain (its values
+/// are added without noise; a reference's gather is 64 × 2¹⁸ in four).
+pub const COMPONENT_GATHER: crate::render::gather::GatherParams =
+    crate::render::gather::GatherParams {
+        photons: 1 << 16,
+        iterations: 16,
+        chains: 1,
+        radius: 2e-3,
+        alpha: 2.0 / 3.0,
+    };
 
 /// How a component whose light path type is out of the path tracer's reach is rendered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -108,6 +124,7 @@ impl IncrementalSettings {
             approximation: ApproxKind::Uniform,
             caustics: CausticsKind::Light,
             light_batch: crate::render::lighttrace::DEFAULT_BATCH,
+            gather: Some(COMPONENT_GATHER),
         }
     }
 }

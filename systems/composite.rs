@@ -18,7 +18,7 @@ use crate::{
     systems::{
         blurs::blur_fn,
         components::{CompositeImage, LightComponent, Rendered},
-        light_tracing::LightTraced,
+        light_tracing::{Gathered, LightTraced},
         pixels::{PixelEntities, PixelSamples, sample_means, type_means},
     },
 };
@@ -127,14 +127,15 @@ pub struct FinalImage {
 }
 
 /// Assembles [`FinalImage`]: the composite (incremental methods) or every pixel's sample
-/// mean and per-type layers (`pt`), with the light-traced part added when the run has one.
+/// mean and per-type layers (`pt`), with the light-traced and gathered parts added when the
+/// run has them.
 pub fn compose_final(
     mut commands: Commands,
     film: Res<Film>,
     composite: Option<Res<CompositeImage>>,
     lpt: Option<Res<LptTypes>>,
     (lpt_output, composite_lpt): (Option<Res<LptOutput>>, Option<Res<CompositeLptOutput>>),
-    light: Option<Res<LightTraced>>,
+    (light, gathered): (Option<Res<LightTraced>>, Option<Res<Gathered>>),
     pixels: PixelSamples,
 ) {
     let mut lpt_layers = match (&lpt, &composite) {
@@ -149,7 +150,11 @@ pub fn compose_final(
         Some(c) => c.0.image(),
         None => sample_means(&film, &pixels),
     };
-    if let Some(l) = light.as_ref().and_then(|l| l.0.as_ref()) {
+    let parts = [
+        light.as_ref().and_then(|l| l.0.as_ref()),
+        gathered.as_ref().and_then(|g| g.0.as_ref()),
+    ];
+    for l in parts.into_iter().flatten() {
         for (i, v) in image.iter_mut().enumerate() {
             *v += l.rgb[i];
             variance[i] += l.variance[i];

@@ -1,7 +1,9 @@
-//! The light-traced part of a reference (issue 5): after the path tracer's last pass, the paths
-//! whose first hit after the light is specular ([`crate::render::lighttrace`]'s split: out of its reach
-//! for point lights, left to the light tracer for area lights) are light
-//! traced and added to the image, its variance and its `lpt` layers.
+//! The out-of-reach parts of a reference: after the path tracer's last pass, the paths whose
+//! first hit after the light is specular ([`crate::render::lighttrace`]'s split: out of its
+//! reach for point lights, left to the light tracer for area lights) are light traced, and
+//! the point-light ones seen through a specular chain, which the light tracer cannot connect
+//! either, are gathered from photons ([`crate::render::gather`]); both parts are added to the
+//! image, its variance and its `lpt` layers.
 
 use bevy_ecs::prelude::*;
 
@@ -9,6 +11,7 @@ use crate::{
     analysis::lpt::LptSet,
     model::stages::PipelineSystems,
     model::{Film, Interrupt, LptTypes, Progress, RenderSettings, SceneData},
+    render::gather::{CausticGather, GatherParams},
     render::lighttrace::{LightImage, LightTracer, Paths},
 };
 
@@ -19,6 +22,8 @@ pub struct LightTraceSettings {
     pub particles: Option<u64>,
     /// Batches they are split into (the variance comes from the batch means).
     pub batches: u32,
+    /// The photon gather of the point-light paths `L S … [DG] S+ E` (`None`: left out).
+    pub gather: Option<GatherParams>,
 }
 
 impl Default for LightTraceSettings {
@@ -26,6 +31,7 @@ impl Default for LightTraceSettings {
         Self {
             particles: None,
             batches: 64,
+            gather: Some(GatherParams::default()),
         }
     }
 }
@@ -34,12 +40,67 @@ impl Default for LightTraceSettings {
 #[derive(Resource, Clone, Debug, Default)]
 pub struct LightTraced(pub Option<LightImage>);
 
+/// The gathered image, once gathered (`None` before, when left out, or when nothing can
+/// contribute: no point light or no specular object).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct Gathered(pub Option<LightImage>);
+
 pub fn add_systems(finish: &mut Schedule) {
     finish.add_systems(
-        light_trace_out_of_reach
+        (light_trace_out_of_reach, gather_out_of_reach)
             .run_if(resource_exists::<LightTraceSettings>)
             .in_set(PipelineSystems::Render),
     );
+}
+
+/// The run's light path types (the thesis's when it has none of its own).
+fn types_of<'a>(lpt: &'a Option<Res<LptTypes>>) -> std::borrow::Cow<'a, LptSet> {
+    match lpt {
+        Some(l) => std::borrow::Cow::Borrowed(&l.0),
+        None => std::borrow::Cow::Owned(LptSet::thesis_default()),
+    }
+}
+
+/// Gathers the point-light paths seen through a specular chain for the whole image; the seed
+/// is the run's (the gather's photons and eye paths have their own salts). Stops early on
+/// Ctrl-C (keeping the iterations done).
+#[allow(clippy::too_many_arguments)] // one typed parameter per resource the system reads
+pub fn gather_out_of_reach(
+    data: Res<SceneData>,
+    film: Res<Film>,
+    settings: Res<RenderSettings>,
+    lt: Res<LightTraceSettings>,
+    lpt: Option<Res<LptTypes>>,
+    interrupt: Res<Interrupt>,
+    mut out: ResMut<Gathered>,
+) {
+    let Some(gp) = lt.gather else {
+        out.0 = None;
+        return;
+    };
+    let set = types_of(&lpt);
+    let gather = CausticGather::new(
+        &data.scene,
+        &data.accel,
+        &data.lights,
+        &film.camera,
+        &set,
+        settings.path,
+    );
+    if !gather.can_contribute() {
+        out.0 = None;
+        return;
+    }
+    let image = gather
+        .render_image(&gp, settings.seed, &|| interrupt.is_set())
+        .image;
+    tracing::info!(
+        "photon gather (paths L S … [DG] S+ E, point lights): {} photons in {} iterations, {:.2} s",
+        image.particles,
+        image.batches,
+        image.seconds
+    );
+    out.0 = Some(image);
 }
 
 /// Light traces the out-of-reach paths for the whole image; the seed is the run's (particles
@@ -55,20 +116,13 @@ pub fn light_trace_out_of_reach(
     interrupt: Res<Interrupt>,
     mut out: ResMut<LightTraced>,
 ) {
-    let default_set;
-    let set: &LptSet = match &lpt {
-        Some(l) => &l.0,
-        None => {
-            default_set = LptSet::thesis_default();
-            &default_set
-        }
-    };
+    let set = types_of(&lpt);
     let tracer = LightTracer::new(
         &data.scene,
         &data.accel,
         &data.lights,
         &film.camera,
-        set,
+        &set,
         settings.path,
         Paths::Split,
     );

@@ -13,7 +13,7 @@ use crate::{
     systems::{
         composite::FinalImage,
         csv_log,
-        light_tracing::LightTraced,
+        light_tracing::{Gathered, LightTraced},
         pixels::{PixelSamples, sample_means, type_means},
         writer::{ImageOutput, file_name, write_image_pair},
     },
@@ -170,9 +170,10 @@ pub fn write_final(
         Option<Res<ReferenceRun>>,
         Res<crate::model::SceneData>,
     ),
-    light: Option<Res<LightTraced>>,
+    (light, gathered): (Option<Res<LightTraced>>, Option<Res<Gathered>>),
 ) {
     let light = light.as_ref().and_then(|l| l.0.as_ref());
+    let gathered = gathered.as_ref().and_then(|g| g.0.as_ref());
     let seconds = progress.elapsed().as_secs_f64();
     let FinalImage {
         image: rgb,
@@ -194,6 +195,8 @@ pub fn write_final(
             ));
         img.attributes
             .extend(crate::evaluation::measure::light_attributes(light));
+        img.attributes
+            .extend(crate::evaluation::measure::gather_attributes(gathered));
         crate::evaluation::features::add_masks(
             &mut img,
             rgb,

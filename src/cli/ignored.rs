@@ -35,6 +35,8 @@ pub enum Scope {
     AdaptiveEstimate,
     /// A reference with its light-traced part (not `--no-light-trace`).
     LightTracing,
+    /// A reference with its photon gather (not `--no-gather`).
+    Gathering,
     /// A reference that renders (not `--masks-of` or `--combine`).
     Rendering,
 }
@@ -50,6 +52,7 @@ pub struct Run {
     pub segmenter: SegmentKind,
     pub adaptive_estimate: bool,
     pub light_tracing: bool,
+    pub gathering: bool,
     pub renders: bool,
 }
 
@@ -62,6 +65,7 @@ impl Default for Run {
             segmenter: SegmentKind::Meanshift,
             adaptive_estimate: false,
             light_tracing: true,
+            gathering: true,
             renders: true,
         }
     }
@@ -100,6 +104,7 @@ impl Run {
     pub fn reference(a: &ReferenceArgs) -> Self {
         Self {
             light_tracing: !a.no_light_trace,
+            gathering: !a.no_gather,
             renders: a.masks_of.is_none() && a.combine.is_empty(),
             ..Self::default()
         }
@@ -161,6 +166,7 @@ impl Run {
                 Some("with --estimate full: it is a setting of --estimate adaptive".to_string())
             }
             Scope::LightTracing if !self.light_tracing => Some("with --no-light-trace".to_string()),
+            Scope::Gathering if !self.gathering => Some("with --no-gather".to_string()),
             Scope::Rendering if !self.renders => {
                 Some("with --masks-of or --combine, which render nothing".to_string())
             }
@@ -281,6 +287,9 @@ pub const REFERENCE: Table = &[
     ("no_light_trace", &[Rendering]),
     ("light_particles", &[Rendering, LightTracing]),
     ("light_batches", &[Rendering, LightTracing]),
+    ("gather_photons", &[Rendering, LightTracing, Gathering]),
+    ("gather_iterations", &[Rendering, LightTracing, Gathering]),
+    ("no_gather", &[Rendering, LightTracing]),
 ];
 
 pub const REFERENCE_ALWAYS: Always = &[

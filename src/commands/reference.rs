@@ -48,7 +48,7 @@ pub fn run(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
         eprintln!("wrote {}", output.display());
     }
     println!(
-        "reference {}×{}: {} spp{} in {:.2} s, seed {}, mean relative standard error {} ({})",
+        "reference {}×{}: {} spp{}{} in {:.2} s, seed {}, mean relative standard error {} ({})",
         outcome.width,
         outcome.height,
         outcome.spp,
@@ -59,6 +59,13 @@ pub fn run(args: ReferenceArgs, quiet: bool, timings: &Timings) -> Result<()> {
             ),
             None if args.no_light_trace => " (light tracing off)".into(),
             None => " (no light tracing: no specular object)".into(),
+        },
+        match &outcome.gathered {
+            Some(g) => format!(
+                " + {} gathered photons ({} iterations, {:.2} s; the point-light paths L S … S E: seen through a specular surface)",
+                g.particles, g.batches, g.seconds
+            ),
+            None => String::new(),
         },
         outcome.elapsed.as_secs_f64(),
         args.seed,
@@ -100,9 +107,17 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
     if args.light_batches == 0 {
         bail!("--light-batches must be at least 1");
     }
+    if args.gather_iterations == 0 || args.gather_photons == 0 {
+        bail!("--gather-iterations and --gather-photons must be at least 1 (or --no-gather)");
+    }
     let light = (!args.no_light_trace).then_some(LightTraceSettings {
         particles: args.light_particles,
         batches: args.light_batches,
+        gather: (!args.no_gather).then_some(crate::render::gather::GatherParams {
+            photons: args.gather_photons,
+            iterations: args.gather_iterations,
+            ..Default::default()
+        }),
     });
     Ok((r, light))
 }

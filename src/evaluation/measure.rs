@@ -221,6 +221,35 @@ pub fn light_attributes(
     ]
 }
 
+/// The header attributes of a reference's gathered part ([`crate::render::gather`]):
+/// `referenceGatherPhotons` (text: it may pass 2³¹), `referenceGatherIterations` (over all
+/// chains), `referenceGatherSeconds` and `referenceGatherPaths`; a reference without one says so
+/// (`referenceGatherPhotons` 0).
+pub fn gather_attributes(
+    gathered: Option<&crate::render::lighttrace::LightImage>,
+) -> Vec<(String, Attribute)> {
+    let (photons, iterations, seconds) =
+        gathered.map_or((0, 0, 0.0), |g| (g.particles, g.batches, g.seconds));
+    vec![
+        (
+            "referenceGatherPhotons".into(),
+            Attribute::Text(photons.to_string()),
+        ),
+        (
+            "referenceGatherIterations".into(),
+            Attribute::I32(iterations as i32),
+        ),
+        (
+            "referenceGatherSeconds".into(),
+            Attribute::F32(seconds as f32),
+        ),
+        (
+            "referenceGatherPaths".into(),
+            Attribute::Text(GATHER_PATHS.into()),
+        ),
+    ]
+}
+
 /// Independent references of one scene, made with different `--seed`s and otherwise the same
 /// parameters (`referenceSpp`, `referenceLightParticles`, size and channels), combined into one:
 /// every channel the mean of theirs, `variance` (of the mean luminance) Σv / N², the header's
@@ -293,6 +322,20 @@ pub fn combine_references(
                     "{name}: {key} {a}, but {first_name} has {b}; the parts are weighted equally, so make them with the same --spp and --light-particles"
                 );
             }
+        }
+        // Older references have no gathered part: they combine with each other, not with newer.
+        let gathered = |i: &crate::image::ChannelImage, n: &str| {
+            i.attribute("referenceGatherPhotons")
+                .map(|_| text(i, n, "referenceGatherPhotons"))
+                .transpose()
+        };
+        let (a, b) = (gathered(img, name)?, gathered(first, first_name)?);
+        if a != b {
+            bail!(
+                "{name}: referenceGatherPhotons {}, but {first_name} has {}; the parts are weighted equally, so make them with the same --gather-photons and --gather-iterations",
+                a.as_deref().unwrap_or("absent"),
+                b.as_deref().unwrap_or("absent")
+            );
         }
         let seed = text(img, name, "referenceSeed")?;
         if let Some(k) = seeds.iter().position(|s| *s == seed) {
@@ -379,6 +422,25 @@ pub fn combine_references(
             ),
         ]);
     }
+    if first.attribute("referenceGatherPhotons").is_some() {
+        attributes.extend([
+            (
+                "referenceGatherPhotons".to_string(),
+                Attribute::Text(sum_int("referenceGatherPhotons")?.to_string()),
+            ),
+            (
+                "referenceGatherIterations".to_string(),
+                Attribute::I32(
+                    i32::try_from(sum_int("referenceGatherIterations")?)
+                        .context("too many iterations")?,
+                ),
+            ),
+            (
+                "referenceGatherSeconds".to_string(),
+                Attribute::F32(sum_f32("referenceGatherSeconds")),
+            ),
+        ]);
+    }
     // The render's own header: times and samples summed, seeds listed; the rest (method,
     // maxDepth, light paths, …) is the first part's.
     for (k, v) in &first.attributes {
@@ -405,6 +467,9 @@ pub fn combine_references(
     out.attributes = attributes;
     Ok(out)
 }
+
+/// What a reference's gathered part holds.
+pub const GATHER_PATHS: &str = "progressive photon gathering of the point-light paths whose first hit after the light is specular and whose last vertex before the eye is specular (L S ... [DG] S+ E): out of both the path tracer's and the light tracer's reach";
 
 /// What a reference's light-traced part holds.
 pub const LIGHT_PATHS: &str = "light tracing of the paths whose first hit after the light is specular (L S ... [DG] E): out of the path tracer's reach for point lights, left to the light tracer for area lights";
@@ -536,6 +601,58 @@ mod tests {
         match c.attribute("referenceStdErr") {
             Some(Attribute::F32(e)) => assert!((e - 0.03f32.sqrt() / 2.0).abs() < 1e-6, "{e}"),
             other => panic!("{other:?}"),
+        }
+    }
+
+    /// Parts with a gathered part sum its photons, iterations and seconds; a part without one
+    /// (an older reference) or with other photon counts is refused, naming the flags.
+    #[test]
+    fn gathered_parts_combine_and_unequal_ones_are_refused() {
+        let gathered = |seed: u64, photons: u64| {
+            let mut p = part(1.0, 0.1, 16, seed);
+            let g = crate::render::lighttrace::LightImage {
+                width: 2,
+                height: 1,
+                rgb: Vec::new(),
+                variance: Vec::new(),
+                per_type: Vec::new(),
+                particles: photons,
+                batches: 8,
+                seconds: 1.5,
+            };
+            p.attributes.extend(gather_attributes(Some(&g)));
+            p
+        };
+        let c = combine_references(&[
+            ("a".to_string(), gathered(1, 1 << 20)),
+            ("b".to_string(), gathered(2, 1 << 20)),
+        ])
+        .unwrap();
+        assert_eq!(
+            c.attribute("referenceGatherPhotons"),
+            Some(&Attribute::Text((2u64 << 20).to_string()))
+        );
+        assert_eq!(
+            c.attribute("referenceGatherIterations"),
+            Some(&Attribute::I32(16))
+        );
+        assert_eq!(
+            c.attribute("referenceGatherSeconds"),
+            Some(&Attribute::F32(3.0))
+        );
+        for b in [part(1.0, 0.1, 16, 2), gathered(2, 1 << 19)] {
+            let e = combine_references(&[
+                ("a".to_string(), gathered(1, 1 << 20)),
+                ("b".to_string(), b),
+            ])
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.starts_with("b:")
+                    && e.contains("referenceGatherPhotons")
+                    && e.contains("--gather-photons"),
+                "{e}"
+            );
         }
     }
 

@@ -238,11 +238,15 @@ pub struct ComponentRender {
     /// A light-traced second part of the same pixels (a type partly out of the path tracer's
     /// reach: its `L S…` paths), an independent estimate added to `sums`' means.
     pub light_part: Option<Box<ComponentRender>>,
+    /// Per pixel, the photon-gathered part of the component's type (point-light paths seen
+    /// through a specular surface, out of both tracers' reach: [`crate::render::gather`]),
+    /// added to the means without noise.
+    pub gathered: Option<Vec<Vec3>>,
 }
 
 impl ComponentRender {
     /// Per pixel (order of the component's pixels): the mean and the variance of the mean
-    /// luminance (∞ below two samples), the light part's added.
+    /// luminance (∞ below two samples), the light part's and the gathered part's added.
     pub fn pixel_values(&self) -> Vec<(Vec3, f64)> {
         let mut v: Vec<(Vec3, f64)> = self
             .sums
@@ -253,6 +257,11 @@ impl ComponentRender {
             for ((m, var), s) in v.iter_mut().zip(&l.sums) {
                 *m += s.mean();
                 *var += s.variance_of_mean();
+            }
+        }
+        if let Some(g) = &self.gathered {
+            for ((m, _), a) in v.iter_mut().zip(g) {
+                *m += *a;
             }
         }
         v
@@ -457,6 +466,7 @@ pub fn render_rounds_from(
         passing_rounds: stable,
         caps,
         light_part: None,
+        gathered: None,
     }
 }
 
@@ -949,6 +959,7 @@ mod tests {
             passing_rounds: 0,
             caps,
             light_part: None,
+            gathered: None,
         }
     }
 

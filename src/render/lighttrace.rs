@@ -123,9 +123,10 @@ struct Cone {
     solid_angle: f32,
 }
 
-/// The lights' emission into the specular cones under [`Paths::Split`].
+/// The lights' emission into the specular cones under [`Paths::Split`] (and, point lights
+/// only, the photons of [`crate::render::gather`]).
 #[derive(Clone, Debug)]
-struct ConeEmitter {
+pub(crate) struct ConeEmitter {
     /// Bounding spheres of the specular objects.
     spheres: Vec<(Vec3, f32)>,
     /// Light entries ([`Lights::entries`]) that can emit into some cone, picked by `pick`.
@@ -198,7 +199,22 @@ fn triangle_frame(scene: &Scene, t: u32) -> ([Vec3; 3], Vec3, f32) {
 }
 
 impl ConeEmitter {
+    /// Every light's emission into the cones.
     fn new(scene: &Scene, lights: &Lights) -> Self {
+        Self::of(scene, lights, false)
+    }
+
+    /// The point lights' emission into the cones (the paths no other estimator closes).
+    pub(crate) fn points(scene: &Scene, lights: &Lights) -> Self {
+        Self::of(scene, lights, true)
+    }
+
+    /// Whether any light emits into a cone.
+    pub(crate) fn can_emit(&self) -> bool {
+        self.pick.is_some()
+    }
+
+    fn of(scene: &Scene, lights: &Lights, points_only: bool) -> Self {
         let spheres = specular_spheres(scene);
         let mut out = Vec::new();
         let mut weights = Vec::new();
@@ -210,6 +226,7 @@ impl ConeEmitter {
                         let light = &scene.point_lights[i as usize];
                         light.intensity.element_sum() / 3.0 * cones_from(light.position, &spheres).1
                     }
+                    LightRef::Triangle(_) if points_only => 0.0,
                     LightRef::Triangle(t) => {
                         let (tri, _, area) = triangle_frame(scene, t);
                         let centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
@@ -233,7 +250,12 @@ impl ConeEmitter {
     /// A particle leaving a light into its cones (`None`: it carries nothing, e.g. a direction
     /// behind an emissive triangle).
     #[inline]
-    fn emit(&self, scene: &Scene, lights: &Lights, rng: &mut SampleRng) -> Option<Emission> {
+    pub(crate) fn emit(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        rng: &mut SampleRng,
+    ) -> Option<Emission> {
         let (k, pmf, _) = self.pick.as_ref()?.sample(rng.next_f32());
         let entry = self.lights[k];
         match lights.entries()[entry] {
