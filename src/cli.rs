@@ -644,6 +644,27 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         repeats: usize,
     },
+    /// The point-light reference against its limit: every point light replaced by emissive
+    /// spheres of shrinking radius, which plain path tracing samples (every path). Per light path
+    /// type, the image mean of the point reference (path + light + photon-gathered parts) and
+    /// of each sphere render over --seeds seeds, with z-scores; then the photon gather's error
+    /// as its iterations grow. Slow: try --resolution 64x64 first.
+    Limit {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Sphere radii as fractions of the scene's bounding-box diagonal.
+        #[arg(long, value_delimiter = ',', default_value = "0.02,0.01,0.005")]
+        radii: Vec<f32>,
+        /// Samples per pixel of the point reference's path tracer and of each sphere render.
+        #[arg(long, default_value_t = 256)]
+        spp: u32,
+        /// Independent runs (seeds) of each, for the error bars.
+        #[arg(long, default_value_t = 4)]
+        seeds: u32,
+        /// Longest path in segments (as for `render`).
+        #[arg(long, default_value_t = 16, allow_hyphen_values = true)]
+        max_depth: i32,
+    },
     /// Path-tracing samples per second.
     Pt {
         #[command(flatten)]

@@ -121,4 +121,143 @@ impl Scene {
     pub fn diagonal(&self) -> f32 {
         (self.bounds_max - self.bounds_min).length()
     }
+
+    /// Appends one object of a new material: `positions` and `normals` three per triangle
+    /// (front by the winding), its area summed, the bounds grown.
+    pub fn push_object(
+        &mut self,
+        name: &str,
+        positions: &[Vec3],
+        normals: &[Vec3],
+        material: Material,
+    ) {
+        let first = (self.positions.len() / 3) as u32;
+        let count = (positions.len() / 3) as u32;
+        let object = self.objects.len() as u32;
+        self.positions.extend_from_slice(positions);
+        self.normals.extend_from_slice(normals);
+        self.triangle_object
+            .extend(std::iter::repeat_n(object, count as usize));
+        let area = positions
+            .chunks(3)
+            .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
+            .sum();
+        self.objects.push(Object {
+            name: name.into(),
+            material: self.materials.len() as u32,
+            node: object as usize,
+            first_triangle: first,
+            triangle_count: count,
+            area,
+        });
+        self.materials.push(material);
+        for p in positions {
+            self.bounds_min = self.bounds_min.min(*p);
+            self.bounds_max = self.bounds_max.max(*p);
+        }
+    }
+
+    /// This scene with every point light replaced by an emissive sphere of `radius` around its
+    /// position (an icosphere of 320 facets, black, of radiance `I / (area / 4)`: its mean
+    /// intensity is the light's in every direction), which the path tracer can sample. A
+    /// uniformly bright sphere lights an unoccluded point exactly as a point light at its
+    /// centre does, so the two differ at shadow edges and by the facets only.
+    pub fn with_sphere_lights(&self, radius: f32) -> Scene {
+        let mut out = self.clone();
+        out.point_lights.clear();
+        for light in &self.point_lights {
+            let (p, n) = icosphere(2, radius, light.position);
+            let area: f32 = p
+                .chunks(3)
+                .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
+                .sum();
+            out.push_object(
+                &format!("{} (sphere)", light.name),
+                &p,
+                &n,
+                Material {
+                    name: format!("{} (sphere)", light.name),
+                    bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+                    emission: light.intensity / (area / 4.0),
+                },
+            );
+        }
+        out
+    }
+}
+
+/// An icosphere of `level` subdivisions (20·4^level triangles) of radius `r` around `centre`,
+/// wound outward, with smooth normals (the sphere's, per vertex; a coarse one has shading
+/// normals far from its facets' geometric ones): positions and normals, three per triangle.
+pub fn icosphere(level: u32, r: f32, centre: Vec3) -> (Vec<Vec3>, Vec<Vec3>) {
+    let t = (1.0 + 5.0f32.sqrt()) / 2.0;
+    let mut v: Vec<Vec3> = [
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut faces: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid = std::collections::HashMap::new();
+        let mut split = |a: usize, b: usize, v: &mut Vec<Vec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push((v[a] + v[b]).normalize());
+                v.len() - 1
+            })
+        };
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let (ab, bc, ca) = (
+                split(a, b, &mut v),
+                split(b, c, &mut v),
+                split(c, a, &mut v),
+            );
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    let mut positions = Vec::with_capacity(faces.len() * 3);
+    let mut normals = Vec::with_capacity(faces.len() * 3);
+    for f in faces {
+        let mut tri = f.map(|i| v[i]);
+        if (tri[1] - tri[0]).cross(tri[2] - tri[0]).dot(tri[0]) < 0.0 {
+            tri.swap(1, 2);
+        }
+        positions.extend(tri.map(|p| centre + p * r));
+        normals.extend(tri);
+    }
+    (positions, normals)
 }

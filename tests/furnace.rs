@@ -79,13 +79,13 @@ fn smooth_glass_silhouettes_keep_their_energy() {
     use glimpse::{render::bsdf::Bsdf, scene::Material};
     for (level, tolerance) in [(1u32, 6e-3), (2, 1e-3)] {
         let mut scene = furnace_scene(0.0, 1.0, None, 5.0);
-        let (p, n) = icosphere(level, 1.0, Vec3::new(0.0, 0.0, -3.0));
+        let (p, n) = glimpse::scene::icosphere(level, 1.0, Vec3::new(0.0, 0.0, -3.0));
         let glass = Material {
             name: "glass".into(),
             bsdf: Bsdf::Dielectric { ior: 1.5 },
             emission: Vec3::ZERO,
         };
-        add_object(&mut scene, "ball", &p, &n, glass);
+        scene.push_object("ball", &p, &n, glass);
         for seed in 1..=3 {
             let o = render_scene(scene.clone(), 32, 32, 64, -1, seed);
             assert_eq!(o.counters.invalid_samples, 0);

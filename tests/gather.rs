@@ -71,28 +71,21 @@ fn mirror_room(light: Option<f32>) -> Scene {
         },
         emission: Vec3::ZERO,
     };
-    common::add_object(
-        &mut scene,
-        "floor",
-        &floor,
-        &[Vec3::Y; 6],
-        grey("grey", 0.5),
-    );
+    scene.push_object("floor", &floor, &[Vec3::Y; 6], grey("grey", 0.5));
     let wall = quad(
         Vec3::new(-1.0, 0.0, -1.0),
         Vec3::new(-1.0, 1.2, -1.0),
         Vec3::new(-1.0, 1.2, 1.5),
         Vec3::new(-1.0, 0.0, 1.5),
     );
-    common::add_object(&mut scene, "wall", &wall, &[Vec3::X; 6], grey("wall", 0.6));
+    scene.push_object("wall", &wall, &[Vec3::X; 6], grey("wall", 0.6));
     let mirror = quad(
         Vec3::new(-0.7, 0.0, -0.6),
         Vec3::new(0.7, 0.0, -0.6),
         Vec3::new(0.7, 0.6, -0.6),
         Vec3::new(-0.7, 0.6, -0.6),
     );
-    common::add_object(
-        &mut scene,
+    scene.push_object(
         "mirror",
         &mirror,
         &[Vec3::Z; 6],
@@ -104,25 +97,15 @@ fn mirror_room(light: Option<f32>) -> Scene {
             emission: Vec3::ZERO,
         },
     );
+    scene.point_lights.push(PointLight {
+        name: "light".into(),
+        position: LIGHT,
+        intensity: Vec3::splat(INTENSITY),
+    });
     match light {
-        None => scene.point_lights.push(PointLight {
-            name: "light".into(),
-            position: LIGHT,
-            intensity: Vec3::splat(INTENSITY),
-        }),
-        Some(r) => {
-            // A sphere of radiance L has the mean intensity L · area / 4 in every direction.
-            let (p, n) = common::icosphere(2, r, LIGHT);
-            let area: f32 = p
-                .chunks(3)
-                .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
-                .sum();
-            let mut lamp = grey("lamp", 0.0);
-            lamp.emission = Vec3::splat(INTENSITY / (area / 4.0));
-            common::add_object(&mut scene, "lamp", &p, &n, lamp);
-        }
+        None => scene,
+        Some(r) => scene.with_sphere_lights(r),
     }
-    scene
 }
 
 /// Per light path type, the luminance summed over each of the image's four quadrants.

@@ -618,8 +618,7 @@ fn glass_ball_scene(level: u32) -> Scene {
         bounds_max: Vec3::splat(f32::NEG_INFINITY),
         ..base.clone()
     };
-    common::add_object(
-        &mut scene,
+    scene.push_object(
         "floor",
         &base.positions[..6],
         &base.normals[..6],
@@ -633,8 +632,7 @@ fn glass_ball_scene(level: u32) -> Scene {
         c + Vec3::new(-h, 0.0, h),
     );
     // Winding (b − a) × (c − a) = −y: the emitting side faces the floor.
-    common::add_object(
-        &mut scene,
+    scene.push_object(
         "lamp",
         &[a, b, cc, a, cc, d],
         &[Vec3::NEG_Y; 6],
@@ -644,9 +642,8 @@ fn glass_ball_scene(level: u32) -> Scene {
             emission: Vec3::splat(INTENSITY / (4.0 * h * h)),
         },
     );
-    let (p, n) = common::icosphere(level, 0.2, Vec3::new(0.0, 0.3, -0.15));
-    common::add_object(
-        &mut scene,
+    let (p, n) = glimpse::scene::icosphere(level, 0.2, Vec3::new(0.0, 0.3, -0.15));
+    scene.push_object(
         "ball",
         &p,
         &n,

@@ -46,7 +46,173 @@ pub fn run(what: BenchCommand) -> Result<()> {
             max_depth,
             repeats,
         } => pt(&scene, spp, max_depth, repeats),
+        BenchCommand::Limit {
+            scene,
+            radii,
+            spp,
+            seeds,
+            max_depth,
+        } => limit(&scene, &radii, spp, seeds, max_depth),
     }
+}
+
+/// Per light path type, the image mean of luminance over `seeds` runs: (mean, variance of
+/// the mean).
+fn type_means(
+    seeds: u32,
+    run: impl Fn(u64) -> Result<crate::pipeline::RenderOutcome>,
+) -> Result<Vec<(String, f64, f64)>> {
+    let mut runs = Vec::new();
+    for s in 1..=u64::from(seeds.max(2)) {
+        let o = run(s)?;
+        let n = o.image.len() as f64;
+        runs.push(
+            o.lpt_layers
+                .iter()
+                .map(|(name, l)| {
+                    let sum: f64 = l
+                        .iter()
+                        .map(|c| f64::from(crate::image::luminance(*c)))
+                        .sum();
+                    (name.clone(), sum / n)
+                })
+                .collect::<Vec<_>>(),
+        );
+    }
+    let k = runs.len() as f64;
+    Ok((0..runs[0].len())
+        .map(|t| {
+            let mean = runs.iter().map(|r| r[t].1).sum::<f64>() / k;
+            let var = runs.iter().map(|r| (r[t].1 - mean).powi(2)).sum::<f64>() / (k - 1.0);
+            (runs[0][t].0.clone(), mean, var / k)
+        })
+        .collect())
+}
+
+/// `bench limit`: the point reference against sphere lights of shrinking radius, per light
+/// path type, and the photon gather's convergence with its iterations.
+fn limit(sargs: &SceneArgs, radii: &[f32], spp: u32, seeds: u32, max_depth: i32) -> Result<()> {
+    use crate::{
+        model::{Method, RenderSettings},
+        render::{gather::CausticGather, integrator::PathParams},
+        systems::light_tracing::LightTraceSettings,
+    };
+    let scene = load_scene(sargs)?;
+    if scene.point_lights.is_empty() {
+        bail!(
+            "{}: no point light — bench limit replaces point lights by spheres; give a scene with one (glass-egg, metal-ring)",
+            scene.source
+        );
+    }
+    if radii.is_empty() || radii.iter().any(|r| !(*r > 0.0 && r.is_finite())) {
+        bail!("--radii: give positive fractions of the scene's diagonal, e.g. 0.02,0.01");
+    }
+    let (w, h) = resolution(sargs, &scene);
+    let pool = thread_pool(sargs.threads)?;
+    let lpt = Arc::new(LptSet::thesis_default());
+    let path = PathParams {
+        max_depth,
+        ..PathParams::default()
+    };
+    let job = |scene: Arc<crate::scene::Scene>, seed: u64| {
+        let mut j = RenderJob::new(
+            scene,
+            w,
+            h,
+            RenderSettings {
+                path,
+                ..RenderSettings::new(Method::Pt, spp, seed)
+            },
+        );
+        j.lpt = Some(lpt.clone());
+        j
+    };
+    pool.install(|| -> Result<()> {
+        eprintln!("point reference: {seeds} runs of {spp} spp + light tracing + photon gather");
+        let point = type_means(seeds, |s| {
+            let mut j = job(scene.clone(), s);
+            j.light_trace = Some(LightTraceSettings::default());
+            crate::pipeline::render(j)
+        })?;
+        let mut spheres = Vec::new();
+        for &r in radii {
+            let radius = r * scene.diagonal();
+            eprintln!("spheres of radius {radius:.4} ({r} of the diagonal): {seeds} runs of {spp} spp");
+            let lit = Arc::new(scene.with_sphere_lights(radius));
+            spheres.push(type_means(seeds, |s| {
+                crate::pipeline::render(job(lit.clone(), 1000 + s))
+            })?);
+        }
+        println!(
+            "scene {}  {w}x{h}  max depth {max_depth}  {seeds} runs each  {spp} spp (point: + spp × pixels particles, {} gather photons)",
+            scene.name,
+            crate::render::gather::GatherParams::default().photons
+                * u64::from(crate::render::gather::GatherParams::default().iterations)
+        );
+        let mut header = "| type | point (mean ± se) |".to_string();
+        for r in radii {
+            header += &format!(" sphere {r} | z |");
+        }
+        println!("{header}");
+        println!("|---|---|{}", "---|---|".repeat(radii.len()));
+        for (t, (name, m, v)) in point.iter().enumerate() {
+            let mut row = format!("| {name} | {m:.5} ± {:.5} |", v.sqrt());
+            for s in &spheres {
+                let (_, ms, vs) = &s[t];
+                let var = v + vs;
+                let z = if var > 0.0 {
+                    format!("{:+.2}", (m - ms) / var.sqrt())
+                } else {
+                    "—".into()
+                };
+                row += &format!(" {ms:.5} ± {:.5} | {z} |", vs.sqrt());
+            }
+            println!("{row}");
+        }
+        // The gather alone: its RMS difference from a run of 4× the longest, over iterations.
+        let data = crate::pipeline::prepare_scene(scene.clone());
+        let cam = RasterCamera::new(&scene.camera, w, h);
+        let gather = CausticGather::new(&scene, &data.accel, &data.lights, &cam, &lpt, path);
+        if gather.can_contribute() {
+            let image = |iterations: u32, seed: u64| {
+                gather
+                    .render_image(
+                        &crate::render::gather::GatherParams {
+                            iterations,
+                            ..Default::default()
+                        },
+                        seed,
+                        &|| false,
+                    )
+                    .image
+                    .rgb
+            };
+            let steps = [4u32, 16, 64];
+            let long = image(4 * steps[steps.len() - 1], 77);
+            let norm = (long
+                .iter()
+                .map(|c| f64::from(crate::image::luminance(*c)).powi(2))
+                .sum::<f64>()
+                / long.len() as f64)
+                .sqrt();
+            println!(
+                "photon gather, RMS difference from {} iterations (relative to its RMS {norm:.3e}):",
+                4 * steps[steps.len() - 1]
+            );
+            for i in steps {
+                let img = image(i, 5);
+                let rms = (img
+                    .iter()
+                    .zip(&long)
+                    .map(|(a, b)| f64::from(crate::image::luminance(*a - *b)).powi(2))
+                    .sum::<f64>()
+                    / img.len() as f64)
+                    .sqrt();
+                println!("  {i:4} iterations: {:.4}", rms / norm.max(f64::MIN_POSITIVE));
+            }
+        }
+        Ok(())
+    })
 }
 
 /// `(median, min, max)` of the rates.
