@@ -80,7 +80,8 @@ pub enum Command {
     /// detection; prints the region count and timings, writes a false-colour PNG and the labels.
     Segment(SegmentCommandArgs),
     /// Benchmarks: ray and path-tracing throughput, photon shooting and the estimate, the
-    /// estimate's accuracy, and the segmentation benchmarks' synthetic images.
+    /// estimate's accuracy, the point-light reference against its sphere-light limit, and the
+    /// segmentation benchmarks' synthetic images.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
@@ -644,8 +645,10 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         repeats: usize,
     },
-    /// The point-light reference against its limit: every point light replaced by emissive
-    /// spheres of shrinking radius, which plain path tracing samples (every path). Per light path
+    /// The point-light reference against its limit, sphere lights of shrinking radius.
+    ///
+    /// Every point light is replaced by emissive spheres of shrinking radius, which plain path
+    /// tracing samples (every path). Per light path
     /// type, the image mean of the point reference (path + light + photon-gathered parts) and
     /// of each sphere render over --seeds seeds, with z-scores; then the photon gather's error
     /// as its iterations grow. Slow: try --resolution 64x64 first.

@@ -1,5 +1,6 @@
 //! `glimpse bench`: ray and path-tracing throughput, photon shooting and estimate timings,
-//! the estimate's accuracy against a reference, and the synthetic segmentation images.
+//! the estimate's accuracy against a reference, the point-light reference against its
+//! sphere-light limit, and the synthetic segmentation images.
 
 use std::{path::Path, sync::Arc, time::Instant};
 
