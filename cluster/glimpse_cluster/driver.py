@@ -86,6 +86,8 @@ def describe_failure(task: Task, exc: BaseException, retries: int) -> str:
 class DaskBackend:
     """Tasks as Dask futures on `client` (a LocalCluster's or a real scheduler's)."""
 
+    one_at_a_time = False  # every ready task is submitted at once; the scheduler queues them
+
     def __init__(self, client, retries: int = 1):
         self.client, self.retries = client, retries
 
@@ -124,6 +126,8 @@ class _Done:
 
 class SerialBackend:
     """Tasks run one after another in this process (no Dask): the one-process baseline."""
+
+    one_at_a_time = True  # a task runs when submitted: submit the next once it is delivered
 
     def __init__(self, retries: int = 1):
         self.retries = retries
@@ -190,7 +194,7 @@ def execute(plan: Plan, root: Path, backend, glimpse: str, threads: int | None =
                                     f"({by_key[bad[0]].label}), which failed")
                 say(f"[{finished():>3}/{total}] blocked {t.label}: needs {bad[0]}, which failed")
                 continue
-            if not all(d in on_disk for d in t.deps):
+            if not all(d in on_disk for d in t.deps) or (backend.one_at_a_time and running):
                 still.append(t)
                 continue
             if t.kind == "combine":
