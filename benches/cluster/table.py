@@ -19,6 +19,12 @@ def summary(name: str) -> dict:
     return json.loads((out / f"{name}.json").read_text())
 
 
+timed = {}
+for line in (out / "timed.jsonl").read_text().splitlines():
+    r = json.loads(line)
+    timed[r["name"]] = r
+
+
 def fit(xs, ys):
     """Least-squares line y = a + b x."""
     n = len(xs)
@@ -36,22 +42,29 @@ print("|---|---|---|---|---|")
 for name, what in (("ref4", "4-part reference, two-rooms 512², 4 × 64 spp"),
                    ("race12", "12-run race, glass-egg 256², 4 methods × 3 seeds × 5 s")):
     for r in (1, 2):
-        a, b = summary(f"{name}-serial-r{r}"), summary(f"{name}-workers2-r{r}")
-        cell = lambda s: f"{s['wall']:.1f} s ({task_sum(s):.1f} s in tasks)"  # noqa: E731
-        print(f"| {what} | {r} | {cell(a)} | {cell(b)} | {a['wall'] / b['wall']:.2f} |")
+        a, b = (f"{name}-serial-r{r}", f"{name}-workers2-r{r}")
 
-comb = [tuple(map(float, line.split())) for line in (out / "combine/times.txt").read_text().splitlines()]
+        def cell(n):
+            t, s = timed[n], summary(n)
+            return (f"{t['wall']:.1f} s ({task_sum(s):.1f} s in tasks, {t['own_cpu']:.0f} s CPU; "
+                    f"others {t['foreign_cpu']:.1f} s CPU)")
+
+        print(f"| {what} | {r} | {cell(a)} | {cell(b)} | {timed[a]['wall'] / timed[b]['wall']:.2f} |")
+
+comb = [(int(n.split("-")[1]), r["wall"]) for n, r in timed.items() if n.startswith("combine-")]
 c0, c1 = fit([c[0] for c in comb], [c[1] for c in comb])
 # what a 64-spp two-rooms part hands back (EXR, PNGs, log)
 part_bytes = max(r["bytes"] for r in summary("ref4-workers2-r1")["results"] if r["kind"] == "part")
 print()
-print("combine (two-rooms 512²): " + ", ".join(f"{int(n)} parts {t:.2f} s" for n, t, _ in comb)
+print("combine (two-rooms 512²): " + ", ".join(f"{n} parts {t:.2f} s" for n, t in comb)
       + f" → {c0:.2f} s + {c1:.3f} s/part; a part is {part_bytes / 1e6:.1f} MB")
 
 spp = defaultdict(dict)
-for line in (out / "spp.txt").read_text().splitlines():
-    s, n, t = line.split()
-    spp[s][int(n)] = float(t)
+for n, r in timed.items():
+    if n.startswith("spp-"):
+        _, rest = n.split("-", 1)
+        scene, k = rest.rsplit("-", 1)
+        spp[scene][int(k)] = r["wall"]
 rate = {}
 for s, d in spp.items():
     a, b = fit(list(d), list(d.values()))
@@ -152,5 +165,5 @@ for m in (1, 8, 64):
     span8 = schedule(g8, m)
     print(f"  {m:>2} machines: {span / 60:.1f} min ({total / span:.1f}×); with the references "
           f"in 8 parts {span8 / 60:.1f} min ({total / span8:.1f}×)")
-print("machine load (busy fraction of the CPUs around each step):")
-print((out / "load.txt").read_text().strip())
+print("other work on the machine during each step (CPU s), attempts: " + ", ".join(
+    f"{n} {r['foreign_cpu']:.1f} ({r['attempts']})" for n, r in timed.items()))

@@ -85,13 +85,18 @@ def parser() -> argparse.ArgumentParser:
 
     js = sub.add_parser("jobscript", help="print the batch script --jobqueue would submit")
     js.add_argument("--jobqueue", choices=["slurm", "pbs"], required=True)
+    js.add_argument("--scheduler", default="tcp://SCHEDULER:8786",
+                    help="the scheduler address the workers connect to [default: a placeholder]")
     add_jobqueue_args(js)
     return ap
 
 
 def add_jobqueue_args(g) -> None:
     g.add_argument("--jobs", type=int, default=1, help="batch jobs, one worker each [default: 1]")
-    g.add_argument("--job-cores", type=int, default=8, help="cores per job [default: 8]")
+    g.add_argument("--job-cores", type=int, default=8,
+                   help="cores per job, shared by its task slots (glimpse -t) [default: 8]")
+    g.add_argument("--slots-per-job", type=int, default=1,
+                   help="tasks a job runs at once [default: 1: one glimpse using every core]")
     g.add_argument("--job-memory", default="16GB", help="memory per job [default: 16GB]")
     g.add_argument("--walltime", default="01:00:00", help="walltime per job [default: 01:00:00]")
     g.add_argument("--queue", help="partition (Slurm) or queue (PBS)")
@@ -102,16 +107,28 @@ def add_jobqueue_args(g) -> None:
                    help="a shell line run before the worker, e.g. 'source venv/bin/activate' (repeatable)")
 
 
-def jobqueue_cluster(a):
-    """A SLURMCluster or PBSCluster of one worker process per job, glimpse using its cores."""
+def job_kwargs(a) -> dict:
+    """One worker process per job with --slots-per-job task slots, the job holding --job-cores
+    cores that glimpse's -t shares among the slots."""
+    kw = dict(cores=a.slots_per_job, processes=1, memory=a.job_memory, walltime=a.walltime,
+              queue=a.queue, account=a.account, job_extra_directives=a.job_directive,
+              job_script_prologue=a.job_prologue, python=sys.executable)
+    if a.jobqueue == "slurm":
+        kw["job_cpu"] = a.job_cores  # --cpus-per-task; the worker's threads are the slots
+    else:
+        kw["resource_spec"] = f"select=1:ncpus={a.job_cores}:mem={a.job_memory}"
+    return kw
+
+
+def jobqueue_cls(a):
     import dask_jobqueue
 
-    cls = dask_jobqueue.SLURMCluster if a.jobqueue == "slurm" else dask_jobqueue.PBSCluster
-    return cls(cores=a.job_cores, processes=1, memory=a.job_memory, walltime=a.walltime,
-               queue=a.queue, account=a.account, job_extra_directives=a.job_directive,
-               job_script_prologue=a.job_prologue,
-               # one task at a time per job; glimpse gets every core (-t)
-               worker_extra_args=["--nthreads", "1"], python=sys.executable)
+    return dask_jobqueue.SLURMCluster if a.jobqueue == "slurm" else dask_jobqueue.PBSCluster
+
+
+def jobqueue_cluster(a):
+    """A SLURMCluster or PBSCluster (its scheduler runs here, the driver's machine)."""
+    return jobqueue_cls(a)(**job_kwargs(a))
 
 
 def run_report(plan, out: Path, glimpse: str) -> int:
@@ -130,11 +147,10 @@ def run_report(plan, out: Path, glimpse: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     a = parser().parse_args(argv)
     if a.command == "jobscript":
-        cluster = jobqueue_cluster(a)
-        try:
-            print(cluster.job_script())
-        finally:
-            cluster.close()
+        # The job alone, for a scheduler at --scheduler (no scheduler is started).
+        job = jobqueue_cls(a).job_cls(scheduler=a.scheduler, name="glimpse-worker",
+                                      **job_kwargs(a))
+        print(job.job_script())
         return 0
     try:
         plan = load(a.plan)

@@ -55,7 +55,11 @@ def task_threads(requested: int | None, worker_threads: int) -> int:
     """glimpse's ``-t``: as asked, else the cores shared among the worker's task slots."""
     if requested:
         return requested
-    return max(1, (os.cpu_count() or 1) // max(1, worker_threads))
+    try:  # the cores this process may run on (a batch job's allocation), not the node's
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    return max(1, cores // max(1, worker_threads))
 
 
 def _tail(text: bytes, lines: int = STDERR_TAIL_LINES) -> str:

@@ -98,8 +98,10 @@ def test_the_slurm_job_script_runs_one_worker_per_job_with_one_task_slot():
     assert r.returncode == 0, r.stderr
     s = r.stdout
     for line in ("#SBATCH --cpus-per-task=32", "#SBATCH -t 02:00:00", "#SBATCH -p render",
-                 "#SBATCH --exclusive", "--nthreads 1"):
+                 "#SBATCH --exclusive", "dask_worker tcp://SCHEDULER:8786 --name glimpse-worker "
+                 "--nthreads 1 "):
         assert line in s, s
+    assert s.count("--nthreads") == 1
 
 
 def test_the_results_plan_is_run_sh():
