@@ -2,9 +2,10 @@
 # The cluster driver's measurements in BENCHMARKS.md ("Past one machine"; never run by CI,
 # ≈ 20 min on 2 cores when the machine is otherwise idle):
 #   benches/cluster/measure.sh [OUT_DIR]      (default out/cluster-bench)
-# Every timed step goes through benches/cluster/timed.py: it waits for idle CPUs, and runs the
-# step again when other work on the machine took more than 3 CPU seconds during it.
-# 1. in two alternating rounds, a 4-part reference (two-rooms 512², 4 × 64 spp) and a 12-run
+# Every timed step goes through benches/cluster/timed.py: it waits for 20 s of idle CPUs, and
+# runs the step again when other work on the machine took more than 3 CPU seconds during it.
+# QUIET_MAX, TIMED_ATTEMPTS: see timed.py; ROUNDS (default 2) of step 1.
+# 1. in ROUNDS alternating rounds, a 4-part reference (two-rooms 512², 4 × 64 spp) and a 12-run
 #    race (glass-egg 256², pt/om/vb+ab/vc+ab × seeds 1–3, 5 s each, against a reference made
 #    beforehand), each run by the driver in one process (--serial, glimpse -t 2) and on a
 #    LocalCluster of two workers (glimpse -t 1 each), from an empty output directory;
@@ -52,7 +53,7 @@ TOML
 $(drive "$OUT/plans/race-ref.toml" --out "$OUT/race-ref" --serial --task-threads 2)
 
 # 1. one process vs two local workers, alternating
-for round in 1 2; do
+for round in $(seq 1 "${ROUNDS:-2}"); do
   for mode in serial workers2; do
     case $mode in
       serial) flags=(--serial --task-threads 2) ;;
@@ -81,7 +82,7 @@ done
 sed -e 's/^spp = 1024$/spp = 64/' -e 's/^spp = 512$/spp = 64/' cluster/plans/results.toml \
   | "$PY" -c 'import sys, re; t = sys.stdin.read(); print(re.sub(r"(?ms)^# 2\..*?(?=^# 3\.)", "", t))' \
   > "$OUT/plans/results-lite.toml"
-timed results-lite "$REC" --reset "$OUT/results-lite" --max-foreign 10 --attempts 2 -- \
+timed results-lite "$REC" --reset "$OUT/results-lite" --max-foreign 10 -- \
   $(drive "$OUT/plans/results-lite.toml" --out "$OUT/results-lite" --serial --task-threads 2 \
         --summary-json "$OUT/results-lite.json")
 

@@ -25,6 +25,17 @@ for line in (out / "timed.jsonl").read_text().splitlines():
     timed[r["name"]] = r
 
 
+def share(n: str) -> float:
+    """The share of the machine's busy CPU a step had: own / (own + others'). On a machine
+    others kept busy, a CPU-bound step would have taken about wall × share alone."""
+    r = timed[n]
+    return r["own_cpu"] / (r["own_cpu"] + r["foreign_cpu"])
+
+
+def alone(n: str) -> float:
+    return timed[n]["wall"] * share(n)
+
+
 def fit(xs, ys):
     """Least-squares line y = a + b x."""
     n = len(xs)
@@ -37,25 +48,29 @@ def task_sum(s: dict, kind: str | None = None) -> float:
     return sum(r["seconds"] for r in s["results"] if kind is None or r["kind"] == kind)
 
 
-print("| what | round | one process (`--serial`, glimpse -t 2) | two local workers (glimpse -t 1 each) | one ÷ two |")
-print("|---|---|---|---|---|")
-for name, what in (("ref4", "4-part reference, two-rooms 512², 4 × 64 spp"),
-                   ("race12", "12-run race, glass-egg 256², 4 methods × 3 seeds × 5 s")):
-    for r in (1, 2):
+print("| what | one process (`--serial`, glimpse -t 2) | two local workers (glimpse -t 1 each) | one ÷ two |")
+print("|---|---|---|---|")
+for name, what, limited in (("ref4", "4-part reference, two-rooms 512², 4 × 64 spp", False),
+                            ("race12", "12-run race, glass-egg 256², 4 methods × 3 seeds × 5 s", True)):
+    for r in sorted({int(n.rsplit("-r", 1)[1]) for n in timed if n.startswith(f"{name}-serial-r")}):
         a, b = (f"{name}-serial-r{r}", f"{name}-workers2-r{r}")
 
         def cell(n):
             t, s = timed[n], summary(n)
-            return (f"{t['wall']:.1f} s ({task_sum(s):.1f} s in tasks, {t['own_cpu']:.0f} s CPU; "
-                    f"others {t['foreign_cpu']:.1f} s CPU)")
+            c = (f"{t['wall']:.1f} s wall ({task_sum(s):.1f} s in tasks); CPU {t['own_cpu']:.0f} s "
+                 f"own, {t['foreign_cpu']:.0f} s others'")
+            return c if limited else c + f"; alone ≈ {alone(n):.0f} s"
 
-        print(f"| {what} | {r} | {cell(a)} | {cell(b)} | {timed[a]['wall'] / timed[b]['wall']:.2f} |")
+        ratio = timed[a]["wall"] / timed[b]["wall"]
+        extra = "" if limited else f" (alone {alone(a) / alone(b):.2f})"
+        print(f"| {what} | {cell(a)} | {cell(b)} | {ratio:.2f}{extra} |")
 
-comb = [(int(n.split("-")[1]), r["wall"]) for n, r in timed.items() if n.startswith("combine-")]
+comb = [(int(n.split("-")[1]), alone(n)) for n in timed if n.startswith("combine-")]
 c0, c1 = fit([c[0] for c in comb], [c[1] for c in comb])
 # what a 64-spp two-rooms part hands back (EXR, PNGs, log)
 part_bytes = max(r["bytes"] for r in summary("ref4-workers2-r1")["results"] if r["kind"] == "part")
 print()
+print("(times below: alone ≈ wall × own / (own + others') CPU, the machine being shared)")
 print("combine (two-rooms 512²): " + ", ".join(f"{n} parts {t:.2f} s" for n, t in comb)
       + f" → {c0:.2f} s + {c1:.3f} s/part; a part is {part_bytes / 1e6:.1f} MB")
 
@@ -64,7 +79,7 @@ for n, r in timed.items():
     if n.startswith("spp-"):
         _, rest = n.split("-", 1)
         scene, k = rest.rsplit("-", 1)
-        spp[scene][int(k)] = r["wall"]
+        spp[scene][int(k)] = alone(n)
 rate = {}
 for s, d in spp.items():
     a, b = fit(list(d), list(d.values()))
@@ -73,6 +88,8 @@ print("reference cost per sample (glimpse -t 2): " + ", ".join(
     f"{s} {b * 1e3:.0f} ms/spp + {a:.1f} s" for s, (a, b) in rate.items()))
 
 lite = summary("results-lite")
+for r in lite["results"]:  # the step's share of a busy machine, task by task
+    r["seconds"] *= share("results-lite")
 by_kind = defaultdict(list)
 for r in lite["results"]:
     by_kind[r["kind"]].append(r)

@@ -1,11 +1,12 @@
 """Runs one measured step on a machine others may be using, and keeps only a quiet run:
 python benches/cluster/timed.py NAME RECORDS.jsonl [--reset DIR [--seed-from SRC]] -- CMD…
 
-Waits until the CPUs are idle (under 10 % busy over 2 s, at most 15 min), runs CMD, and
+Waits until the CPUs have been idle for 20 s (under 10 % busy in every 2-s sample; at most
+$QUIET_MAX s, default 1800), runs CMD, and
 compares the CPU time the whole machine spent during it (/proc/stat) with what CMD and every
 descendant it reaped spent (wait4's rusage). When other work took more than --max-foreign CPU
 seconds (default 3) the step is run again (--reset empties DIR first and copies SRC's files in),
-up to --attempts (4) times. Appends {name, wall, own_cpu, foreign_cpu, attempts} to RECORDS."""
+up to --attempts ($TIMED_ATTEMPTS, default 6) times. Appends {name, wall, own_cpu, foreign_cpu, attempts} to RECORDS."""
 
 from __future__ import annotations
 
@@ -41,7 +42,7 @@ def main() -> int:
     ap.add_argument("--reset")
     ap.add_argument("--seed-from")
     ap.add_argument("--max-foreign", type=float, default=3.0)
-    ap.add_argument("--attempts", type=int, default=4)
+    ap.add_argument("--attempts", type=int, default=int(os.environ.get("TIMED_ATTEMPTS", 6)))
     if "--" not in sys.argv:
         ap.error("give the command after --")
     i = sys.argv.index("--")
@@ -49,9 +50,11 @@ def main() -> int:
     cmd = sys.argv[i + 1:]
     rec = None
     for attempt in range(1, a.attempts + 1):
-        deadline = time.monotonic() + 900
-        while busy_fraction() > 0.10 and time.monotonic() < deadline:
-            time.sleep(3)
+        deadline = time.monotonic() + float(os.environ.get("QUIET_MAX", 1800))
+        quiet_since = time.monotonic()
+        while time.monotonic() - quiet_since < 20 and time.monotonic() < deadline:
+            if busy_fraction() > 0.10:
+                quiet_since = time.monotonic()
         if a.reset:
             shutil.rmtree(a.reset, ignore_errors=True)
             if a.seed_from:
