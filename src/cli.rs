@@ -503,8 +503,9 @@ pub struct ReferenceArgs {
     /// Photons per iteration of the progressive photon gather of the point-light caustics seen
     /// through a specular surface (`L S … [DG] S+ E`: the caustic seen in a mirror or through
     /// glass, out of both tracers' reach).
-    #[arg(long, value_name = "N", default_value_t = 1 << 18)]
-    pub gather_photons: u64,
+    /// [default: 256 × spp, 2¹⁸ at 1024 spp]
+    #[arg(long, value_name = "N")]
+    pub gather_photons: Option<u64>,
     /// Iterations of the photon gather (its radius shrinks with them, and its bias).
     #[arg(long, value_name = "I", default_value_t = 64)]
     pub gather_iterations: u32,

@@ -65,7 +65,7 @@ pub struct IncrementalSettings {
 }
 
 /// The incremental methods' gather: 16 iterations of 2¹⁶ photons in one chain (its values
-/// are added without noise; a reference's gather is 64 × 2¹⁸ in four).
+/// are added without noise; a 1024-spp reference gathers 64 × 2¹⁸ in four chains).
 pub const COMPONENT_GATHER: crate::render::gather::GatherParams =
     crate::render::gather::GatherParams {
         photons: 1 << 16,

@@ -23,7 +23,28 @@ pub struct LightTraceSettings {
     /// Batches they are split into (the variance comes from the batch means).
     pub batches: u32,
     /// The photon gather of the point-light paths `L S … [DG] S+ E` (`None`: left out).
-    pub gather: Option<GatherParams>,
+    pub gather: Option<GatherSettings>,
+}
+
+/// How much a reference gathers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GatherSettings {
+    /// Photons per iteration; `None`: [`PHOTONS_PER_SPP`] × the path tracer's samples per pixel
+    /// (its radius is the scene's, not the pixels', so its noise follows the photons alone).
+    pub photons: Option<u64>,
+    pub iterations: u32,
+}
+
+/// Default photons per iteration per path-traced sample per pixel: 2¹⁸ at 1024 spp.
+pub const PHOTONS_PER_SPP: u64 = 256;
+
+impl Default for GatherSettings {
+    fn default() -> Self {
+        Self {
+            photons: None,
+            iterations: GatherParams::default().iterations,
+        }
+    }
 }
 
 impl Default for LightTraceSettings {
@@ -31,7 +52,7 @@ impl Default for LightTraceSettings {
         Self {
             particles: None,
             batches: 64,
-            gather: Some(GatherParams::default()),
+            gather: Some(GatherSettings::default()),
         }
     }
 }
@@ -71,12 +92,20 @@ pub fn gather_out_of_reach(
     settings: Res<RenderSettings>,
     lt: Res<LightTraceSettings>,
     lpt: Option<Res<LptTypes>>,
-    interrupt: Res<Interrupt>,
+    (progress, interrupt): (Res<Progress>, Res<Interrupt>),
     mut out: ResMut<Gathered>,
 ) {
-    let Some(gp) = lt.gather else {
+    let Some(gs) = lt.gather else {
         out.0 = None;
         return;
+    };
+    let gp = GatherParams {
+        photons: gs
+            .photons
+            .unwrap_or(PHOTONS_PER_SPP * u64::from(progress.spp_done))
+            .max(1024),
+        iterations: gs.iterations.max(1),
+        ..GatherParams::default()
     };
     let set = types_of(&lpt);
     let gather = CausticGather::new(

@@ -160,6 +160,10 @@ fn job(scene: Scene, spp: u32, seed: u64) -> RenderJob {
 /// The point-light reference: path tracing + light tracing + (unless `gather` is `None`) the
 /// photon gather.
 fn point_reference(seed: u64, gather: Option<GatherParams>) -> RenderOutcome {
+    let gather = gather.map(|g| glimpse::systems::light_tracing::GatherSettings {
+        photons: Some(g.photons),
+        iterations: g.iterations,
+    });
     let mut j = job(mirror_room(None), 64, seed);
     j.light_trace = Some(LightTraceSettings {
         particles: Some(1 << 18),

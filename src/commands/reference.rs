@@ -107,16 +107,15 @@ pub fn render_args(args: &ReferenceArgs) -> Result<(RenderArgs, Option<LightTrac
     if args.light_batches == 0 {
         bail!("--light-batches must be at least 1");
     }
-    if args.gather_iterations == 0 || args.gather_photons == 0 {
+    if args.gather_iterations == 0 || args.gather_photons == Some(0) {
         bail!("--gather-iterations and --gather-photons must be at least 1 (or --no-gather)");
     }
     let light = (!args.no_light_trace).then_some(LightTraceSettings {
         particles: args.light_particles,
         batches: args.light_batches,
-        gather: (!args.no_gather).then_some(crate::render::gather::GatherParams {
+        gather: (!args.no_gather).then_some(crate::systems::light_tracing::GatherSettings {
             photons: args.gather_photons,
             iterations: args.gather_iterations,
-            ..Default::default()
         }),
     });
     Ok((r, light))
