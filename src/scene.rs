@@ -122,6 +122,25 @@ impl Scene {
         (self.bounds_max - self.bounds_min).length()
     }
 
+    /// A scene with a camera and nothing else (objects come from [`Self::push_object`]).
+    pub fn empty(name: &str, camera: Camera) -> Scene {
+        Scene {
+            name: name.into(),
+            source: "<code>".into(),
+            positions: Vec::new(),
+            normals: Vec::new(),
+            triangle_object: Vec::new(),
+            objects: Vec::new(),
+            materials: Vec::new(),
+            point_lights: Vec::new(),
+            camera,
+            default_resolution: None,
+            bounds_min: Vec3::splat(f32::INFINITY),
+            bounds_max: Vec3::splat(f32::NEG_INFINITY),
+            report: LoadReport::default(),
+        }
+    }
+
     /// Appends one object of a new material: `positions` and `normals` three per triangle
     /// (front by the winding), its area summed, the bounds grown.
     pub fn push_object(

@@ -20,7 +20,7 @@ use glimpse::{
         integrator::PathParams,
         lights::Lights,
     },
-    scene::{Camera, LoadReport, Material, PointLight, Scene},
+    scene::{Camera, Material, PointLight, Scene},
     systems::light_tracing::LightTraceSettings,
 };
 
@@ -34,16 +34,9 @@ const MAX_DEPTH: i32 = 5;
 /// sees the floor and, in the mirror, the floor again — the mirror's caustic on the floor
 /// (`L S D E`, light traced) and its reflection (`L S D S E`, gathered).
 fn mirror_room(light: Option<f32>) -> Scene {
-    let mut scene = Scene {
-        name: "mirror-room".into(),
-        source: "<code>".into(),
-        positions: Vec::new(),
-        normals: Vec::new(),
-        triangle_object: Vec::new(),
-        objects: Vec::new(),
-        materials: Vec::new(),
-        point_lights: Vec::new(),
-        camera: Camera {
+    let mut scene = Scene::empty(
+        "mirror-room",
+        Camera {
             name: "cam".into(),
             world_from_camera: common::look_at(
                 Vec3::new(0.0, 0.55, 1.3),
@@ -52,11 +45,8 @@ fn mirror_room(light: Option<f32>) -> Scene {
             yfov: 0.9,
             aspect_ratio: None,
         },
-        default_resolution: Some((SIZE, SIZE)),
-        bounds_min: Vec3::splat(f32::INFINITY),
-        bounds_max: Vec3::splat(f32::NEG_INFINITY),
-        report: LoadReport::default(),
-    };
+    );
+    scene.default_resolution = Some((SIZE, SIZE));
     let quad = |a: Vec3, b: Vec3, c: Vec3, d: Vec3| [a, b, c, a, c, d];
     let floor = quad(
         Vec3::new(-1.0, 0.0, -1.0),

@@ -607,17 +607,8 @@ fn banked_components_hold_the_light_image_of_the_shared_batches() {
 /// side, seen from above.
 fn glass_ball_scene(level: u32) -> Scene {
     let base = mirror_scene();
-    let mut scene = Scene {
-        positions: Vec::new(),
-        normals: Vec::new(),
-        triangle_object: Vec::new(),
-        objects: Vec::new(),
-        materials: Vec::new(),
-        point_lights: Vec::new(),
-        bounds_min: Vec3::splat(f32::INFINITY),
-        bounds_max: Vec3::splat(f32::NEG_INFINITY),
-        ..base.clone()
-    };
+    let mut scene = Scene::empty("glass-ball", base.camera.clone());
+    scene.default_resolution = base.default_resolution;
     scene.push_object(
         "floor",
         &base.positions[..6],

@@ -192,62 +192,56 @@ pub fn reference_attributes(
     a
 }
 
-/// The header attributes of a reference's light-traced part: `referenceLightParticles` (text:
-/// it may pass 2³¹), `referenceLightBatches`, `referenceLightSeconds`, and
-/// `referenceLightPaths` saying which paths it holds; a reference without one says so
-/// (`referenceLightParticles` 0).
-pub fn light_attributes(
-    light: Option<&crate::render::lighttrace::LightImage>,
+/// The header keys of a reference's out-of-reach parts: `(count, batches, seconds, paths)` —
+/// the light-traced part's ([`light_attributes`]) and the gathered part's
+/// ([`gather_attributes`]). `--combine` sums the first three.
+const PART_KEYS: [[&str; 4]; 2] = [
+    [
+        "referenceLightParticles",
+        "referenceLightBatches",
+        "referenceLightSeconds",
+        "referenceLightPaths",
+    ],
+    [
+        "referenceGatherPhotons",
+        "referenceGatherIterations",
+        "referenceGatherSeconds",
+        "referenceGatherPaths",
+    ],
+];
+
+/// A part's attributes under `keys`: the count as text (it may pass 2³¹), the batches, the
+/// seconds and which paths it holds; a reference without the part says so (count 0).
+fn part_attributes(
+    keys: [&str; 4],
+    part: Option<&crate::render::lighttrace::LightImage>,
+    paths: &str,
 ) -> Vec<(String, Attribute)> {
-    let (particles, batches, seconds) =
-        light.map_or((0, 0, 0.0), |l| (l.particles, l.batches, l.seconds));
+    let (count, batches, seconds) =
+        part.map_or((0, 0, 0.0), |l| (l.particles, l.batches, l.seconds));
     vec![
-        (
-            "referenceLightParticles".into(),
-            Attribute::Text(particles.to_string()),
-        ),
-        (
-            "referenceLightBatches".into(),
-            Attribute::I32(batches as i32),
-        ),
-        (
-            "referenceLightSeconds".into(),
-            Attribute::F32(seconds as f32),
-        ),
-        (
-            "referenceLightPaths".into(),
-            Attribute::Text(LIGHT_PATHS.into()),
-        ),
+        (keys[0].into(), Attribute::Text(count.to_string())),
+        (keys[1].into(), Attribute::I32(batches as i32)),
+        (keys[2].into(), Attribute::F32(seconds as f32)),
+        (keys[3].into(), Attribute::Text(paths.into())),
     ]
 }
 
+/// The header attributes of a reference's light-traced part: `referenceLightParticles`,
+/// `referenceLightBatches`, `referenceLightSeconds` and `referenceLightPaths`.
+pub fn light_attributes(
+    light: Option<&crate::render::lighttrace::LightImage>,
+) -> Vec<(String, Attribute)> {
+    part_attributes(PART_KEYS[0], light, LIGHT_PATHS)
+}
+
 /// The header attributes of a reference's gathered part ([`crate::render::gather`]):
-/// `referenceGatherPhotons` (text: it may pass 2³¹), `referenceGatherIterations` (over all
-/// chains), `referenceGatherSeconds` and `referenceGatherPaths`; a reference without one says so
-/// (`referenceGatherPhotons` 0).
+/// `referenceGatherPhotons`, `referenceGatherIterations` (over all chains),
+/// `referenceGatherSeconds` and `referenceGatherPaths`.
 pub fn gather_attributes(
     gathered: Option<&crate::render::lighttrace::LightImage>,
 ) -> Vec<(String, Attribute)> {
-    let (photons, iterations, seconds) =
-        gathered.map_or((0, 0, 0.0), |g| (g.particles, g.batches, g.seconds));
-    vec![
-        (
-            "referenceGatherPhotons".into(),
-            Attribute::Text(photons.to_string()),
-        ),
-        (
-            "referenceGatherIterations".into(),
-            Attribute::I32(iterations as i32),
-        ),
-        (
-            "referenceGatherSeconds".into(),
-            Attribute::F32(seconds as f32),
-        ),
-        (
-            "referenceGatherPaths".into(),
-            Attribute::Text(GATHER_PATHS.into()),
-        ),
-    ]
+    part_attributes(PART_KEYS[1], gathered, GATHER_PATHS)
 }
 
 /// Independent references of one scene, made with different `--seed`s and otherwise the same
@@ -404,42 +398,20 @@ pub fn combine_references(
             *v = Attribute::Text(seeds.join("+"));
         }
     }
-    if first.attribute("referenceLightParticles").is_some() {
-        attributes.extend([
-            (
-                "referenceLightParticles".to_string(),
-                Attribute::Text(sum_int("referenceLightParticles")?.to_string()),
-            ),
-            (
-                "referenceLightBatches".to_string(),
-                Attribute::I32(
-                    i32::try_from(sum_int("referenceLightBatches")?).context("too many batches")?,
+    for [count, batches, seconds, _] in PART_KEYS {
+        if first.attribute(count).is_some() {
+            attributes.extend([
+                (
+                    count.to_string(),
+                    Attribute::Text(sum_int(count)?.to_string()),
                 ),
-            ),
-            (
-                "referenceLightSeconds".to_string(),
-                Attribute::F32(sum_f32("referenceLightSeconds")),
-            ),
-        ]);
-    }
-    if first.attribute("referenceGatherPhotons").is_some() {
-        attributes.extend([
-            (
-                "referenceGatherPhotons".to_string(),
-                Attribute::Text(sum_int("referenceGatherPhotons")?.to_string()),
-            ),
-            (
-                "referenceGatherIterations".to_string(),
-                Attribute::I32(
-                    i32::try_from(sum_int("referenceGatherIterations")?)
-                        .context("too many iterations")?,
+                (
+                    batches.to_string(),
+                    Attribute::I32(i32::try_from(sum_int(batches)?).context("too many batches")?),
                 ),
-            ),
-            (
-                "referenceGatherSeconds".to_string(),
-                Attribute::F32(sum_f32("referenceGatherSeconds")),
-            ),
-        ]);
+                (seconds.to_string(), Attribute::F32(sum_f32(seconds))),
+            ]);
+        }
     }
     // The render's own header: times and samples summed, seeds listed; the rest (method,
     // maxDepth, light paths, …) is the first part's.

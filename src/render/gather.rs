@@ -597,10 +597,7 @@ impl<'a> CausticGather<'a> {
             rgb: stats.iter().map(SampleStats::mean).collect(),
             variance: stats
                 .iter()
-                .map(|s| {
-                    let v = s.variance_of_mean();
-                    if v.is_finite() { v } else { 0.0 }
-                })
+                .map(SampleStats::finite_variance_of_mean)
                 .collect(),
             per_type,
             particles: u64::from(iterations) * photons,

@@ -516,4 +516,11 @@ impl SampleStats {
         let var = ((self.sum_y_sq - n * mean * mean) / (n - 1.0)).max(0.0);
         (var / n) as f32
     }
+
+    /// [`variance_of_mean`](Self::variance_of_mean), 0 below two samples (an image's
+    /// `variance` channel).
+    pub fn finite_variance_of_mean(&self) -> f32 {
+        let v = self.variance_of_mean();
+        if v.is_finite() { v } else { 0.0 }
+    }
 }
